@@ -1,0 +1,15 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![deny(missing_docs)]
+
+mod arm;
+pub mod beam;
+mod params;
+pub mod rigid;
+
+pub use arm::{
+    ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, cantilever_frequencies,
+    generalized_frequencies,
+};
+pub use params::{ArmParams, ParamError};
+pub use rigid::{ElbowBranch, IkError, RigidArm};

@@ -1,0 +1,207 @@
+//! Kinematics of the rigid arm (all deflections zero): forward kinematics,
+//! the rigid Jacobian of paper section 2.2, and inverse kinematics with
+//! both elbow branches.
+
+use core::fmt;
+// The float functions come from nalgebra's libm-backed traits in no_std;
+// in this crate's own unit tests std's inherent methods shadow them.
+#[allow(unused_imports)]
+use nalgebra::{ComplexField, RealField};
+use nalgebra::{Matrix3, Vector3};
+
+/// Which of the two inverse-kinematics solutions to take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ElbowBranch {
+    /// q3 < 0: the elbow above the line from shoulder to tip (the paper's
+    /// trajectory, q = (0, 57.46, -124.18) deg at the helix start).
+    #[default]
+    Up,
+    /// q3 > 0: the elbow below it.
+    Down,
+}
+
+/// Why a point has no inverse-kinematics solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkError {
+    /// The point is farther from joint 2 than a2 + a3 or nearer than
+    /// |a2 - a3|; the distance and the reachable annulus are given, m.
+    Unreachable {
+        /// Distance from joint 2 to the point.
+        distance: f64,
+        /// Smallest reachable distance |a2 - a3|.
+        min_reach: f64,
+        /// Largest reachable distance a2 + a3.
+        max_reach: f64,
+    },
+    /// The point lies on the z0 axis (q1 undefined) or on the boundary of
+    /// the workspace (arm fully stretched or folded): the Jacobian is
+    /// singular there.
+    Singular,
+    /// A coordinate is NaN or infinite.
+    NotFinite,
+}
+
+impl fmt::Display for IkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Unreachable {
+                distance,
+                min_reach,
+                max_reach,
+            } => write!(
+                f,
+                "point is {distance:.4} m from the shoulder, outside the reachable {min_reach:.4}..{max_reach:.4} m"
+            ),
+            Self::Singular => write!(
+                f,
+                "point is at a kinematic singularity (on the base axis or at the workspace boundary)"
+            ),
+            Self::NotFinite => write!(f, "point has a non-finite coordinate"),
+        }
+    }
+}
+
+impl core::error::Error for IkError {}
+
+/// Lengths a1, a2, a3 of the rigid arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidArm {
+    /// Height of joint 2 above the base.
+    pub a1: f64,
+    /// Length of link 2.
+    pub a2: f64,
+    /// Length of link 3.
+    pub a3: f64,
+}
+
+/// How close to a singularity (in sin q3, or in horizontal distance relative
+/// to the reach) inverse kinematics refuses to go.
+const SINGULAR_TOL: f64 = 1e-9;
+
+impl RigidArm {
+    /// Tip position of the rigid arm, paper/DH convention:
+    /// x = c1 (a2 c2 + a3 c23), y = s1 (...), z = a1 + a2 s2 + a3 s23.
+    pub fn tip_position(&self, q: &Vector3<f64>) -> Vector3<f64> {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let rho = self.a2 * c2 + self.a3 * c23;
+        Vector3::new(c1 * rho, s1 * rho, self.a1 + self.a2 * s2 + self.a3 * s23)
+    }
+
+    /// The rigid Jacobian d(tip)/dq_r.
+    pub fn jacobian(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let rho = self.a2 * c2 + self.a3 * c23;
+        let drho2 = -self.a2 * s2 - self.a3 * s23;
+        let drho3 = -self.a3 * s23;
+        Matrix3::new(
+            -s1 * rho,
+            c1 * drho2,
+            c1 * drho3,
+            c1 * rho,
+            s1 * drho2,
+            s1 * drho3,
+            0.0,
+            self.a2 * c2 + self.a3 * c23,
+            self.a3 * c23,
+        )
+    }
+
+    /// Joint angles that put the rigid tip at `p`, on the given elbow
+    /// branch, with q1 = atan2(y, x) (the shoulder faces the point).
+    pub fn inverse_kinematics(
+        &self,
+        p: &Vector3<f64>,
+        branch: ElbowBranch,
+    ) -> Result<Vector3<f64>, IkError> {
+        if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
+            return Err(IkError::NotFinite);
+        }
+        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        let h = p[2] - self.a1;
+        let dist = (r * r + h * h).sqrt();
+        let (min_reach, max_reach) = ((self.a2 - self.a3).abs(), self.a2 + self.a3);
+        if dist > max_reach || dist < min_reach {
+            return Err(IkError::Unreachable {
+                distance: dist,
+                min_reach,
+                max_reach,
+            });
+        }
+        let cos3 =
+            (dist * dist - self.a2 * self.a2 - self.a3 * self.a3) / (2.0 * self.a2 * self.a3);
+        let sin3_abs = (1.0 - cos3 * cos3).max(0.0).sqrt();
+        if r < SINGULAR_TOL * max_reach || sin3_abs < SINGULAR_TOL {
+            return Err(IkError::Singular);
+        }
+        let sin3 = match branch {
+            ElbowBranch::Up => -sin3_abs,
+            ElbowBranch::Down => sin3_abs,
+        };
+        let q3 = sin3.atan2(cos3);
+        let q2 = h.atan2(r) - (self.a3 * sin3).atan2(self.a2 + self.a3 * cos3);
+        let q1 = p[1].atan2(p[0]);
+        Ok(Vector3::new(q1, q2, q3))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ARM: RigidArm = RigidArm {
+        a1: 0.12,
+        a2: 1.0,
+        a3: 1.0,
+    };
+
+    #[test]
+    fn helix_start_matches_the_design_note() {
+        let q = ARM
+            .inverse_kinematics(&Vector3::new(0.93315, 0.0, 0.04453), ElbowBranch::Up)
+            .unwrap();
+        assert!((q[1].to_degrees() - 57.46).abs() < 0.01, "{q}");
+        assert!((q[2].to_degrees() + 124.18).abs() < 0.01, "{q}");
+    }
+
+    #[test]
+    fn inverse_kinematics_round_trips_on_both_branches() {
+        for &p in &[
+            Vector3::new(0.9, 0.3, 0.2),
+            Vector3::new(-0.4, 0.7, -0.5),
+            Vector3::new(0.1, -1.2, 0.9),
+        ] {
+            for branch in [ElbowBranch::Up, ElbowBranch::Down] {
+                let q = ARM.inverse_kinematics(&p, branch).unwrap();
+                assert!((ARM.tip_position(&q) - p).norm() < 1e-12);
+                assert_eq!(q[2] < 0.0, branch == ElbowBranch::Up);
+            }
+        }
+    }
+
+    #[test]
+    fn unreachable_and_singular_points_are_errors() {
+        let far = ARM.inverse_kinematics(&Vector3::new(2.5, 0.0, 0.12), ElbowBranch::Up);
+        assert!(matches!(far, Err(IkError::Unreachable { .. })));
+        let axis = ARM.inverse_kinematics(&Vector3::new(0.0, 0.0, 1.0), ElbowBranch::Up);
+        assert_eq!(axis, Err(IkError::Singular));
+        let nan = ARM.inverse_kinematics(&Vector3::new(f64::NAN, 0.0, 1.0), ElbowBranch::Up);
+        assert_eq!(nan, Err(IkError::NotFinite));
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let q = Vector3::new(0.3, 0.5, -1.0);
+        let j = ARM.jacobian(&q);
+        let eps = 1e-6;
+        for k in 0..3 {
+            let mut dq = Vector3::zeros();
+            dq[k] = eps;
+            let fd = (ARM.tip_position(&(q + dq)) - ARM.tip_position(&(q - dq))) / (2.0 * eps);
+            assert!((fd - j.column(k)).norm() < 1e-9);
+        }
+    }
+}
