@@ -19,14 +19,10 @@
 use crate::beam::{LinkInertia, dof_index};
 use crate::params::{ArmParams, ParamError};
 use crate::rigid::{ElbowBranch, IkError, RigidArm};
-use nalgebra::allocator::Allocator;
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
-use nalgebra::{
-    Cholesky, Const, DefaultAllocator, DimDiff, DimSub, Matrix3, SMatrix, SVector, SymmetricEigen,
-    U1, Vector3,
-};
+use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -587,11 +583,7 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
 
     /// Natural frequencies omega_i (rad/s, ascending) at configuration q:
     /// omega_i^2 are the eigenvalues of M_ff(q)^-1 K (paper eq. 10).
-    pub fn natural_frequencies(&self, q: &SVector<f64, D>) -> Option<SVector<f64, N>>
-    where
-        Const<N>: DimSub<U1>,
-        DefaultAllocator: Allocator<DimDiff<Const<N>, U1>>,
-    {
+    pub fn natural_frequencies(&self, q: &SVector<f64, D>) -> Option<SVector<f64, N>> {
         let m = self.mass_matrix(q);
         generalized_frequencies(
             m.fixed_view::<N, N>(3, 3).into_owned(),
@@ -600,31 +592,61 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     }
 }
 
-/// sqrt of the eigenvalues of M^-1 K for symmetric M > 0 and K >= 0,
-/// ascending. Solved as the symmetric problem L^-1 K L^-T with M = L L^T.
+/// sqrt of the eigenvalues of M^-1 K for symmetric M > 0 and K > 0,
+/// ascending; `None` if either is not positive definite.
+///
+/// Solved as the symmetric problem L^-1 M L^-T (K = L L^T), whose
+/// eigenvalues are 1/omega^2: the low modes are then the large eigenvalues
+/// and keep full relative accuracy even when omega_max/omega_1 is 1e4.
 pub fn generalized_frequencies<const N: usize>(
     m: SMatrix<f64, N, N>,
     k: SMatrix<f64, N, N>,
-) -> Option<SVector<f64, N>>
-where
-    Const<N>: DimSub<U1>,
-    DefaultAllocator: Allocator<DimDiff<Const<N>, U1>>,
-{
-    let sym = whitened(m, k)?;
-    let mut w = SymmetricEigen::<f64, Const<N>>::new(sym).eigenvalues;
-    w.as_mut_slice().sort_unstable_by(f64::total_cmp);
-    Some(w.map(|l| l.max(0.0).sqrt()))
+) -> Option<SVector<f64, N>> {
+    let inv_sq = symmetric_eigenvalues(&whitened(k, m)?);
+    // Ascending omega is descending 1/omega^2.
+    let w = SVector::<f64, N>::from_fn(|i, _| {
+        let mu = inv_sq[N - 1 - i];
+        if mu > 0.0 {
+            1.0 / mu.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    });
+    Some(w)
 }
 
-/// L^-1 K L^-T with M = L L^T: symmetric, with the eigenvalues of M^-1 K.
+/// L^-1 B L^-T with A = L L^T (Cholesky): symmetric, with the eigenvalues
+/// of A^-1 B.
 fn whitened<const N: usize>(
-    m: SMatrix<f64, N, N>,
-    k: SMatrix<f64, N, N>,
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, N>,
 ) -> Option<SMatrix<f64, N, N>> {
-    let l = Cholesky::new(m)?.unpack();
-    let x = l.solve_lower_triangular(&k)?;
+    let l = Cholesky::new(a)?.unpack();
+    let x = l.solve_lower_triangular(&b)?;
     let y = l.solve_lower_triangular(&x.transpose())?;
     Some((y + y.transpose()) * 0.5)
+}
+
+/// Largest flexible size whose eigenvalues [`generalized_frequencies`]
+/// computes (NE = 8).
+pub const MAX_FLEX: usize = 64;
+
+/// Eigenvalues (ascending) of a symmetric N x N matrix, N <= [`MAX_FLEX`].
+///
+/// nalgebra's eigen-solver needs type-level arithmetic on the size
+/// (`DimSub<U1>`), which a const-generic caller cannot name without
+/// pushing that bound onto every user. So the matrix is embedded in a fixed
+/// 64 x 64 one, padded with a diagonal value below all its eigenvalues,
+/// and the N largest eigenvalues are kept. Not for real-time use.
+fn symmetric_eigenvalues<const N: usize>(a: &SMatrix<f64, N, N>) -> SVector<f64, N> {
+    const { assert!(N <= MAX_FLEX) };
+    // Gershgorin: every eigenvalue of `a` is >= -N max|a_ij|.
+    let pad = -(1.0 + 2.0 * N as f64 * a.amax());
+    let mut big = SMatrix::<f64, MAX_FLEX, MAX_FLEX>::from_diagonal_element(pad);
+    big.fixed_view_mut::<N, N>(0, 0).copy_from(a);
+    let mut w = SymmetricEigen::new(big).eigenvalues;
+    w.as_mut_slice().sort_unstable_by(f64::total_cmp);
+    SVector::from_fn(|i, _| w[MAX_FLEX - N + i])
 }
 
 /// Natural frequencies (rad/s, ascending) of one clamped-free uniform beam
@@ -634,17 +656,12 @@ pub fn cantilever_frequencies<const NE: usize, const NS: usize>(
     ei: f64,
     length: f64,
     tip_mass: f64,
-) -> Option<SVector<f64, NS>>
-where
-    Const<NS>: DimSub<U1>,
-    DefaultAllocator: Allocator<DimDiff<Const<NS>, U1>>,
-{
+) -> Option<SVector<f64, NS>> {
     let (m, k) = cantilever_matrices::<NE, NS>(rho_a, ei, length, tip_mass);
     generalized_frequencies(m, k)
 }
 
 /// Mass and stiffness matrices of one clamped-free beam in one plane.
-/// (Kept apart from its caller, whose allocator bounds confuse inference.)
 fn cantilever_matrices<const NE: usize, const NS: usize>(
     rho_a: f64,
     ei: f64,

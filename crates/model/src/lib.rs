@@ -8,8 +8,8 @@ mod params;
 pub mod rigid;
 
 pub use arm::{
-    ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, cantilever_frequencies,
-    generalized_frequencies,
+    ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, MAX_FLEX,
+    cantilever_frequencies, generalized_frequencies,
 };
 pub use params::{ArmParams, ParamError};
 pub use rigid::{ElbowBranch, IkError, RigidArm};
