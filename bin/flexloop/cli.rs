@@ -1,0 +1,72 @@
+//! Command-line syntax (clap derive). Parsing only: checks that need the
+//! model (vector lengths for a given NE) happen in the commands.
+
+use clap::{Args, Parser, Subcommand};
+
+/// Real-time control of the Theodore-Ghosal flexible elbow arm.
+#[derive(Debug, Parser)]
+#[command(name = "flexloop", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Evaluate the arm model at one state: M, h, c, K, tip, Jacobian,
+    /// natural frequencies.
+    Model(ModelArgs),
+    /// Natural frequencies at one configuration for several mesh sizes,
+    /// side by side, to show their convergence.
+    Modes(ModesArgs),
+}
+
+/// `flexloop model`.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Joint angles q1,q2,q3 in radians.
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, required = true)]
+    pub q: Vec<f64>,
+    /// Flexible coordinates (8 NE values, order of docs/model.md); zero if
+    /// omitted.
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    pub qf: Option<Vec<f64>>,
+    /// Generalized velocities (3 + 8 NE values); zero if omitted.
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    pub qd: Option<Vec<f64>>,
+    /// Elements per flexible link.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    pub elements: usize,
+    /// Print one JSON object (SI units; the interface of docs/model.md).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `flexloop modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Joint angles q1,q2,q3 in radians (default: the start of the paper's
+    /// helix, elbow up).
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    pub q: Option<Vec<f64>>,
+    /// Mesh sizes to compare (each one of 1, 2, 4, 8).
+    #[arg(long, value_delimiter = ',', num_args = 1.., default_value = "1,2,4,8", value_parser = parse_elements)]
+    pub elements: Vec<usize>,
+    /// How many of the lowest modes to list.
+    #[arg(long, default_value_t = 8)]
+    pub count: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_elements(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n @ (1 | 2 | 4 | 8)) => Ok(n),
+        _ => Err(format!(
+            "`{s}` is not a supported element count (1, 2, 4 or 8)"
+        )),
+    }
+}

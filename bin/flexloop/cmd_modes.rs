@@ -1,0 +1,94 @@
+//! `flexloop modes`: natural frequencies per mesh size, side by side.
+
+use crate::cli::ModesArgs;
+use crate::sizes::with_elements;
+use anyhow::{Context, Result, bail};
+use core::f64::consts::PI;
+use flexloop_model::{ArmParams, ElbowBranch, FlexArm, RigidArm};
+use nalgebra::{SVector, Vector3};
+use serde_json::json;
+
+/// The start of the paper's helix, (0.93315, 0, 0.04453) m, elbow up.
+fn helix_start() -> Result<Vector3<f64>> {
+    let p = ArmParams::table1();
+    let rigid = RigidArm {
+        a1: p.lengths[0],
+        a2: p.lengths[1],
+        a3: p.lengths[2],
+    };
+    Ok(rigid.inverse_kinematics(&Vector3::new(0.93315, 0.0, 0.04453), ElbowBranch::Up)?)
+}
+
+fn frequencies<const NE: usize, const D: usize, const N: usize>(
+    qr: &Vector3<f64>,
+) -> Result<Vec<f64>> {
+    let arm = FlexArm::<NE, D, N>::new(ArmParams::table1())?;
+    let mut q = SVector::<f64, D>::zeros();
+    q.fixed_rows_mut::<3>(0).copy_from(qr);
+    let w = arm
+        .natural_frequencies(&q)
+        .context("M_ff is not positive definite")?;
+    Ok(w.iter().copied().collect())
+}
+
+pub fn run(args: &ModesArgs) -> Result<()> {
+    let qr = match &args.q {
+        None => helix_start()?,
+        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+            Vector3::new(v[0], v[1], v[2])
+        }
+        Some(v) => bail!(
+            "--q needs 3 finite joint angles in radians, got {}",
+            v.len()
+        ),
+    };
+    if args.count == 0 {
+        bail!("--count must be at least 1");
+    }
+    let mut columns = Vec::new();
+    for &ne in &args.elements {
+        columns.push((ne, with_elements!(ne, frequencies(&qr))?));
+    }
+    if args.json {
+        let out = json!({
+            "q": qr.as_slice(),
+            "frequencies_rad_s": columns
+                .iter()
+                .map(|(ne, w)| json!({"elements_per_link": ne, "values": w}))
+                .collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "Natural frequencies of the arm with joints held, q_r = [{:.4}, {:.4}, {:.4}] rad",
+        qr[0], qr[1], qr[2]
+    );
+    println!(
+        "(eigenvalues of M_ff^-1 K, paper eq. 10; FE values fall towards the exact ones as NE grows)"
+    );
+    let mut header = format!("{:>5}", "mode");
+    for (ne, _) in &columns {
+        header += &format!(" | {:>10} {:>9}", format!("NE={ne} rad/s"), "Hz");
+    }
+    println!("{header}");
+    println!("{}", "-".repeat(header.len()));
+    for i in 0..args.count {
+        let mut line = format!("{:>5}", i + 1);
+        let mut any = false;
+        for (_, w) in &columns {
+            match w.get(i) {
+                Some(w) => {
+                    any = true;
+                    line += &format!(" | {:>12.3} {:>9.3}", w, w / (2.0 * PI));
+                }
+                None => line += &format!(" | {:>12} {:>9}", "-", "-"),
+            }
+        }
+        if !any {
+            break;
+        }
+        println!("{line}");
+    }
+    Ok(())
+}

@@ -1,0 +1,26 @@
+//! `flexloop`: the command-line front end (model tools now; the launcher,
+//! simulations and benchmarks as they land).
+
+mod cli;
+mod cmd_model;
+mod cmd_modes;
+mod sizes;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = cli::Cli::parse();
+    let result = match cli.command {
+        cli::Command::Model(args) => cmd_model::run(&args),
+        cli::Command::Modes(args) => cmd_modes::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, the whole chain of causes.
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
