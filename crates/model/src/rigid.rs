@@ -110,6 +110,23 @@ impl RigidArm {
         )
     }
 
+    /// The tip acceleration's velocity-product part, J'(q, q') q' (the tip
+    /// acceleration when q'' = 0), in closed form.
+    pub fn tip_bias_acceleration(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector3<f64> {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s23, c23) = (q[1] + q[2]).sin_cos();
+        let (w1, w2, w23) = (qd[0], qd[1], qd[1] + qd[2]);
+        let rho = self.a2 * c2 + self.a3 * c23;
+        let rho_d = -self.a2 * s2 * w2 - self.a3 * s23 * w23;
+        let rho_dd = -self.a2 * c2 * w2 * w2 - self.a3 * c23 * w23 * w23;
+        Vector3::new(
+            -c1 * rho * w1 * w1 - 2.0 * s1 * w1 * rho_d + c1 * rho_dd,
+            -s1 * rho * w1 * w1 + 2.0 * c1 * w1 * rho_d + s1 * rho_dd,
+            -self.a2 * s2 * w2 * w2 - self.a3 * s23 * w23 * w23,
+        )
+    }
+
     /// Joint angles that put the rigid tip at `p`, on the given elbow
     /// branch, with q1 = atan2(y, x) (the shoulder faces the point).
     pub fn inverse_kinematics(
@@ -190,6 +207,16 @@ mod tests {
         assert_eq!(axis, Err(IkError::Singular));
         let nan = ARM.inverse_kinematics(&Vector3::new(f64::NAN, 0.0, 1.0), ElbowBranch::Up);
         assert_eq!(nan, Err(IkError::NotFinite));
+    }
+
+    #[test]
+    fn bias_acceleration_is_the_second_derivative_along_a_straight_joint_path() {
+        // Along q(t) = q0 + qd t (q'' = 0) the tip accelerates by J' q'.
+        let (q0, qd) = (Vector3::new(0.3, 0.5, -1.0), Vector3::new(0.7, -1.1, 1.9));
+        let h = 1e-4;
+        let p = |t: f64| ARM.tip_position(&(q0 + qd * t));
+        let fd = (p(h) - p(0.0) * 2.0 + p(-h)) / (h * h);
+        assert!((fd - ARM.tip_bias_acceleration(&q0, &qd)).norm() < 1e-6);
     }
 
     #[test]

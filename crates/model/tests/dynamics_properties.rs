@@ -151,6 +151,28 @@ per_size!(
     coriolis_is_lagrangian
 );
 
+/// The tip velocity is the time derivative of the tip position.
+fn tip_velocity_is_derivative_of_tip_position<const NE: usize, const D: usize, const N: usize>(
+    p: ArmParams,
+    seed: u64,
+) {
+    let arm = FlexArm::<NE, D, N>::new(p).unwrap();
+    let mut rng = Rng::new(seed);
+    for _ in 0..10 {
+        let (q, qd) = random_state::<D>(&mut rng, 0.2, 1.0);
+        let eps = 1e-6;
+        let fd =
+            (arm.tip_position(&(q + qd * eps)) - arm.tip_position(&(q - qd * eps))) / (2.0 * eps);
+        let v = arm.tip_velocity(&q, &qd);
+        assert!((fd - v).norm() < 1e-7 * v.norm().max(1.0), "{fd} vs {v}");
+    }
+}
+
+per_size!(
+    tip_velocity_matches_tip_position,
+    tip_velocity_is_derivative_of_tip_position
+);
+
 #[test]
 fn damping_adds_beta_k_qdot() {
     let mut p = ArmParams::table1();
