@@ -460,15 +460,26 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         qd: &SVector<f64, D>,
         tau: &Vector3<f64>,
     ) -> Option<SVector<f64, D>> {
-        let dy = self.dynamics(q, qd);
-        let mut rhs = -(dy.coriolis + dy.gravity);
+        self.accelerations_into(q, qd, tau, &mut Dynamics::zeros())
+    }
+
+    /// [`Self::accelerations`] with a caller-owned buffer for M, h, c: no
+    /// allocation, constant work (the plant's inner loop).
+    pub fn accelerations_into(
+        &self,
+        q: &SVector<f64, D>,
+        qd: &SVector<f64, D>,
+        tau: &Vector3<f64>,
+        scratch: &mut Dynamics<D>,
+    ) -> Option<SVector<f64, D>> {
+        self.dynamics_into(q, qd, scratch);
+        let mut load = scratch.coriolis + scratch.gravity;
+        self.add_elastic_forces(q, qd, &mut load);
+        let mut rhs = -load;
         for i in 0..3 {
             rhs[i] += tau[i];
         }
-        let mut elastic = SVector::<f64, D>::zeros();
-        self.add_elastic_forces(q, qd, &mut elastic);
-        rhs -= elastic;
-        Cholesky::new(dy.mass).map(|ch| ch.solve(&rhs))
+        Cholesky::new(scratch.mass).map(|ch| ch.solve(&rhs))
     }
 
     /// Kinetic, elastic and gravitational energy.
@@ -523,6 +534,17 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         let t3 = Self::TIP[1];
         let pt_dot = V3::new(0.0, qd[t3], qd[t3 + 2]);
         f.r3 * (u3 + om3.cross(&f.pt) + pt_dot)
+    }
+
+    /// What the plant's sensors report at (q, q'): the state itself and the
+    /// deformed end point's position and velocity.
+    pub fn measure(&self, q: &SVector<f64, D>, qd: &SVector<f64, D>) -> crate::Measurement<D> {
+        crate::Measurement {
+            q: q.data.0[0],
+            qd: qd.data.0[0],
+            tip: self.tip_position(q).into(),
+            tip_vel: self.tip_velocity(q, qd).into(),
+        }
     }
 
     /// Origin and rotation (columns x, y, z) of a flexible link's body frame.

@@ -5,6 +5,7 @@
 
 mod arm;
 pub mod beam;
+mod measurement;
 mod params;
 pub mod rigid;
 
@@ -12,5 +13,6 @@ pub use arm::{
     ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, MAX_FLEX,
     cantilever_frequencies, generalized_frequencies,
 };
+pub use measurement::Measurement;
 pub use params::{ArmParams, ParamError};
 pub use rigid::{ElbowBranch, IkError, RigidArm};

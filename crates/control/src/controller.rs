@@ -1,0 +1,381 @@
+//! The two-stage controller (paper eqs. 3-7, 12): model-based joint
+//! inversion while tracking, impedance control with end-point sensing
+//! after the switch.
+
+use crate::robust::{Compensator, RobustConfig};
+use crate::trajectory::{Helix, HelixConfig, Reference, TrajectoryError};
+use core::fmt;
+use flexloop_model::{
+    ArmParams, Dynamics, FlexArm, Measurement, ParamError, generalized_frequencies,
+};
+use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
+
+/// Gains: stage I joint gains (eq. 4) and stage II tip gains (eq. 5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// G_p, 1/s^2.
+    pub gp: [f64; 3],
+    /// G_v, 1/s.
+    pub gv: [f64; 3],
+    /// G-hat_p, N/m.
+    pub gp_tip: [f64; 3],
+    /// G-hat_v, N s/m.
+    pub gv_tip: [f64; 3],
+}
+
+impl Gains {
+    /// The paper's gains (section 5.1).
+    pub const fn paper() -> Self {
+        Self {
+            gp: [64.0; 3],
+            gv: [32.0; 3],
+            gp_tip: [100.0, 100.0, 400.0],
+            gv_tip: [40.0, 40.0, 80.0],
+        }
+    }
+}
+
+/// Everything the controller needs, validated by [`Controller::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// The controller's computed model of the arm (eq. 7): it may differ
+    /// from the plant's.
+    pub model: ArmParams,
+    /// Gains.
+    pub gains: Gains,
+    /// The desired trajectory.
+    pub trajectory: HelixConfig,
+    /// The robust compensator of eq. 12, or none (eq. 3/7).
+    pub robust: Option<RobustConfig>,
+    /// Time of the switch S: 0 -> I of eq. 6, s; `None`: the trajectory's
+    /// end. Infinity keeps stage I throughout.
+    pub switch_time: Option<f64>,
+    /// Control period T, s (sizes the compensator's sampled boundary layer).
+    pub period: f64,
+    /// Actuator limits |Gamma_i| <= limit_i, N m (infinity: none).
+    pub torque_limit: [f64; 3],
+}
+
+impl ControllerConfig {
+    /// The paper's controller for the given computed model (a plant model
+    /// scaled or not), with or without the compensator, at 1 kHz.
+    pub fn paper(model: ArmParams, robust: Option<RobustConfig>) -> Self {
+        Self {
+            model,
+            gains: Gains::paper(),
+            trajectory: HelixConfig::paper(),
+            robust,
+            switch_time: None,
+            period: 1e-3,
+            torque_limit: [f64::INFINITY; 3],
+        }
+    }
+}
+
+/// Why a controller configuration was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ConfigError {
+    /// The computed model's parameters.
+    Model(ParamError),
+    /// The trajectory.
+    Trajectory(TrajectoryError),
+    /// A gain is non-finite or not positive; names it.
+    Gain(&'static str),
+    /// The compensator's constants; names the one at fault.
+    Robust(&'static str),
+    /// The period, switch time or a torque limit is out of range; names it.
+    Timing(&'static str),
+    /// The computed model has no static equilibrium at the end point.
+    StaticDeflection,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Model(e) => write!(f, "controller model: {e}"),
+            Self::Trajectory(e) => write!(f, "{e}"),
+            Self::Gain(n) => write!(f, "gain `{n}` must be finite and positive"),
+            Self::Robust(n) => write!(f, "robust compensator: `{n}` is out of range"),
+            Self::Timing(n) => write!(f, "`{n}` is out of range"),
+            Self::StaticDeflection => {
+                write!(
+                    f,
+                    "the computed model's static deflection at the end point does not converge"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+impl From<ParamError> for ConfigError {
+    fn from(e: ParamError) -> Self {
+        Self::Model(e)
+    }
+}
+
+impl From<TrajectoryError> for ConfigError {
+    fn from(e: TrajectoryError) -> Self {
+        Self::Trajectory(e)
+    }
+}
+
+/// Which law produced a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Stage {
+    /// Stage I: model-based joint inversion (eq. 3, 7 or 12).
+    Tracking = 1,
+    /// Stage II: impedance control with end-point sensing (eq. 5).
+    Impedance = 2,
+}
+
+/// Bit flags on a command: what the step had to reject or clamp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepFlags(pub u32);
+
+impl StepFlags {
+    /// A measurement (or t) was NaN or infinite: the last good torque was held.
+    pub const NON_FINITE_INPUT: u32 = 1;
+    /// M_ff of the computed model was not positive definite at this state,
+    /// or the law produced a non-finite torque: the last good torque was held.
+    pub const MODEL_FAILED: u32 = 2;
+    /// A torque was clamped to its actuator limit.
+    pub const TORQUE_LIMITED: u32 = 4;
+    /// The reference could not be evaluated (cannot happen on a validated
+    /// path): the last good torque was held.
+    pub const REFERENCE_FAILED: u32 = 8;
+
+    /// True if no flag is set.
+    pub fn is_clear(&self) -> bool {
+        self.0 == 0
+    }
+
+    /// True if `flag` is set.
+    pub fn contains(&self, flag: u32) -> bool {
+        self.0 & flag != 0
+    }
+}
+
+/// What one step returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Joint torques Gamma, N m; always finite.
+    pub torque: [f64; 3],
+    /// The stage in force.
+    pub stage: Stage,
+    /// What was rejected or clamped.
+    pub flags: StepFlags,
+    /// The compensator's Phi (eq. 19) this step, rad/s^2 (0 without one).
+    pub phi: f64,
+    /// The compensator's Delta u, rad/s^2.
+    pub delta_u: [f64; 3],
+}
+
+/// The two-stage controller on a computed model with NE elements per link.
+#[derive(Debug, Clone)]
+pub struct Controller<const NE: usize, const D: usize, const N: usize> {
+    cfg: ControllerConfig,
+    model: FlexArm<NE, D, N>,
+    helix: Helix,
+    compensator: Option<Compensator>,
+    switch_time: f64,
+    /// J_r^T at the final desired joint configuration.
+    jt_final: Matrix3<f64>,
+    /// c_r(q_r^d, q_f^d) at the end point.
+    gravity_final: Vector3<f64>,
+    tip_final: Vector3<f64>,
+    last_torque: [f64; 3],
+    scratch: Dynamics<D>,
+}
+
+fn check_positive(name: &'static str, v: &[f64; 3]) -> Result<(), ConfigError> {
+    if v.iter().all(|g| g.is_finite() && *g > 0.0) {
+        Ok(())
+    } else {
+        Err(ConfigError::Gain(name))
+    }
+}
+
+impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
+    /// Validates `cfg` and precomputes everything constant: the trajectory
+    /// check, the Lyapunov solution, the final Jacobian and gravity torque.
+    pub fn new(cfg: ControllerConfig) -> Result<Self, ConfigError> {
+        let model = FlexArm::<NE, D, N>::new(cfg.model)?;
+        let g = &cfg.gains;
+        check_positive("gp", &g.gp)?;
+        check_positive("gv", &g.gv)?;
+        check_positive("gp_tip", &g.gp_tip)?;
+        check_positive("gv_tip", &g.gv_tip)?;
+        if !(cfg.period.is_finite() && cfg.period > 0.0) {
+            return Err(ConfigError::Timing("period"));
+        }
+        if cfg.torque_limit.iter().any(|l| !(*l > 0.0)) {
+            return Err(ConfigError::Timing("torque_limit"));
+        }
+        let helix = Helix::new(cfg.trajectory, *model.rigid())?;
+        let switch_time = cfg.switch_time.unwrap_or(cfg.trajectory.duration);
+        if switch_time.is_nan() || switch_time < 0.0 {
+            return Err(ConfigError::Timing("switch_time"));
+        }
+        let compensator = match cfg.robust {
+            None => None,
+            Some(r) => {
+                let k = model.stiffness_matrix();
+                let lambda_min_k = generalized_frequencies(SMatrix::<f64, N, N>::identity(), k)
+                    .map(|w| w[0] * w[0])
+                    .ok_or(ConfigError::Robust("lambda_min(K)"))?;
+                let c = Compensator::new(
+                    r,
+                    &g.gp,
+                    &g.gv,
+                    lambda_min_k,
+                    helix.peak_joint_acceleration(),
+                    cfg.period,
+                )
+                .map_err(ConfigError::Robust)?;
+                Some(c)
+            }
+        };
+        let end = *helix.end();
+        let qf_static = model
+            .static_deflection(&end.q)
+            .ok_or(ConfigError::StaticDeflection)?;
+        let mut q = SVector::<f64, D>::zeros();
+        q.fixed_rows_mut::<3>(0).copy_from(&end.q);
+        q.fixed_rows_mut::<N>(3).copy_from(&qf_static);
+        let gravity = model.gravity_vector(&q);
+        Ok(Self {
+            cfg,
+            jt_final: model.rigid_jacobian(&end.q).transpose(),
+            gravity_final: gravity.fixed_rows::<3>(0).into_owned(),
+            tip_final: end.tip,
+            model,
+            helix,
+            compensator,
+            switch_time,
+            last_torque: [0.0; 3],
+            scratch: Dynamics::zeros(),
+        })
+    }
+
+    /// The configuration it was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The validated trajectory.
+    pub fn trajectory(&self) -> &Helix {
+        &self.helix
+    }
+
+    /// The robust compensator, if configured.
+    pub fn compensator(&self) -> Option<&Compensator> {
+        self.compensator.as_ref()
+    }
+
+    /// The stage in force at time t.
+    pub fn stage(&self, t: f64) -> Stage {
+        if t >= self.switch_time {
+            Stage::Impedance
+        } else {
+            Stage::Tracking
+        }
+    }
+
+    /// Forgets the held torque (the only state between steps).
+    pub fn reset(&mut self) {
+        self.last_torque = [0.0; 3];
+    }
+
+    /// One control step at time t (s since the trajectory's start). No
+    /// allocation, constant work, never panics: a non-finite input or a
+    /// failed model evaluation holds the last good torque and sets a flag.
+    pub fn step(&mut self, t: f64, m: &Measurement<D>) -> Command {
+        let stage = self.stage(t);
+        let mut cmd = Command {
+            torque: self.last_torque,
+            stage,
+            flags: StepFlags::default(),
+            phi: 0.0,
+            delta_u: [0.0; 3],
+        };
+        if !t.is_finite() || !m.is_finite() {
+            cmd.flags.0 |= StepFlags::NON_FINITE_INPUT;
+            return cmd;
+        }
+        let torque = match stage {
+            Stage::Impedance => Some(self.impedance(m)),
+            Stage::Tracking => match self.helix.at(t) {
+                None => {
+                    cmd.flags.0 |= StepFlags::REFERENCE_FAILED;
+                    return cmd;
+                }
+                Some(r) => self.inversion(m, &r, &mut cmd),
+            },
+        };
+        let Some(torque) = torque.filter(|g| g.iter().all(|v| v.is_finite())) else {
+            cmd.flags.0 |= StepFlags::MODEL_FAILED;
+            return cmd;
+        };
+        for i in 0..3 {
+            let lim = self.cfg.torque_limit[i];
+            cmd.torque[i] = torque[i].clamp(-lim, lim);
+            if cmd.torque[i] != torque[i] {
+                cmd.flags.0 |= StepFlags::TORQUE_LIMITED;
+            }
+        }
+        self.last_torque = cmd.torque;
+        cmd
+    }
+
+    /// Stage I: Gamma = M~ u + eta~ on the computed model (eq. 7), with
+    /// u = q'' ^d - Gp e - Gv e' (+ Delta u, eq. 12).
+    fn inversion(
+        &mut self,
+        m: &Measurement<D>,
+        r: &Reference,
+        cmd: &mut Command,
+    ) -> Option<Vector3<f64>> {
+        let q = SVector::<f64, D>::from(m.q);
+        let qd = SVector::<f64, D>::from(m.qd);
+        self.model.dynamics_into(&q, &qd, &mut self.scratch);
+        let dy = &self.scratch;
+        // b = h + c + [0; K q_f + beta K q_f']
+        let mut b = dy.coriolis + dy.gravity;
+        self.model.add_elastic_forces(&q, &qd, &mut b);
+        let mff: SMatrix<f64, N, N> = dy.mass.fixed_view::<N, N>(3, 3).into_owned();
+        // The paper's M_rf (N x n): the lower-left block of M.
+        let mrf: SMatrix<f64, N, 3> = dy.mass.fixed_view::<N, 3>(3, 0).into_owned();
+        let chol = Cholesky::new(mff)?;
+        let x_m = chol.solve(&mrf);
+        let x_b = chol.solve(&b.fixed_rows::<N>(3).into_owned());
+        let m_tilde = dy.mass.fixed_view::<3, 3>(0, 0) - mrf.transpose() * x_m;
+        let eta = b.fixed_rows::<3>(0) - mrf.transpose() * x_b;
+        let g = &self.cfg.gains;
+        let e = Vector3::new(m.q[0], m.q[1], m.q[2]) - r.q;
+        let ed = Vector3::new(m.qd[0], m.qd[1], m.qd[2]) - r.qd;
+        let mut u = r.qdd;
+        for i in 0..3 {
+            u[i] -= g.gp[i] * e[i] + g.gv[i] * ed[i];
+        }
+        if let Some(c) = &self.compensator {
+            let (du, phi) = c.delta_u(&e, &ed);
+            u += du;
+            cmd.phi = phi;
+            cmd.delta_u = du.into();
+        }
+        Some(m_tilde * u + eta)
+    }
+
+    /// Stage II (eq. 5): J_r^T(q_r^d) (-G^_p dz - G^_v z') + c_r(q_r^d, q_f^d).
+    fn impedance(&self, m: &Measurement<D>) -> Vector3<f64> {
+        let g = &self.cfg.gains;
+        let mut f = Vector3::zeros();
+        for i in 0..3 {
+            f[i] = -g.gp_tip[i] * (m.tip[i] - self.tip_final[i]) - g.gv_tip[i] * m.tip_vel[i];
+        }
+        self.jt_final * f + self.gravity_final
+    }
+}

@@ -1,0 +1,15 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
+
+mod controller;
+pub mod lyapunov;
+pub mod robust;
+pub mod trajectory;
+
+pub use controller::{Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags};
+pub use flexloop_model::Measurement;
+pub use robust::{BoundaryLayer, Compensator, RobustConfig};
+pub use trajectory::{Helix, HelixConfig, Reference, TrajectoryError};

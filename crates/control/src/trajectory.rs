@@ -1,0 +1,331 @@
+//! The desired trajectory: a right-circular helix traversed on a cycloidal
+//! ("sine") profile, mapped to the joints through the rigid inverse
+//! kinematics with analytic first and second derivatives.
+
+use core::f64::consts::PI;
+use core::fmt;
+use flexloop_model::{ElbowBranch, RigidArm};
+// libm-backed float functions in no_std (shadowed by std's in unit tests).
+#[allow(unused_imports)]
+use nalgebra::ComplexField;
+use nalgebra::{Matrix3, Vector3};
+
+/// Where and how fast the helix is traversed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HelixConfig {
+    /// The point of the helix axis (parallel to z0) at the start height, m.
+    pub centre: [f64; 3],
+    /// Radius, m.
+    pub radius: f64,
+    /// Rise per full turn, m (may be negative: descending).
+    pub pitch: f64,
+    /// Turns about the axis (the paper's 3 pi radians is 1.5).
+    pub turns: f64,
+    /// Angle about the axis of the start point, rad (0: +x0 side).
+    pub start_angle: f64,
+    /// Time to traverse it, s.
+    pub duration: f64,
+    /// Elbow branch of the inverse kinematics.
+    pub branch: ElbowBranch,
+}
+
+impl HelixConfig {
+    /// The reconstructed placement of the paper's helix (design notes):
+    /// radius 0.25 m, pitch 0.025 m, 3 pi rad in 1 s, elbow up, axis through
+    /// (0.68315, 0, z), starting at (0.93315, 0, 0.04453) m.
+    pub const fn paper() -> Self {
+        Self {
+            centre: [0.68315, 0.0, 0.04453],
+            radius: 0.25,
+            pitch: 0.025,
+            turns: 1.5,
+            start_angle: 0.0,
+            duration: 1.0,
+            branch: ElbowBranch::Up,
+        }
+    }
+}
+
+impl Default for HelixConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// Why a trajectory was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrajectoryError {
+    /// A field is non-finite or out of its range; names the field.
+    Invalid(&'static str),
+    /// The path leaves the workspace at time `t` (s) at `point` (m).
+    Unreachable {
+        /// Time along the path, s.
+        t: f64,
+        /// The unreachable point.
+        point: [f64; 3],
+    },
+    /// The path comes within `margin` of a kinematic singularity at time `t`
+    /// (|det J| relative to its scale below the margin).
+    Singular {
+        /// Time along the path, s.
+        t: f64,
+    },
+}
+
+impl fmt::Display for TrajectoryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(n) => write!(f, "trajectory `{n}` is out of range or not finite"),
+            Self::Unreachable { t, point } => write!(
+                f,
+                "trajectory leaves the workspace at t = {t:.3} s, point ({:.4}, {:.4}, {:.4}) m",
+                point[0], point[1], point[2]
+            ),
+            Self::Singular { t } => {
+                write!(
+                    f,
+                    "trajectory passes too close to a kinematic singularity at t = {t:.3} s"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for TrajectoryError {}
+
+/// Desired joint and tip motion at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// q_r^d.
+    pub q: Vector3<f64>,
+    /// q_r^d'.
+    pub qd: Vector3<f64>,
+    /// q_r^d''.
+    pub qdd: Vector3<f64>,
+    /// Desired tip position z_n^d.
+    pub tip: Vector3<f64>,
+    /// Desired tip velocity.
+    pub tip_vel: Vector3<f64>,
+}
+
+/// A validated helix trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Helix {
+    cfg: HelixConfig,
+    arm: RigidArm,
+    peak_qd: [f64; 3],
+    peak_qdd: [f64; 3],
+    end: Reference,
+}
+
+/// Samples per second of trajectory used to validate it at construction.
+const CHECK_SAMPLES: usize = 4000;
+/// Smallest |det J| / (a2 a3 (a2 + a3)) accepted along the path.
+const SINGULAR_MARGIN: f64 = 1e-3;
+
+impl Helix {
+    /// Validates `cfg` for `arm`: every point reachable on the chosen
+    /// branch, no singularity along the way (checked on a fine grid).
+    pub fn new(cfg: HelixConfig, arm: RigidArm) -> Result<Self, TrajectoryError> {
+        let finite = [
+            ("centre", cfg.centre[0]),
+            ("centre", cfg.centre[1]),
+            ("centre", cfg.centre[2]),
+            ("radius", cfg.radius),
+            ("pitch", cfg.pitch),
+            ("turns", cfg.turns),
+            ("start_angle", cfg.start_angle),
+            ("duration", cfg.duration),
+        ];
+        for (name, v) in finite {
+            if !v.is_finite() {
+                return Err(TrajectoryError::Invalid(name));
+            }
+        }
+        if cfg.radius < 0.0 {
+            return Err(TrajectoryError::Invalid("radius"));
+        }
+        if cfg.duration <= 0.0 {
+            return Err(TrajectoryError::Invalid("duration"));
+        }
+        let mut helix = Self {
+            cfg,
+            arm,
+            peak_qd: [0.0; 3],
+            peak_qdd: [0.0; 3],
+            end: Reference {
+                q: Vector3::zeros(),
+                qd: Vector3::zeros(),
+                qdd: Vector3::zeros(),
+                tip: Vector3::zeros(),
+                tip_vel: Vector3::zeros(),
+            },
+        };
+        let scale = arm.a2 * arm.a3 * (arm.a2 + arm.a3);
+        let n = ((CHECK_SAMPLES as f64 * cfg.duration).ceil() as usize).max(100);
+        for i in 0..=n {
+            let t = cfg.duration * i as f64 / n as f64;
+            let (p, _, _) = helix.cartesian(t);
+            let q = arm.inverse_kinematics(&p, cfg.branch).map_err(|_| {
+                TrajectoryError::Unreachable {
+                    t,
+                    point: [p[0], p[1], p[2]],
+                }
+            })?;
+            if arm.jacobian(&q).determinant().abs() < SINGULAR_MARGIN * scale {
+                return Err(TrajectoryError::Singular { t });
+            }
+            let r = helix.at(t).ok_or(TrajectoryError::Singular { t })?;
+            for j in 0..3 {
+                helix.peak_qd[j] = helix.peak_qd[j].max(r.qd[j].abs());
+                helix.peak_qdd[j] = helix.peak_qdd[j].max(r.qdd[j].abs());
+            }
+        }
+        helix.end = helix
+            .at(cfg.duration)
+            .ok_or(TrajectoryError::Singular { t: cfg.duration })?;
+        Ok(helix)
+    }
+
+    /// The configuration it was built from.
+    pub fn config(&self) -> &HelixConfig {
+        &self.cfg
+    }
+
+    /// Largest |q_r^d'| per joint along the path (sampled), rad/s.
+    pub fn peak_joint_speed(&self) -> [f64; 3] {
+        self.peak_qd
+    }
+
+    /// Largest |q_r^d''| per joint along the path (sampled), rad/s^2.
+    pub fn peak_joint_acceleration(&self) -> [f64; 3] {
+        self.peak_qdd
+    }
+
+    /// The reference at the end of the path (where it stays after T).
+    pub fn end(&self) -> &Reference {
+        &self.end
+    }
+
+    /// Tip position, velocity and acceleration at time t (held after T,
+    /// and before 0).
+    fn cartesian(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let c = &self.cfg;
+        let sweep = 2.0 * PI * c.turns;
+        let u = (t / c.duration).clamp(0.0, 1.0);
+        let moving = t > 0.0 && t < c.duration;
+        // Cycloidal profile s(u) = u - sin(2 pi u) / (2 pi): zero rate and
+        // acceleration at both ends.
+        let (sn, cs) = (2.0 * PI * u).sin_cos();
+        let theta = sweep * (u - sn / (2.0 * PI));
+        let (theta_d, theta_dd) = if moving {
+            (
+                sweep * (1.0 - cs) / c.duration,
+                sweep * 2.0 * PI * sn / (c.duration * c.duration),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let (sp, cp) = (c.start_angle + theta).sin_cos();
+        let rise = c.pitch / (2.0 * PI);
+        let p = Vector3::new(
+            c.centre[0] + c.radius * cp,
+            c.centre[1] + c.radius * sp,
+            c.centre[2] + rise * theta,
+        );
+        let dp = Vector3::new(-c.radius * sp, c.radius * cp, rise);
+        let ddp = Vector3::new(-c.radius * cp, -c.radius * sp, 0.0);
+        (p, dp * theta_d, ddp * (theta_d * theta_d) + dp * theta_dd)
+    }
+
+    /// The reference at time t; `None` only if the inverse kinematics fails,
+    /// which construction has ruled out along the path.
+    pub fn at(&self, t: f64) -> Option<Reference> {
+        let (p, v, a) = self.cartesian(t);
+        let q = self.arm.inverse_kinematics(&p, self.cfg.branch).ok()?;
+        let jinv: Matrix3<f64> = self.arm.jacobian(&q).try_inverse()?;
+        let qd = jinv * v;
+        let qdd = jinv * (a - self.arm.tip_bias_acceleration(&q, &qd));
+        Some(Reference {
+            q,
+            qd,
+            qdd,
+            tip: p,
+            tip_vel: v,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ARM: RigidArm = RigidArm {
+        a1: 0.12,
+        a2: 1.0,
+        a3: 1.0,
+    };
+
+    #[test]
+    fn paper_helix_reproduces_the_papers_joint_speed_bounds() {
+        let h = Helix::new(HelixConfig::paper(), ARM).unwrap();
+        let v = h.peak_joint_speed().map(f64::to_degrees);
+        // Design notes: 580.39, 102.88, 282.87 deg/s (the paper: 580.23,
+        // 102.89, 281.92).
+        for (got, want) in v.iter().zip([580.39, 102.88, 282.87]) {
+            assert!((got - want).abs() < 5e-4 * want, "{v:?}");
+        }
+        let r0 = h.at(0.0).unwrap();
+        assert!((r0.q[1].to_degrees() - 57.46).abs() < 0.01);
+        assert!((r0.q[2].to_degrees() + 124.18).abs() < 0.01);
+        assert_eq!(r0.qd, Vector3::zeros());
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences_of_the_reference() {
+        let h = Helix::new(HelixConfig::paper(), ARM).unwrap();
+        let dt = 1e-6;
+        for t in [0.1, 0.37, 0.5, 0.81] {
+            let (a, b, c) = (
+                h.at(t - dt).unwrap(),
+                h.at(t).unwrap(),
+                h.at(t + dt).unwrap(),
+            );
+            let qd_fd = (c.q - a.q) / (2.0 * dt);
+            let qdd_fd = (c.qd - a.qd) / (2.0 * dt);
+            assert!((qd_fd - b.qd).norm() < 1e-6 * b.qd.norm().max(1.0));
+            assert!((qdd_fd - b.qdd).norm() < 1e-5 * b.qdd.norm().max(1.0));
+            assert!((ARM.tip_position(&b.q) - b.tip).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn reference_holds_the_end_point_after_the_path() {
+        let h = Helix::new(HelixConfig::paper(), ARM).unwrap();
+        let (e, later) = (h.at(1.0).unwrap(), h.at(2.5).unwrap());
+        assert_eq!(e.q, later.q);
+        assert_eq!(later.qd, Vector3::zeros());
+        assert_eq!(later.qdd, Vector3::zeros());
+        assert!((e.tip[2] - (0.04453 + 0.025 * 1.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unreachable_and_singular_paths_are_refused() {
+        let mut far = HelixConfig::paper();
+        far.centre[0] = 1.9;
+        assert!(matches!(
+            Helix::new(far, ARM),
+            Err(TrajectoryError::Unreachable { .. })
+        ));
+        let mut axis = HelixConfig::paper();
+        axis.centre = [0.0, 0.0, 0.5];
+        axis.radius = 0.0;
+        assert!(Helix::new(axis, ARM).is_err());
+        let mut bad = HelixConfig::paper();
+        bad.duration = 0.0;
+        assert_eq!(
+            Helix::new(bad, ARM),
+            Err(TrajectoryError::Invalid("duration"))
+        );
+    }
+}

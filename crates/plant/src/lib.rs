@@ -1,0 +1,213 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
+
+use core::fmt;
+use flexloop_model::{ArmParams, Dynamics, FlexArm, Measurement, ParamError};
+// libm-backed float functions in no_std (shadowed by std's in unit tests).
+#[allow(unused_imports)]
+use nalgebra::ComplexField;
+use nalgebra::{SVector, Vector3};
+
+/// Largest h * omega_max of a substep. RK4 is stable up to 2.83; at 1.5 it
+/// still damps the stiffest (element) modes by ~6 % per substep but keeps
+/// the resolved modes accurate (docs/control.md gives the measured error).
+pub const STEP_OMEGA: f64 = 1.5;
+
+/// How the plant integrates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantConfig {
+    /// Control period: one call of [`Plant::step`] advances this much, s.
+    pub period: f64,
+    /// RK4 substeps per period; `None` picks the fewest with
+    /// h omega_max <= [`STEP_OMEGA`].
+    pub substeps: Option<usize>,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            period: 1e-3,
+            substeps: None,
+        }
+    }
+}
+
+/// Why the plant refused a configuration or a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantError {
+    /// The arm's parameters.
+    Param(ParamError),
+    /// The period is not finite and positive, or substeps is 0.
+    Timing(&'static str),
+    /// A torque was NaN or infinite: the plant did not advance.
+    NonFiniteTorque,
+    /// The state became non-finite or M lost definiteness: the integration
+    /// diverged (the plant did not advance).
+    Diverged,
+    /// The arm has no static equilibrium there (start at rest failed).
+    NoEquilibrium,
+}
+
+impl fmt::Display for PlantError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Param(e) => write!(f, "plant model: {e}"),
+            Self::Timing(n) => write!(f, "plant `{n}` is out of range"),
+            Self::NonFiniteTorque => {
+                write!(f, "a torque was not finite; the plant did not advance")
+            }
+            Self::Diverged => write!(f, "the plant integration diverged"),
+            Self::NoEquilibrium => write!(f, "no static equilibrium at the start configuration"),
+        }
+    }
+}
+
+impl core::error::Error for PlantError {}
+
+/// The emulated arm: its state, and one fixed-step RK4 integration per
+/// control period with the torque held (zero-order hold).
+#[derive(Debug, Clone)]
+pub struct Plant<const NE: usize, const D: usize, const N: usize> {
+    arm: FlexArm<NE, D, N>,
+    q: SVector<f64, D>,
+    qd: SVector<f64, D>,
+    t: f64,
+    period: f64,
+    substeps: usize,
+    omega_max: f64,
+    scratch: Dynamics<D>,
+}
+
+impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
+    /// A plant at q = 0 at rest. The stiffest frequency is estimated over a
+    /// grid of configurations (10 % margin) to size the substeps.
+    pub fn new(params: ArmParams, cfg: PlantConfig) -> Result<Self, PlantError> {
+        let arm = FlexArm::<NE, D, N>::new(params).map_err(PlantError::Param)?;
+        if !(cfg.period.is_finite() && cfg.period > 0.0) {
+            return Err(PlantError::Timing("period"));
+        }
+        let mut omega_max: f64 = 0.0;
+        for q2 in [-1.5, 0.0, 1.0] {
+            for q3 in [-2.5, -1.0, 0.0, 1.5] {
+                let mut q = SVector::<f64, D>::zeros();
+                q[1] = q2;
+                q[2] = q3;
+                let w = arm.natural_frequencies(&q).ok_or(PlantError::Diverged)?;
+                omega_max = omega_max.max(w[N - 1]);
+            }
+        }
+        omega_max *= 1.1;
+        let substeps = match cfg.substeps {
+            Some(0) => return Err(PlantError::Timing("substeps")),
+            Some(n) => n,
+            None => ((cfg.period * omega_max / STEP_OMEGA).ceil() as usize).max(1),
+        };
+        Ok(Self {
+            arm,
+            q: SVector::zeros(),
+            qd: SVector::zeros(),
+            t: 0.0,
+            period: cfg.period,
+            substeps,
+            omega_max,
+            scratch: Dynamics::zeros(),
+        })
+    }
+
+    /// Puts the arm at rest at joint angles `qr`, with its links at their
+    /// static deflection under gravity.
+    pub fn rest_at(&mut self, qr: &Vector3<f64>) -> Result<(), PlantError> {
+        let qf = self
+            .arm
+            .static_deflection(qr)
+            .ok_or(PlantError::NoEquilibrium)?;
+        self.q.fixed_rows_mut::<3>(0).copy_from(qr);
+        self.q.fixed_rows_mut::<N>(3).copy_from(&qf);
+        self.qd = SVector::zeros();
+        Ok(())
+    }
+
+    /// Sets the state directly.
+    pub fn set_state(&mut self, q: &SVector<f64, D>, qd: &SVector<f64, D>) {
+        self.q = *q;
+        self.qd = *qd;
+    }
+
+    /// The arm model.
+    pub fn arm(&self) -> &FlexArm<NE, D, N> {
+        &self.arm
+    }
+
+    /// Generalized coordinates.
+    pub fn q(&self) -> &SVector<f64, D> {
+        &self.q
+    }
+
+    /// Their rates.
+    pub fn qd(&self) -> &SVector<f64, D> {
+        &self.qd
+    }
+
+    /// Simulated time, s (periods stepped times the period).
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// RK4 substeps per period.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// The stiffest frequency the substeps were sized for, rad/s.
+    pub fn omega_max(&self) -> f64 {
+        self.omega_max
+    }
+
+    /// What the sensors report now.
+    pub fn measurement(&self) -> Measurement<D> {
+        self.arm.measure(&self.q, &self.qd)
+    }
+
+    /// Advances one period with `torque` held. No allocation, constant
+    /// work. On error the state is left as it was.
+    pub fn step(&mut self, torque: &[f64; 3]) -> Result<(), PlantError> {
+        if torque.iter().any(|t| !t.is_finite()) {
+            return Err(PlantError::NonFiniteTorque);
+        }
+        let tau = Vector3::from(*torque);
+        let h = self.period / self.substeps as f64;
+        let (mut q, mut qd) = (self.q, self.qd);
+        for _ in 0..self.substeps {
+            let k1 = self.accel(&q, &qd, &tau)?;
+            let (q2, v2) = (q + qd * (h / 2.0), qd + k1 * (h / 2.0));
+            let k2 = self.accel(&q2, &v2, &tau)?;
+            let (q3, v3) = (q + v2 * (h / 2.0), qd + k2 * (h / 2.0));
+            let k3 = self.accel(&q3, &v3, &tau)?;
+            let (q4, v4) = (q + v3 * h, qd + k3 * h);
+            let k4 = self.accel(&q4, &v4, &tau)?;
+            q += (qd + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
+            qd += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        if !(q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite())) {
+            return Err(PlantError::Diverged);
+        }
+        self.q = q;
+        self.qd = qd;
+        self.t += self.period;
+        Ok(())
+    }
+
+    fn accel(
+        &mut self,
+        q: &SVector<f64, D>,
+        qd: &SVector<f64, D>,
+        tau: &Vector3<f64>,
+    ) -> Result<SVector<f64, D>, PlantError> {
+        self.arm
+            .accelerations_into(q, qd, tau, &mut self.scratch)
+            .ok_or(PlantError::Diverged)
+    }
+}
