@@ -21,6 +21,26 @@ pub enum Command {
     /// Natural frequencies at one configuration for several mesh sizes,
     /// side by side, to show their convergence.
     Modes(ModesArgs),
+    /// Simulate one case offline (plant and controller in one process) and
+    /// write summary.json, trajectory.csv and plots.
+    Sim(SimArgs),
+}
+
+/// `flexloop sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// A built-in case: paper-case1, paper-case2 or paper-case3 (default).
+    #[arg(long, conflicts_with = "scenario")]
+    pub case: Option<String>,
+    /// A scenario TOML file instead of a built-in case.
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+    /// Output directory (default: results/<case>).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
 }
 
 /// `flexloop model`.

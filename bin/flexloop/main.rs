@@ -4,6 +4,7 @@
 mod cli;
 mod cmd_model;
 mod cmd_modes;
+mod cmd_sim;
 mod sizes;
 
 use clap::Parser;
@@ -14,6 +15,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         cli::Command::Model(args) => cmd_model::run(&args),
         cli::Command::Modes(args) => cmd_modes::run(&args),
+        cli::Command::Sim(args) => cmd_sim::run_sim(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -115,15 +115,15 @@ impl RobustConfig {
         if self.q_weight <= 0.0 {
             return Err("q_weight");
         }
-        if let Some(a) = self.accel_bounds {
-            if a.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return Err("accel_bounds");
-            }
+        if let Some(a) = self.accel_bounds
+            && a.iter().any(|v| !v.is_finite() || *v < 0.0)
+        {
+            return Err("accel_bounds");
         }
-        if let BoundaryLayer::Sampled { kappa } = self.layer {
-            if !(kappa > 0.0 && kappa <= 1.0) {
-                return Err("kappa");
-            }
+        if let BoundaryLayer::Sampled { kappa } = self.layer
+            && !(kappa > 0.0 && kappa <= 1.0)
+        {
+            return Err("kappa");
         }
         Ok(())
     }

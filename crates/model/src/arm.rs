@@ -603,6 +603,21 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         None
     }
 
+    /// Natural frequencies (rad/s, ascending) of the arm with its joints
+    /// free (no joint torque or stiffness): the flexible motion with the
+    /// joint coordinates condensed out, (M_ff - M_fr M_rr^-1 M_rf) q_f'' +
+    /// K q_f = 0. Hub 3 can then turn against link 2's tip, so the stiffest
+    /// of these lies above the joints-held ones: it is what bounds an
+    /// explicit integrator's step when the joints are torque-driven.
+    pub fn free_joint_frequencies(&self, q: &SVector<f64, D>) -> Option<SVector<f64, N>> {
+        let m = self.mass_matrix(q);
+        let mrr: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+        let mfr: SMatrix<f64, N, 3> = m.fixed_view::<N, 3>(3, 0).into_owned();
+        let x = Cholesky::new(mrr)?.solve(&mfr.transpose());
+        let free = m.fixed_view::<N, N>(3, 3) - mfr * x;
+        generalized_frequencies(free, self.stiffness_matrix())
+    }
+
     /// Natural frequencies omega_i (rad/s, ascending) at configuration q:
     /// omega_i^2 are the eigenvalues of M_ff(q)^-1 K (paper eq. 10).
     pub fn natural_frequencies(&self, q: &SVector<f64, D>) -> Option<SVector<f64, N>> {
@@ -647,6 +662,48 @@ fn whitened<const N: usize>(
     let x = l.solve_lower_triangular(&b)?;
     let y = l.solve_lower_triangular(&x.transpose())?;
     Some((y + y.transpose()) * 0.5)
+}
+
+/// Natural frequencies (ascending, rad/s) and mode shapes of M^-1 K, the
+/// shapes as columns, normalised to phi^T M phi = 1; `None` if M or K is
+/// not positive definite. Not for real-time use.
+pub fn generalized_modes<const N: usize>(
+    m: SMatrix<f64, N, N>,
+    k: SMatrix<f64, N, N>,
+) -> Option<(SVector<f64, N>, SMatrix<f64, N, N>)> {
+    const { assert!(N <= MAX_FLEX) };
+    let l = Cholesky::new(k)?.unpack();
+    let b = whitened(k, m)?;
+    let pad = -(1.0 + 2.0 * N as f64 * b.amax());
+    let mut big = SMatrix::<f64, MAX_FLEX, MAX_FLEX>::from_diagonal_element(pad);
+    big.fixed_view_mut::<N, N>(0, 0).copy_from(&b);
+    let eig = SymmetricEigen::new(big);
+    // Eigenvalues of the whitened problem are 1/omega^2: sort descending.
+    let mut order = [0usize; MAX_FLEX];
+    for (i, o) in order.iter_mut().enumerate() {
+        *o = i;
+    }
+    order.sort_unstable_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+    let mut w = SVector::<f64, N>::zeros();
+    let mut shapes = SMatrix::<f64, N, N>::zeros();
+    let lt = l.transpose();
+    for c in 0..N {
+        let idx = order[c];
+        let mu = eig.eigenvalues[idx];
+        if mu <= 0.0 {
+            return None;
+        }
+        w[c] = 1.0 / mu.sqrt();
+        let y = SVector::<f64, N>::from_fn(|i, _| eig.eigenvectors[(i, idx)]);
+        // x = L^-T y solves the original problem; scale to unit modal mass.
+        let x = lt.solve_upper_triangular(&y)?;
+        let mass = x.dot(&(m * x));
+        if !(mass > 0.0) {
+            return None;
+        }
+        shapes.set_column(c, &(x / mass.sqrt()));
+    }
+    Some((w, shapes))
 }
 
 /// Largest flexible size whose eigenvalues [`generalized_frequencies`]

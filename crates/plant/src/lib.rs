@@ -1,7 +1,10 @@
 #![doc = include_str!("../README.md")]
 #![no_std]
 #![deny(missing_docs)]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 #![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 use core::fmt;
@@ -200,6 +203,52 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         Ok(())
     }
 
+    /// Advances one period with the torque re-evaluated by `law` at every
+    /// integrator stage: the closed loop as a continuous-time system (how
+    /// the paper simulated it), not a sampled one. `t0` is the time at the
+    /// period's start; `law` gets the stage's time and measurement.
+    pub fn step_continuous(
+        &mut self,
+        t0: f64,
+        law: &mut impl FnMut(f64, &Measurement<D>) -> [f64; 3],
+    ) -> Result<(), PlantError> {
+        let h = self.period / self.substeps as f64;
+        let (mut q, mut qd) = (self.q, self.qd);
+        for i in 0..self.substeps {
+            let t = t0 + i as f64 * h;
+            let k1 = self.closed(t, &q, &qd, law)?;
+            let (q2, v2) = (q + qd * (h / 2.0), qd + k1 * (h / 2.0));
+            let k2 = self.closed(t + h / 2.0, &q2, &v2, law)?;
+            let (q3, v3) = (q + v2 * (h / 2.0), qd + k2 * (h / 2.0));
+            let k3 = self.closed(t + h / 2.0, &q3, &v3, law)?;
+            let (q4, v4) = (q + v3 * h, qd + k3 * h);
+            let k4 = self.closed(t + h, &q4, &v4, law)?;
+            q += (qd + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
+            qd += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        if !(q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite())) {
+            return Err(PlantError::Diverged);
+        }
+        self.q = q;
+        self.qd = qd;
+        self.t += self.period;
+        Ok(())
+    }
+
+    fn closed(
+        &mut self,
+        t: f64,
+        q: &SVector<f64, D>,
+        qd: &SVector<f64, D>,
+        law: &mut impl FnMut(f64, &Measurement<D>) -> [f64; 3],
+    ) -> Result<SVector<f64, D>, PlantError> {
+        let torque = law(t, &self.arm.measure(q, qd));
+        if torque.iter().any(|v| !v.is_finite()) {
+            return Err(PlantError::NonFiniteTorque);
+        }
+        self.accel(q, qd, &Vector3::from(torque))
+    }
+
     fn accel(
         &mut self,
         q: &SVector<f64, D>,
@@ -209,5 +258,62 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         self.arm
             .accelerations_into(q, qd, tau, &mut self.scratch)
             .ok_or(PlantError::Diverged)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One period with the automatic substeps against a reference with 16x
+    /// as many, from a moving, deflected state under a held torque.
+    #[test]
+    fn period_matches_a_much_finer_reference() {
+        let cfg = PlantConfig::default();
+        let mut plant = Plant::<2, 19, 16>::new(ArmParams::table1(), cfg).unwrap();
+        let mut fine = Plant::<2, 19, 16>::new(
+            ArmParams::table1(),
+            PlantConfig {
+                substeps: Some(plant.substeps() * 16),
+                ..cfg
+            },
+        )
+        .unwrap();
+        // At rest under gravity, then the joints set moving: the links start
+        // from their static deflection, as in every run.
+        plant.rest_at(&Vector3::new(0.0, 1.0, -2.1)).unwrap();
+        let q = *plant.q();
+        let mut qd = SVector::<f64, 19>::zeros();
+        qd[0] = 2.0;
+        qd[1] = -1.0;
+        qd[2] = 3.0;
+        plant.set_state(&q, &qd);
+        fine.set_state(&q, &qd);
+        let tau = [1.0, 6.0, 2.0];
+        for _ in 0..20 {
+            plant.step(&tau).unwrap();
+            fine.step(&tau).unwrap();
+        }
+        let joint_err = (plant.q().fixed_rows::<3>(0) - fine.q().fixed_rows::<3>(0)).amax();
+        let tip_err =
+            (plant.arm().tip_position(plant.q()) - fine.arm().tip_position(fine.q())).norm();
+        // 20 ms of motion from rest with the joints moving at 1-3 rad/s:
+        // measured 1.1e-5 rad and 3.7 um with 10 substeps (docs/control.md).
+        assert!(joint_err < 5e-5, "joint error {joint_err:e} rad");
+        assert!(tip_err < 1e-5, "tip error {tip_err:e} m");
+    }
+
+    #[test]
+    fn non_finite_torque_is_refused_and_the_state_kept() {
+        let mut plant =
+            Plant::<1, 11, 8>::new(ArmParams::table1(), PlantConfig::default()).unwrap();
+        plant.rest_at(&Vector3::new(0.0, 0.5, -1.0)).unwrap();
+        let before = *plant.q();
+        assert_eq!(
+            plant.step(&[0.0, f64::NAN, 0.0]),
+            Err(PlantError::NonFiniteTorque)
+        );
+        assert_eq!(*plant.q(), before);
+        assert_eq!(plant.time(), 0.0);
     }
 }

@@ -1,0 +1,121 @@
+//! `flexloop sim` and `flexloop table2`: offline runs of scenarios.
+
+use crate::cli::SimArgs;
+use anyhow::{Context, Result};
+use flexloop::results::{TrackingErrors, write_json, write_trajectory_csv};
+use flexloop::scenario::Scenario;
+use flexloop::sim::{SimOutput, simulate};
+use serde_json::json;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+/// The scenario named by --case or read from --scenario.
+pub fn load(case: Option<&str>, file: Option<&Path>) -> Result<Scenario> {
+    match (case, file) {
+        (_, Some(path)) => Scenario::from_file(path),
+        (Some(name), None) => Scenario::preset(name),
+        (None, None) => Scenario::preset("paper-case3"),
+    }
+}
+
+/// A progress line on stderr when it is a terminal.
+pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
+    let tty = std::io::stderr().is_terminal();
+    move |f: f64| {
+        if tty {
+            eprint!("\r{label}: {:3.0} %", f * 100.0);
+            if f >= 1.0 {
+                eprintln!();
+            }
+            let _ = std::io::stderr().flush();
+        }
+    }
+}
+
+/// Runs one scenario and writes summary.json, trajectory.csv and plots.
+pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimOutput, TrackingErrors)> {
+    let cfg = s.to_config()?;
+    let out = simulate(
+        &cfg,
+        &mut progress_printer(&format!("simulating {}", s.name)),
+    )?;
+    let errors = TrackingErrors::of(&out.samples);
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
+    let summary = json!({
+        "case": s.name,
+        "description": s.description,
+        "mode": "offline",
+        "elements_per_link": s.elements,
+        "rate_hz": s.rate_hz,
+        "duration_s": s.duration_s,
+        "cycles": out.samples.len(),
+        "plant_substeps": out.substeps,
+        "plant_omega_max_rad_s": out.omega_max,
+        "controller": {
+            "mass_scale": s.controller.mass_scale,
+            "stiffness_scale": s.controller.stiffness_scale,
+            "robust": s.robust.enabled,
+            "robust_layer": if s.robust.enabled { s.robust.layer.as_str() } else { "none" },
+            "phi_max_rad_s2": out.phi_max,
+            "boundary_layer_width": out.layer_width,
+            "delta_u_max_rad_s2": out.delta_u_max,
+            "step_flags": out.flags,
+        },
+        "errors": errors,
+        "scenario": s,
+    });
+    write_json(&dir.join("summary.json"), &summary)?;
+    if plots {
+        flexloop::plots::tracking_figures(
+            &out.samples,
+            &format!("{} ({})", s.name, s.description),
+            dir,
+        )?;
+    }
+    Ok((out, errors))
+}
+
+pub fn run_sim(args: &SimArgs) -> Result<()> {
+    let s = load(args.case.as_deref(), args.scenario.as_deref())?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(&s.name));
+    let (out, e) = run_and_write(&s, &dir, !args.no_plots)?;
+    println!(
+        "{}: {} ({} cycles at {} Hz, NE = {})",
+        s.name,
+        s.description,
+        out.samples.len(),
+        s.rate_hz,
+        s.elements
+    );
+    print_errors(&e);
+    if s.robust.enabled {
+        println!(
+            "robust compensator: Phi up to {:.3e} rad/s^2, boundary layer {:.3e}, |Delta u| up to {:.3e} rad/s^2",
+            out.phi_max, out.layer_width, out.delta_u_max
+        );
+    }
+    if out.flags != 0 {
+        println!("controller flags seen: {:#x}", out.flags);
+    }
+    println!("results in {}", dir.display());
+    Ok(())
+}
+
+fn print_errors(e: &TrackingErrors) {
+    println!(
+        "{:<26} {:>30} {:>30}",
+        "", "peak (1, 2, 3 / x, y, z)", "final"
+    );
+    let row = |name: &str, p: &flexloop::results::PeakFinal, prec: usize| {
+        let f = |v: &[f64; 3]| format!("{:>9.prec$} {:>9.prec$} {:>9.prec$}", v[0], v[1], v[2]);
+        println!("{name:<26} {:>30} {:>30}", f(&p.peak), f(&p.r#final));
+    };
+    row("joint pos. error (deg)", &e.joint_pos_deg, 3);
+    row("joint vel. error (deg/s)", &e.joint_vel_deg_s, 3);
+    row("tip pos. error (m)", &e.tip_pos_m, 4);
+    row("tip vel. error (m/s)", &e.tip_vel_m_s, 4);
+}

@@ -1,0 +1,9 @@
+//! The `flexloop` application library: scenarios, the offline simulation,
+//! records, result files and plots. The binaries in `bin/` parse arguments
+//! and print; everything they run lives here.
+
+pub mod plots;
+pub mod record;
+pub mod results;
+pub mod scenario;
+pub mod sim;

@@ -1,0 +1,111 @@
+//! What a run reports: the paper's Table 2 error measures, summary.json and
+//! trajectory.csv.
+
+use crate::record::Sample;
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+
+/// Peak and final absolute error per axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PeakFinal {
+    /// max |e| over the run.
+    pub peak: [f64; 3],
+    /// |e| at the run's last sample.
+    pub r#final: [f64; 3],
+}
+
+/// The error measures of the paper's Table 2.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrackingErrors {
+    /// Joint position errors e = q_r - q_r^d, deg.
+    pub joint_pos_deg: PeakFinal,
+    /// Joint velocity errors, deg/s.
+    pub joint_vel_deg_s: PeakFinal,
+    /// Tip position errors z_n - z_n^d per axis, m.
+    pub tip_pos_m: PeakFinal,
+    /// Tip velocity errors, m/s.
+    pub tip_vel_m_s: PeakFinal,
+}
+
+fn peak_final(samples: &[Sample], err: impl Fn(&Sample) -> [f64; 3]) -> PeakFinal {
+    let mut peak = [0.0f64; 3];
+    for s in samples {
+        let e = err(s);
+        for i in 0..3 {
+            peak[i] = peak[i].max(e[i].abs());
+        }
+    }
+    let last = samples.last().map(&err).unwrap_or([0.0; 3]);
+    PeakFinal {
+        peak,
+        r#final: last.map(f64::abs),
+    }
+}
+
+impl TrackingErrors {
+    /// Computes the measures over a run.
+    pub fn of(samples: &[Sample]) -> Self {
+        let deg = 180.0 / std::f64::consts::PI;
+        let diff = |a: [f64; 3], b: [f64; 3], k: f64| {
+            [(a[0] - b[0]) * k, (a[1] - b[1]) * k, (a[2] - b[2]) * k]
+        };
+        Self {
+            joint_pos_deg: peak_final(samples, |s| diff(s.q, s.q_des, deg)),
+            joint_vel_deg_s: peak_final(samples, |s| diff(s.qd, s.qd_des, deg)),
+            tip_pos_m: peak_final(samples, |s| diff(s.tip, s.tip_des, 1.0)),
+            tip_vel_m_s: peak_final(samples, |s| diff(s.tip_vel, s.tip_vel_des, 1.0)),
+        }
+    }
+}
+
+/// Writes trajectory.csv: one row per control period.
+pub fn write_trajectory_csv(path: &Path, samples: &[Sample]) -> Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    let n = samples.first().map_or(0, |s| s.n_flex);
+    let mut header: Vec<String> = vec!["t_s".into()];
+    fn three(p: &str) -> Vec<String> {
+        (1..=3).map(|i| format!("{p}{i}")).collect()
+    }
+    header.extend(three("q"));
+    header.extend(three("qd"));
+    header.extend((1..=n).map(|i| format!("qf{i}")));
+    header.extend((1..=n).map(|i| format!("qfd{i}")));
+    for p in ["tip_", "tip_vel_", "tip_des_", "tip_vel_des_"] {
+        header.extend(["x", "y", "z"].iter().map(|a| format!("{p}{a}")));
+    }
+    header.extend(three("q_des"));
+    header.extend(three("qd_des"));
+    header.extend(three("torque"));
+    header.push("stage".into());
+    writeln!(w, "{}", header.join(","))?;
+    for s in samples {
+        let mut row: Vec<String> = vec![format!("{}", s.t)];
+        let push =
+            |row: &mut Vec<String>, v: &[f64]| row.extend(v.iter().map(|x| format!("{x:e}")));
+        push(&mut row, &s.q);
+        push(&mut row, &s.qd);
+        push(&mut row, &s.qf[..n]);
+        push(&mut row, &s.qfd[..n]);
+        push(&mut row, &s.tip);
+        push(&mut row, &s.tip_vel);
+        push(&mut row, &s.tip_des);
+        push(&mut row, &s.tip_vel_des);
+        push(&mut row, &s.q_des);
+        push(&mut row, &s.qd_des);
+        push(&mut row, &s.torque);
+        row.push(s.stage.to_string());
+        writeln!(w, "{}", row.join(","))?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Writes any serialisable value as pretty JSON.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+}

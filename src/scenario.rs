@@ -1,0 +1,429 @@
+//! Scenarios: everything a run needs, read from TOML (serde) or taken from
+//! the built-in paper presets, and validated into the controller's and the
+//! plant's configurations before anything starts.
+
+use anyhow::{Context, Result, anyhow, bail};
+use flexloop_control::{BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig};
+use flexloop_model::{ArmParams, ElbowBranch};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The paper's three cases, built in (the same text as `scenarios/*.toml`).
+pub const PRESETS: [(&str, &str); 3] = [
+    ("paper-case1", include_str!("../scenarios/paper-case1.toml")),
+    ("paper-case2", include_str!("../scenarios/paper-case2.toml")),
+    ("paper-case3", include_str!("../scenarios/paper-case3.toml")),
+];
+
+/// A run's description as written in TOML. Every table and key is
+/// optional except where noted; unknown keys are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in file names and summaries.
+    pub name: String,
+    /// One line for humans.
+    #[serde(default)]
+    pub description: String,
+    /// Elements per flexible link: 1, 2, 4 or 8 (the plant and the
+    /// controller's model alike).
+    #[serde(default = "default_elements")]
+    pub elements: usize,
+    /// Control rate, Hz.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Length of the run, s (the trajectory, then stage II).
+    #[serde(default = "default_duration")]
+    pub duration_s: f64,
+    /// The controller's computed model and switch.
+    #[serde(default)]
+    pub controller: ControllerSection,
+    /// Gains (the paper's by default).
+    #[serde(default)]
+    pub gains: GainsSection,
+    /// The helix (the paper's reconstructed placement by default).
+    #[serde(default)]
+    pub trajectory: TrajectorySection,
+    /// The robust compensator.
+    #[serde(default)]
+    pub robust: RobustSection,
+    /// The plant emulator.
+    #[serde(default)]
+    pub plant: PlantSection,
+}
+
+fn default_elements() -> usize {
+    2
+}
+fn default_rate() -> f64 {
+    1000.0
+}
+fn default_duration() -> f64 {
+    3.0
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// Scale of every mass and inertia in the controller's model.
+    pub mass_scale: f64,
+    /// Scale of both EI in the controller's model.
+    pub stiffness_scale: f64,
+    /// Switch to stage II at this time, s (default: the trajectory's end).
+    pub switch_time_s: Option<f64>,
+    /// Actuator limits, N m (default: none).
+    pub torque_limit: Option<[f64; 3]>,
+    /// Invert only the computed model's modes below this frequency, rad/s
+    /// (an experiment; docs/control.md). Default: every mode, the paper's
+    /// law as written.
+    pub mode_cutoff_rad_s: Option<f64>,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            mass_scale: 1.0,
+            stiffness_scale: 1.0,
+            switch_time_s: None,
+            torque_limit: None,
+            mode_cutoff_rad_s: None,
+        }
+    }
+}
+
+/// `[gains]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GainsSection {
+    /// G_p, 1/s^2.
+    pub gp: [f64; 3],
+    /// G_v, 1/s.
+    pub gv: [f64; 3],
+    /// G-hat_p, N/m.
+    pub gp_tip: [f64; 3],
+    /// G-hat_v, N s/m.
+    pub gv_tip: [f64; 3],
+}
+
+impl Default for GainsSection {
+    fn default() -> Self {
+        let g = Gains::paper();
+        Self {
+            gp: g.gp,
+            gv: g.gv,
+            gp_tip: g.gp_tip,
+            gv_tip: g.gv_tip,
+        }
+    }
+}
+
+/// `[trajectory]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectorySection {
+    /// Axis point at the start height, m.
+    pub centre: [f64; 3],
+    /// Radius, m.
+    pub radius: f64,
+    /// Rise per turn, m.
+    pub pitch: f64,
+    /// Turns (1.5 = the paper's 3 pi rad).
+    pub turns: f64,
+    /// Start angle about the axis, rad.
+    pub start_angle: f64,
+    /// Traverse time, s.
+    pub duration_s: f64,
+    /// "up" (q3 < 0, the paper's) or "down".
+    pub branch: String,
+}
+
+impl Default for TrajectorySection {
+    fn default() -> Self {
+        let h = HelixConfig::paper();
+        Self {
+            centre: h.centre,
+            radius: h.radius,
+            pitch: h.pitch,
+            turns: h.turns,
+            start_angle: h.start_angle,
+            duration_s: h.duration,
+            branch: "up".into(),
+        }
+    }
+}
+
+/// `[robust]`: the compensator; the paper's constants unless overridden.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobustSection {
+    /// Whether the compensator is on.
+    pub enabled: bool,
+    /// alpha0 (must be < 1).
+    pub alpha0: f64,
+    /// alpha1 (not given in the paper).
+    pub alpha1: f64,
+    /// alpha2.
+    pub alpha2: f64,
+    /// lambda_l.
+    pub lambda_l: f64,
+    /// lambda_u.
+    pub lambda_u: f64,
+    /// v_i, deg/s as in the paper.
+    pub speed_bounds_deg_s: [f64; 3],
+    /// V_f,max, J (not given in the paper).
+    pub vf_max: f64,
+    /// epsilon.
+    pub epsilon: f64,
+    /// "sampled" (default) or "paper".
+    pub layer: String,
+    /// Velocity-error fraction corrected per sample in the sampled layer.
+    pub kappa: f64,
+}
+
+impl Default for RobustSection {
+    fn default() -> Self {
+        let r = RobustConfig::paper();
+        let kappa = match r.layer {
+            BoundaryLayer::Sampled { kappa } => kappa,
+            BoundaryLayer::Paper => 0.5,
+        };
+        Self {
+            enabled: false,
+            alpha0: r.alpha0,
+            alpha1: r.alpha1,
+            alpha2: r.alpha2,
+            lambda_l: r.lambda_l,
+            lambda_u: r.lambda_u,
+            speed_bounds_deg_s: r.speed_bounds.map(f64::to_degrees),
+            vf_max: r.vf_max,
+            epsilon: r.epsilon,
+            layer: "sampled".into(),
+            kappa,
+        }
+    }
+}
+
+/// `[plant]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSection {
+    /// RK4 substeps per period (default: sized from the stiffest mode).
+    pub substeps: Option<usize>,
+    /// Stiffness-proportional damping of the plant, s (the paper: 0).
+    pub damping_beta: f64,
+    /// "sampled" (default): torque computed once per period and held;
+    /// "continuous": the law evaluated at every integrator stage.
+    pub control: String,
+}
+
+impl Default for PlantSection {
+    fn default() -> Self {
+        Self {
+            substeps: None,
+            damping_beta: 0.0,
+            control: "sampled".into(),
+        }
+    }
+}
+
+/// A scenario turned into the configurations the crates take.
+#[derive(Debug, Clone, Copy)]
+pub struct RunConfig {
+    /// Elements per link.
+    pub elements: usize,
+    /// Control period, s.
+    pub period: f64,
+    /// Number of control periods.
+    pub cycles: usize,
+    /// The plant's parameters (Table 1 plus damping).
+    pub plant: ArmParams,
+    /// Plant substeps override.
+    pub substeps: Option<usize>,
+    /// The controller.
+    pub controller: ControllerConfig,
+    /// Evaluate the control law at every integrator stage (continuous
+    /// time, as the paper simulated) instead of once per period.
+    pub continuous: bool,
+}
+
+impl Scenario {
+    /// A built-in preset by name.
+    pub fn preset(name: &str) -> Result<Self> {
+        let (_, text) = PRESETS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+            anyhow!("unknown case `{name}` (built in: {})", names.join(", "))
+        })?;
+        Self::from_toml(text, name)
+    }
+
+    /// Parses TOML; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            match line {
+                Some(l) => anyhow!("{origin}, line {l}: {}", e.message().trim()),
+                None => anyhow!("{origin}: {}", e.message().trim()),
+            }
+        })
+    }
+
+    /// Reads and parses a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read scenario {}", path.display()))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Checks ranges that the crates do not own and builds their configs;
+    /// the crates validate the rest when constructed.
+    pub fn to_config(&self) -> Result<RunConfig> {
+        if ![1, 2, 4, 8].contains(&self.elements) {
+            bail!("`elements` must be 1, 2, 4 or 8, got {}", self.elements);
+        }
+        if !(self.rate_hz.is_finite() && (1.0..=100_000.0).contains(&self.rate_hz)) {
+            bail!(
+                "`rate_hz` must be between 1 and 100000, got {}",
+                self.rate_hz
+            );
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            bail!(
+                "`duration_s` must be in (0, 3600] s, got {}",
+                self.duration_s
+            );
+        }
+        let c = &self.controller;
+        for (name, v) in [
+            ("controller.mass_scale", c.mass_scale),
+            ("controller.stiffness_scale", c.stiffness_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("`{name}` must be finite and positive, got {v}");
+            }
+        }
+        let period = 1.0 / self.rate_hz;
+        let cycles = (self.duration_s * self.rate_hz).round() as usize;
+        let mut plant = ArmParams::table1();
+        plant.damping_beta = self.plant.damping_beta;
+        let mut model = ArmParams::table1().scaled(c.mass_scale, c.stiffness_scale);
+        model.damping_beta = self.plant.damping_beta;
+        let t = &self.trajectory;
+        let branch = match t.branch.as_str() {
+            "up" => ElbowBranch::Up,
+            "down" => ElbowBranch::Down,
+            other => bail!("`trajectory.branch` must be \"up\" or \"down\", got \"{other}\""),
+        };
+        let r = &self.robust;
+        let robust = if r.enabled {
+            let layer = match r.layer.as_str() {
+                "sampled" => BoundaryLayer::Sampled { kappa: r.kappa },
+                "paper" => BoundaryLayer::Paper,
+                other => bail!("`robust.layer` must be \"sampled\" or \"paper\", got \"{other}\""),
+            };
+            Some(RobustConfig {
+                alpha0: r.alpha0,
+                alpha1: r.alpha1,
+                alpha2: r.alpha2,
+                lambda_l: r.lambda_l,
+                lambda_u: r.lambda_u,
+                speed_bounds: r.speed_bounds_deg_s.map(f64::to_radians),
+                accel_bounds: None,
+                vf_max: r.vf_max,
+                epsilon: r.epsilon,
+                q_weight: 1.0,
+                layer,
+            })
+        } else {
+            None
+        };
+        let g = &self.gains;
+        let controller = ControllerConfig {
+            model,
+            gains: Gains {
+                gp: g.gp,
+                gv: g.gv,
+                gp_tip: g.gp_tip,
+                gv_tip: g.gv_tip,
+            },
+            trajectory: HelixConfig {
+                centre: t.centre,
+                radius: t.radius,
+                pitch: t.pitch,
+                turns: t.turns,
+                start_angle: t.start_angle,
+                duration: t.duration_s,
+                branch,
+            },
+            robust,
+            switch_time: c.switch_time_s,
+            period,
+            torque_limit: c.torque_limit.unwrap_or([f64::INFINITY; 3]),
+            mode_cutoff: c.mode_cutoff_rad_s,
+        };
+        let continuous = match self.plant.control.as_str() {
+            "sampled" => false,
+            "continuous" => true,
+            other => {
+                bail!("`plant.control` must be \"sampled\" or \"continuous\", got \"{other}\"")
+            }
+        };
+        Ok(RunConfig {
+            continuous,
+            elements: self.elements,
+            period,
+            cycles,
+            plant,
+            substeps: self.plant.substeps,
+            controller,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_parse_and_differ_as_the_paper_says() {
+        let c1 = Scenario::preset("paper-case1")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        let c2 = Scenario::preset("paper-case2")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        let c3 = Scenario::preset("paper-case3")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        assert_eq!(c1.controller.model, ArmParams::table1());
+        assert_eq!(c2.controller.model, ArmParams::table1().scaled(0.75, 1.0));
+        assert_eq!(c3.controller.model, ArmParams::table1().scaled(0.75, 1.25));
+        assert!(c1.controller.robust.is_none() && c2.controller.robust.is_none());
+        assert!(c3.controller.robust.is_some());
+        assert_eq!((c3.cycles, c3.elements), (3000, 2));
+        assert!(Scenario::preset("paper-case4").is_err());
+    }
+
+    #[test]
+    fn wrong_keys_and_values_are_named() {
+        let err = Scenario::from_toml("name = \"x\"\nrate = 5\n", "t.toml").unwrap_err();
+        let msg = format!("{err:#}");
+        assert!(
+            msg.contains("rate") && msg.contains("t.toml, line 2"),
+            "{msg}"
+        );
+        let err =
+            Scenario::from_toml("name = \"x\"\n[gains]\ngp = \"fast\"\n", "t.toml").unwrap_err();
+        assert!(format!("{err:#}").contains("line 3"), "{err:#}");
+        let s = Scenario::from_toml("name = \"x\"\nelements = 3\n", "t").unwrap();
+        assert!(format!("{:#}", s.to_config().unwrap_err()).contains("elements"));
+        let s = Scenario::from_toml("name = \"x\"\n[trajectory]\nbranch = \"sideways\"\n", "t")
+            .unwrap();
+        assert!(format!("{:#}", s.to_config().unwrap_err()).contains("trajectory.branch"));
+    }
+}

@@ -1,0 +1,137 @@
+//! The offline simulation: the same plant and controller code the two
+//! processes run, stepped in turn with no transport between them.
+
+use crate::record::Sample;
+use crate::scenario::RunConfig;
+use anyhow::{Context, Result, anyhow};
+use flexloop_control::{Command, Controller, Reference};
+use flexloop_model::{MAX_FLEX, Measurement};
+use flexloop_plant::{Plant, PlantConfig};
+
+/// What an offline run produced.
+#[derive(Debug, Clone)]
+pub struct SimOutput {
+    /// One sample per control period.
+    pub samples: Vec<Sample>,
+    /// Largest Phi (eq. 19) the compensator used, rad/s^2 (0 without one).
+    pub phi_max: f64,
+    /// Largest |Delta u| it applied, rad/s^2.
+    pub delta_u_max: f64,
+    /// Boundary-layer width in use at the largest Phi (0 without one).
+    pub layer_width: f64,
+    /// OR of every step's flags.
+    pub flags: u32,
+    /// Plant RK4 substeps per period.
+    pub substeps: usize,
+    /// The plant's estimated stiffest frequency, rad/s.
+    pub omega_max: f64,
+}
+
+/// Fills the record of one period from the measurement, reference and
+/// command. Shared by every loop that records (offline and the processes).
+pub fn fill_sample<const NE: usize, const D: usize, const N: usize>(
+    t: f64,
+    m: &Measurement<D>,
+    r: &Reference,
+    cmd: &Command,
+    s: &mut Sample,
+) {
+    s.t = t;
+    s.q.copy_from_slice(&m.q[..3]);
+    s.qd.copy_from_slice(&m.qd[..3]);
+    s.q_des = r.q.into();
+    s.qd_des = r.qd.into();
+    s.tip = m.tip;
+    s.tip_vel = m.tip_vel;
+    s.tip_des = r.tip.into();
+    s.tip_vel_des = r.tip_vel.into();
+    s.torque = cmd.torque;
+    s.stage = cmd.stage as u8;
+    let t2 = 3 + 4 * (NE - 1);
+    let t3 = 3 + 8 * NE - 4;
+    s.link2_tip_v = m.q[t2];
+    s.link2_tip_v_rate = m.qd[t2];
+    s.link3_tip_slope = m.q[t3 + 1];
+    s.link3_tip_slope_rate = m.qd[t3 + 1];
+    s.n_flex = N.min(MAX_FLEX);
+    s.qf[..N].copy_from_slice(&m.q[3..]);
+    s.qfd[..N].copy_from_slice(&m.qd[3..]);
+}
+
+/// Runs a scenario offline. `progress` is called with the fraction done
+/// (a few dozen times per run).
+pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
+    match cfg.elements {
+        1 => simulate_sized::<1, 11, 8>(cfg, progress),
+        2 => simulate_sized::<2, 19, 16>(cfg, progress),
+        4 => simulate_sized::<4, 35, 32>(cfg, progress),
+        8 => simulate_sized::<8, 67, 64>(cfg, progress),
+        n => Err(anyhow!("unsupported element count {n}")),
+    }
+}
+
+/// The controller and plant of a run, built and placed at rest at the
+/// trajectory's start (links at their static deflection).
+pub fn build<const NE: usize, const D: usize, const N: usize>(
+    cfg: &RunConfig,
+) -> Result<(Controller<NE, D, N>, Plant<NE, D, N>)> {
+    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(|e| anyhow!("{e}"))?;
+    let mut plant = Plant::<NE, D, N>::new(
+        cfg.plant,
+        PlantConfig {
+            period: cfg.period,
+            substeps: cfg.substeps,
+        },
+    )
+    .map_err(|e| anyhow!("{e}"))?;
+    let start = ctrl
+        .trajectory()
+        .at(0.0)
+        .context("the trajectory's start has no inverse kinematics")?;
+    plant.rest_at(&start.q).map_err(|e| anyhow!("{e}"))?;
+    Ok((ctrl, plant))
+}
+
+fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
+    cfg: &RunConfig,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
+    let (mut ctrl, mut plant) = build::<NE, D, N>(cfg)?;
+    let mut out = SimOutput {
+        samples: vec![Sample::default(); cfg.cycles],
+        phi_max: 0.0,
+        delta_u_max: 0.0,
+        layer_width: 0.0,
+        flags: 0,
+        substeps: plant.substeps(),
+        omega_max: plant.omega_max(),
+    };
+    let report_every = (cfg.cycles / 50).max(1);
+    for k in 0..cfg.cycles {
+        // Time from the cycle count, not by accumulation: the processes
+        // compute it the same way, so both see bit-identical t.
+        let t = k as f64 * cfg.period;
+        let m = plant.measurement();
+        let cmd = ctrl.step(t, &m);
+        let r = ctrl.trajectory().at(t).context("reference")?;
+        fill_sample::<NE, D, N>(t, &m, &r, &cmd, &mut out.samples[k]);
+        if cmd.phi > out.phi_max {
+            out.phi_max = cmd.phi;
+            out.layer_width = ctrl.compensator().map_or(0.0, |c| c.layer_width(cmd.phi));
+        }
+        let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
+        out.delta_u_max = out.delta_u_max.max(du);
+        out.flags |= cmd.flags.0;
+        let stepped = if cfg.continuous {
+            plant.step_continuous(t, &mut |ts, ms| ctrl.step(ts, ms).torque)
+        } else {
+            plant.step(&cmd.torque)
+        };
+        stepped.map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
+        if k % report_every == 0 {
+            progress(k as f64 / cfg.cycles as f64);
+        }
+    }
+    progress(1.0);
+    Ok(out)
+}
