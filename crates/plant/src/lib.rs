@@ -181,25 +181,19 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
             return Err(PlantError::NonFiniteTorque);
         }
         let tau = Vector3::from(*torque);
-        let h = self.period / self.substeps as f64;
-        let (mut q, mut qd) = (self.q, self.qd);
-        for _ in 0..self.substeps {
-            let k1 = self.accel(&q, &qd, &tau)?;
-            let (q2, v2) = (q + qd * (h / 2.0), qd + k1 * (h / 2.0));
-            let k2 = self.accel(&q2, &v2, &tau)?;
-            let (q3, v3) = (q + v2 * (h / 2.0), qd + k2 * (h / 2.0));
-            let k3 = self.accel(&q3, &v3, &tau)?;
-            let (q4, v4) = (q + v3 * h, qd + k3 * h);
-            let k4 = self.accel(&q4, &v4, &tau)?;
-            q += (qd + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
-            qd += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        }
-        if !(q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite())) {
-            return Err(PlantError::Diverged);
-        }
-        self.q = q;
-        self.qd = qd;
-        self.t += self.period;
+        let (arm, scratch) = (&self.arm, &mut self.scratch);
+        let next = rk4_period(
+            &self.q,
+            &self.qd,
+            self.period,
+            self.substeps,
+            0.0,
+            &mut |_, q, qd| {
+                arm.accelerations_into(q, qd, &tau, scratch)
+                    .ok_or(PlantError::Diverged)
+            },
+        )?;
+        self.commit(next);
         Ok(())
     }
 
@@ -212,52 +206,66 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         t0: f64,
         law: &mut impl FnMut(f64, &Measurement<D>) -> [f64; 3],
     ) -> Result<(), PlantError> {
-        let h = self.period / self.substeps as f64;
-        let (mut q, mut qd) = (self.q, self.qd);
-        for i in 0..self.substeps {
-            let t = t0 + i as f64 * h;
-            let k1 = self.closed(t, &q, &qd, law)?;
-            let (q2, v2) = (q + qd * (h / 2.0), qd + k1 * (h / 2.0));
-            let k2 = self.closed(t + h / 2.0, &q2, &v2, law)?;
-            let (q3, v3) = (q + v2 * (h / 2.0), qd + k2 * (h / 2.0));
-            let k3 = self.closed(t + h / 2.0, &q3, &v3, law)?;
-            let (q4, v4) = (q + v3 * h, qd + k3 * h);
-            let k4 = self.closed(t + h, &q4, &v4, law)?;
-            q += (qd + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
-            qd += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        }
-        if !(q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite())) {
-            return Err(PlantError::Diverged);
-        }
-        self.q = q;
-        self.qd = qd;
-        self.t += self.period;
+        let (arm, scratch) = (&self.arm, &mut self.scratch);
+        let next = rk4_period(
+            &self.q,
+            &self.qd,
+            self.period,
+            self.substeps,
+            t0,
+            &mut |t, q, qd| {
+                let torque = law(t, &arm.measure(q, qd));
+                if torque.iter().any(|v| !v.is_finite()) {
+                    return Err(PlantError::NonFiniteTorque);
+                }
+                arm.accelerations_into(q, qd, &Vector3::from(torque), scratch)
+                    .ok_or(PlantError::Diverged)
+            },
+        )?;
+        self.commit(next);
         Ok(())
     }
 
-    fn closed(
-        &mut self,
-        t: f64,
-        q: &SVector<f64, D>,
-        qd: &SVector<f64, D>,
-        law: &mut impl FnMut(f64, &Measurement<D>) -> [f64; 3],
-    ) -> Result<SVector<f64, D>, PlantError> {
-        let torque = law(t, &self.arm.measure(q, qd));
-        if torque.iter().any(|v| !v.is_finite()) {
-            return Err(PlantError::NonFiniteTorque);
-        }
-        self.accel(q, qd, &Vector3::from(torque))
+    fn commit(&mut self, (q, qd): (SVector<f64, D>, SVector<f64, D>)) {
+        self.q = q;
+        self.qd = qd;
+        self.t += self.period;
     }
+}
 
-    fn accel(
-        &mut self,
-        q: &SVector<f64, D>,
-        qd: &SVector<f64, D>,
-        tau: &Vector3<f64>,
-    ) -> Result<SVector<f64, D>, PlantError> {
-        self.arm
-            .accelerations_into(q, qd, tau, &mut self.scratch)
-            .ok_or(PlantError::Diverged)
+/// q'' from (t, q, q'), for [`rk4_period`].
+type Accel<'a, const D: usize> =
+    dyn FnMut(f64, &SVector<f64, D>, &SVector<f64, D>) -> Result<SVector<f64, D>, PlantError> + 'a;
+
+/// The state after one period of classic RK4 in `substeps` steps from
+/// (q, q'); an error if any value is not finite (the caller's state is
+/// then left as it was).
+fn rk4_period<const D: usize>(
+    q0: &SVector<f64, D>,
+    qd0: &SVector<f64, D>,
+    period: f64,
+    substeps: usize,
+    t0: f64,
+    accel: &mut Accel<'_, D>,
+) -> Result<(SVector<f64, D>, SVector<f64, D>), PlantError> {
+    let h = period / substeps as f64;
+    let (mut q, mut qd) = (*q0, *qd0);
+    for i in 0..substeps {
+        let t = t0 + i as f64 * h;
+        let k1 = accel(t, &q, &qd)?;
+        let (q2, v2) = (q + qd * (h / 2.0), qd + k1 * (h / 2.0));
+        let k2 = accel(t + h / 2.0, &q2, &v2)?;
+        let (q3, v3) = (q + v2 * (h / 2.0), qd + k2 * (h / 2.0));
+        let k3 = accel(t + h / 2.0, &q3, &v3)?;
+        let (q4, v4) = (q + v3 * h, qd + k3 * h);
+        let k4 = accel(t + h, &q4, &v4)?;
+        q += (qd + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
+        qd += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    if q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite()) {
+        Ok((q, qd))
+    } else {
+        Err(PlantError::Diverged)
     }
 }
 
