@@ -3,8 +3,10 @@
 //! plant's configurations before anything starts.
 
 use anyhow::{Context, Result, anyhow, bail};
-use flexloop_control::{BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig};
-use flexloop_model::{ArmParams, ElbowBranch};
+use flexloop_control::{
+    BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
+};
+use flexloop_model::{ArmParams, ElbowBranch, Hub3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -74,10 +76,10 @@ pub struct ControllerSection {
     pub switch_time_s: Option<f64>,
     /// Actuator limits, N m (default: none).
     pub torque_limit: Option<[f64; 3]>,
-    /// Invert only the computed model's modes below this frequency, rad/s
-    /// (an experiment; docs/control.md). Default: every mode, the paper's
-    /// law as written.
-    pub mode_cutoff_rad_s: Option<f64>,
+    /// Stage II's damped velocity: "rigid-jacobian" (default: J_r q_r',
+    /// collocated) or "measured" (eq. 5 as written, which destabilises
+    /// this arm; docs/control.md).
+    pub tip_velocity: String,
 }
 
 impl Default for ControllerSection {
@@ -87,7 +89,7 @@ impl Default for ControllerSection {
             stiffness_scale: 1.0,
             switch_time_s: None,
             torque_limit: None,
-            mode_cutoff_rad_s: None,
+            tip_velocity: "rigid-jacobian".into(),
         }
     }
 }
@@ -215,6 +217,10 @@ pub struct PlantSection {
     /// "sampled" (default): torque computed once per period and held;
     /// "continuous": the law evaluated at every integrator stage.
     pub control: String,
+    /// Hub 3's inertia, for the plant and the controller's model alike:
+    /// "joint-rate" (default; the form the paper's results point to) or
+    /// "coupled" (the design notes' convention). docs/model.md, "Hub 3".
+    pub hub3: String,
 }
 
 impl Default for PlantSection {
@@ -223,6 +229,7 @@ impl Default for PlantSection {
             substeps: None,
             damping_beta: 0.0,
             control: "sampled".into(),
+            hub3: "joint-rate".into(),
         }
     }
 }
@@ -306,9 +313,15 @@ impl Scenario {
         }
         let period = 1.0 / self.rate_hz;
         let cycles = (self.duration_s * self.rate_hz).round() as usize;
+        let hub3 = match self.plant.hub3.as_str() {
+            "joint-rate" => Hub3::JointRate,
+            "coupled" => Hub3::Coupled,
+            other => bail!("`plant.hub3` must be \"joint-rate\" or \"coupled\", got \"{other}\""),
+        };
         let mut plant = ArmParams::table1();
         plant.damping_beta = self.plant.damping_beta;
-        let mut model = ArmParams::table1().scaled(c.mass_scale, c.stiffness_scale);
+        plant.hub3 = hub3;
+        let mut model = plant.scaled(c.mass_scale, c.stiffness_scale);
         model.damping_beta = self.plant.damping_beta;
         let t = &self.trajectory;
         let branch = match t.branch.as_str() {
@@ -361,7 +374,13 @@ impl Scenario {
             switch_time: c.switch_time_s,
             period,
             torque_limit: c.torque_limit.unwrap_or([f64::INFINITY; 3]),
-            mode_cutoff: c.mode_cutoff_rad_s,
+            tip_velocity: match c.tip_velocity.as_str() {
+                "measured" => TipVelocity::Measured,
+                "rigid-jacobian" => TipVelocity::RigidJacobian,
+                other => bail!(
+                    "`controller.tip_velocity` must be \"measured\" or \"rigid-jacobian\", got \"{other}\""
+                ),
+            },
         };
         let continuous = match self.plant.control.as_str() {
             "sampled" => false,
@@ -400,9 +419,14 @@ mod tests {
             .unwrap()
             .to_config()
             .unwrap();
-        assert_eq!(c1.controller.model, ArmParams::table1());
-        assert_eq!(c2.controller.model, ArmParams::table1().scaled(0.75, 1.0));
-        assert_eq!(c3.controller.model, ArmParams::table1().scaled(0.75, 1.25));
+        let arm = ArmParams {
+            hub3: Hub3::JointRate,
+            ..ArmParams::table1()
+        };
+        assert_eq!(c1.plant, arm);
+        assert_eq!(c1.controller.model, arm);
+        assert_eq!(c2.controller.model, arm.scaled(0.75, 1.0));
+        assert_eq!(c3.controller.model, arm.scaled(0.75, 1.25));
         assert!(c1.controller.robust.is_none() && c2.controller.robust.is_none());
         assert!(c3.controller.robust.is_some());
         assert_eq!((c3.cycles, c3.elements), (3000, 2));

@@ -54,12 +54,20 @@ pub struct ControllerConfig {
     pub period: f64,
     /// Actuator limits |Gamma_i| <= limit_i, N m (infinity: none).
     pub torque_limit: [f64; 3],
-    /// Modes of the computed model that stage I inverts: `None` keeps every
-    /// FE mode (the paper's law as written); `Some(w)` keeps only the modes
-    /// below w rad/s (a Ritz reduction on the computed model's modes at the
-    /// trajectory's start), treating the faster ones as rigid. A sampled
-    /// controller cannot act on modes it cannot resolve; docs/control.md.
-    pub mode_cutoff: Option<f64>,
+    /// Which end-point velocity stage II damps.
+    pub tip_velocity: TipVelocity,
+}
+
+/// The end-point velocity in the damping term of eq. 5.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TipVelocity {
+    /// The measured z_n' (eq. 5 as written). Non-collocated: on this arm
+    /// it destabilises a mode (docs/control.md).
+    #[default]
+    Measured,
+    /// The rigid-Jacobian estimate J_r(q_r^d) q_r': collocated, so the
+    /// damping is passive; the stiffness term still uses the measured z_n.
+    RigidJacobian,
 }
 
 impl ControllerConfig {
@@ -74,7 +82,7 @@ impl ControllerConfig {
             switch_time: None,
             period: 1e-3,
             torque_limit: [f64::INFINITY; 3],
-            mode_cutoff: None,
+            tip_velocity: TipVelocity::Measured,
         }
     }
 }
@@ -195,21 +203,6 @@ pub struct Controller<const NE: usize, const D: usize, const N: usize> {
     tip_final: Vector3<f64>,
     last_torque: [f64; 3],
     scratch: Dynamics<D>,
-    /// Retained mode shapes as columns (zero columns for dropped modes),
-    /// or `None` for the full model.
-    modes: Option<Reduction<N>>,
-}
-
-/// A Ritz reduction of the flexible coordinates onto retained modes.
-#[derive(Debug, Clone)]
-struct Reduction<const N: usize> {
-    /// Mode shapes, unit modal mass; dropped modes are zero columns.
-    shapes: SMatrix<f64, N, N>,
-    /// Modal coordinates from q_f: eta = shapes^T M_ff(q0) q_f.
-    project: SMatrix<f64, N, N>,
-    /// 1 on the diagonal of dropped modes (keeps the reduced M_ff regular).
-    filler: SMatrix<f64, N, N>,
-    retained: usize,
 }
 
 fn check_positive(name: &'static str, v: &[f64; 3]) -> Result<(), ConfigError> {
@@ -268,39 +261,6 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         q.fixed_rows_mut::<3>(0).copy_from(&end.q);
         q.fixed_rows_mut::<N>(3).copy_from(&qf_static);
         let gravity = model.gravity_vector(&q);
-        let modes =
-            match cfg.mode_cutoff {
-                None => None,
-                Some(cut) if !(cut > 0.0) => return Err(ConfigError::Timing("mode_cutoff")),
-                Some(cut) => {
-                    let start = helix.at(0.0).ok_or(ConfigError::Trajectory(
-                        TrajectoryError::Singular { t: 0.0 },
-                    ))?;
-                    let mut q0 = SVector::<f64, D>::zeros();
-                    q0.fixed_rows_mut::<3>(0).copy_from(&start.q);
-                    let mff: SMatrix<f64, N, N> =
-                        model.mass_matrix(&q0).fixed_view::<N, N>(3, 3).into_owned();
-                    let (w, mut shapes) =
-                        flexloop_model::generalized_modes(mff, model.stiffness_matrix())
-                            .ok_or(ConfigError::Timing("mode_cutoff"))?;
-                    let mut filler = SMatrix::<f64, N, N>::zeros();
-                    let mut retained = 0;
-                    for i in 0..N {
-                        if w[i] < cut {
-                            retained += 1;
-                        } else {
-                            shapes.set_column(i, &SVector::<f64, N>::zeros());
-                            filler[(i, i)] = 1.0;
-                        }
-                    }
-                    Some(Reduction {
-                        project: shapes.transpose() * mff,
-                        shapes,
-                        filler,
-                        retained,
-                    })
-                }
-            };
         Ok(Self {
             cfg,
             jt_final: model.rigid_jacobian(&end.q).transpose(),
@@ -312,7 +272,6 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
             switch_time,
             last_torque: [0.0; 3],
             scratch: Dynamics::zeros(),
-            modes,
         })
     }
 
@@ -329,11 +288,6 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
     /// The robust compensator, if configured.
     pub fn compensator(&self) -> Option<&Compensator> {
         self.compensator.as_ref()
-    }
-
-    /// Number of flexible modes stage I inverts (N for the full model).
-    pub fn retained_modes(&self) -> usize {
-        self.modes.as_ref().map_or(N, |r| r.retained)
     }
 
     /// The stage in force at time t.
@@ -399,30 +353,17 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         r: &Reference,
         cmd: &mut Command,
     ) -> Option<Vector3<f64>> {
-        let mut q = SVector::<f64, D>::from(m.q);
-        let mut qd = SVector::<f64, D>::from(m.qd);
-        if let Some(red) = &self.modes {
-            // The state as the reduced model sees it: q_f projected onto
-            // the retained modes.
-            let qf = red.shapes * (red.project * q.fixed_rows::<N>(3));
-            let qfd = red.shapes * (red.project * qd.fixed_rows::<N>(3));
-            q.fixed_rows_mut::<N>(3).copy_from(&qf);
-            qd.fixed_rows_mut::<N>(3).copy_from(&qfd);
-        }
+        let q = SVector::<f64, D>::from(m.q);
+        let qd = SVector::<f64, D>::from(m.qd);
         self.model.dynamics_into(&q, &qd, &mut self.scratch);
         let dy = &self.scratch;
         // b = h + c + [0; K q_f + beta K q_f']
         let mut b = dy.coriolis + dy.gravity;
         self.model.add_elastic_forces(&q, &qd, &mut b);
-        let mut mff: SMatrix<f64, N, N> = dy.mass.fixed_view::<N, N>(3, 3).into_owned();
+        let mff: SMatrix<f64, N, N> = dy.mass.fixed_view::<N, N>(3, 3).into_owned();
         // The paper's M_rf (N x n): the lower-left block of M.
-        let mut mrf: SMatrix<f64, N, 3> = dy.mass.fixed_view::<N, 3>(3, 0).into_owned();
-        let mut bf: SVector<f64, N> = b.fixed_rows::<N>(3).into_owned();
-        if let Some(red) = &self.modes {
-            mff = red.shapes.transpose() * mff * red.shapes + red.filler;
-            mrf = red.shapes.transpose() * mrf;
-            bf = red.shapes.transpose() * bf;
-        }
+        let mrf: SMatrix<f64, N, 3> = dy.mass.fixed_view::<N, 3>(3, 0).into_owned();
+        let bf: SVector<f64, N> = b.fixed_rows::<N>(3).into_owned();
         let chol = Cholesky::new(mff)?;
         let x_m = chol.solve(&mrf);
         let x_b = chol.solve(&bf);
@@ -447,9 +388,15 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
     /// Stage II (eq. 5): J_r^T(q_r^d) (-G^_p dz - G^_v z') + c_r(q_r^d, q_f^d).
     fn impedance(&self, m: &Measurement<D>) -> Vector3<f64> {
         let g = &self.cfg.gains;
+        let vel = match self.cfg.tip_velocity {
+            TipVelocity::Measured => Vector3::from(m.tip_vel),
+            TipVelocity::RigidJacobian => {
+                self.jt_final.transpose() * Vector3::new(m.qd[0], m.qd[1], m.qd[2])
+            }
+        };
         let mut f = Vector3::zeros();
         for i in 0..3 {
-            f[i] = -g.gp_tip[i] * (m.tip[i] - self.tip_final[i]) - g.gv_tip[i] * m.tip_vel[i];
+            f[i] = -g.gp_tip[i] * (m.tip[i] - self.tip_final[i]) - g.gv_tip[i] * vel[i];
         }
         self.jt_final * f + self.gravity_final
     }

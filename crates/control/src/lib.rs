@@ -12,7 +12,9 @@ pub mod lyapunov;
 pub mod robust;
 pub mod trajectory;
 
-pub use controller::{Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags};
+pub use controller::{
+    Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags, TipVelocity,
+};
 pub use flexloop_model::Measurement;
 pub use robust::{BoundaryLayer, Compensator, RobustConfig};
 pub use trajectory::{Helix, HelixConfig, Reference, TrajectoryError};

@@ -17,7 +17,7 @@
 //! O(NE) for the integrals plus O(NE^2) for filling M.
 
 use crate::beam::{LinkInertia, dof_index};
-use crate::params::{ArmParams, ParamError};
+use crate::params::{ArmParams, Hub3, ParamError};
 use crate::rigid::{ElbowBranch, IkError, RigidArm};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
@@ -251,12 +251,18 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         ];
         let cols2 = [(V3::zeros(), f.om2_q1), (V3::zeros(), EZ)];
         let idx2 = [0, 1];
-        let hub3 = self.params.hub_inertia[2];
+        // Hub 3 as a rigid body turning with frame 3, or (JointRate) as a
+        // constant inertia on q3 alone.
+        let (hub3, hub3_rate) = match self.params.hub3 {
+            Hub3::Coupled => (self.params.hub_inertia[2], 0.0),
+            Hub3::JointRate => (0.0, self.params.hub_inertia[2]),
+        };
 
         // Mass matrix.
         out.mass.fill(0.0);
         out.mass[(0, 0)] += self.params.hub_inertia[0];
         out.mass[(1, 1)] += self.params.hub_inertia[1];
+        out.mass[(2, 2)] += hub3_rate;
         self.add_link_mass(0, &st[0], 0.0, &cols2, &idx2, mq, &mut out.mass);
         self.add_link_mass(1, &st[1], hub3, &f.cols3, &f.idx3, mq, &mut out.mass);
 
@@ -662,48 +668,6 @@ fn whitened<const N: usize>(
     let x = l.solve_lower_triangular(&b)?;
     let y = l.solve_lower_triangular(&x.transpose())?;
     Some((y + y.transpose()) * 0.5)
-}
-
-/// Natural frequencies (ascending, rad/s) and mode shapes of M^-1 K, the
-/// shapes as columns, normalised to phi^T M phi = 1; `None` if M or K is
-/// not positive definite. Not for real-time use.
-pub fn generalized_modes<const N: usize>(
-    m: SMatrix<f64, N, N>,
-    k: SMatrix<f64, N, N>,
-) -> Option<(SVector<f64, N>, SMatrix<f64, N, N>)> {
-    const { assert!(N <= MAX_FLEX) };
-    let l = Cholesky::new(k)?.unpack();
-    let b = whitened(k, m)?;
-    let pad = -(1.0 + 2.0 * N as f64 * b.amax());
-    let mut big = SMatrix::<f64, MAX_FLEX, MAX_FLEX>::from_diagonal_element(pad);
-    big.fixed_view_mut::<N, N>(0, 0).copy_from(&b);
-    let eig = SymmetricEigen::new(big);
-    // Eigenvalues of the whitened problem are 1/omega^2: sort descending.
-    let mut order = [0usize; MAX_FLEX];
-    for (i, o) in order.iter_mut().enumerate() {
-        *o = i;
-    }
-    order.sort_unstable_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
-    let mut w = SVector::<f64, N>::zeros();
-    let mut shapes = SMatrix::<f64, N, N>::zeros();
-    let lt = l.transpose();
-    for c in 0..N {
-        let idx = order[c];
-        let mu = eig.eigenvalues[idx];
-        if mu <= 0.0 {
-            return None;
-        }
-        w[c] = 1.0 / mu.sqrt();
-        let y = SVector::<f64, N>::from_fn(|i, _| eig.eigenvectors[(i, idx)]);
-        // x = L^-T y solves the original problem; scale to unit modal mass.
-        let x = lt.solve_upper_triangular(&y)?;
-        let mass = x.dot(&(m * x));
-        if !(mass > 0.0) {
-            return None;
-        }
-        shapes.set_column(c, &(x / mass.sqrt()));
-    }
-    Some((w, shapes))
 }
 
 /// Largest flexible size whose eigenvalues [`generalized_frequencies`]

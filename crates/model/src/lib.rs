@@ -11,8 +11,8 @@ pub mod rigid;
 
 pub use arm::{
     ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, MAX_FLEX,
-    cantilever_frequencies, generalized_frequencies, generalized_modes,
+    cantilever_frequencies, generalized_frequencies,
 };
 pub use measurement::Measurement;
-pub use params::{ArmParams, ParamError};
+pub use params::{ArmParams, Hub3, ParamError};
 pub use rigid::{ElbowBranch, IkError, RigidArm};

@@ -2,6 +2,22 @@
 
 use core::fmt;
 
+/// How hub 3's inertia moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Hub3 {
+    /// The design notes' convention of record: hub 3 turns with link 3's
+    /// body frame, so also with link 2's tip slope; its kinetic energy is
+    /// (1/2) I_h3 (omega_3 . z_3)^2 and joint 3's reaction loads link 2's
+    /// tip. Joints held, link 2's first mode is ~2.9 Hz.
+    #[default]
+    Coupled,
+    /// The common actuator-rotor simplification: kinetic energy
+    /// (1/2) I_h3 q3'^2, the hub spinning with the joint rate alone, with no
+    /// inertial coupling to the links. The paper's Table 2 magnitudes
+    /// point to this form (docs/model.md, "Hub 3").
+    JointRate,
+}
+
 /// Physical parameters of the 3R elbow arm, in SI units.
 ///
 /// Index 0 of the two-element arrays is link 2 (the upper arm), index 1 is
@@ -26,6 +42,8 @@ pub struct ArmParams {
     /// Stiffness-proportional damping coefficient beta (damping force
     /// beta K q_f'), s. 0 (the paper's choice) means no material damping.
     pub damping_beta: f64,
+    /// How hub 3's inertia moves.
+    pub hub3: Hub3,
 }
 
 impl Default for ArmParams {
@@ -46,6 +64,7 @@ impl ArmParams {
             ei: [1165.4916, 1165.4916],
             gravity: 9.81,
             damping_beta: 0.0,
+            hub3: Hub3::Coupled,
         }
     }
 

@@ -124,7 +124,11 @@ macro_rules! per_size {
     ($name:ident, $check:ident) => {
         #[test]
         fn $name() {
-            for (p, seed) in [(ArmParams::table1(), 1), (odd_params(), 2)] {
+            let joint_rate = ArmParams {
+                hub3: flexloop_model::Hub3::JointRate,
+                ..odd_params()
+            };
+            for (p, seed) in [(ArmParams::table1(), 1), (odd_params(), 2), (joint_rate, 3)] {
                 $check::<1, 11, 8>(p, seed);
                 $check::<2, 19, 16>(p, seed + 10);
                 $check::<4, 35, 32>(p, seed + 20);

@@ -53,6 +53,7 @@ pub fn odd_params() -> ArmParams {
         ei: [900.0, 1500.0],
         gravity: 9.0,
         damping_beta: 0.0,
+        hub3: flexloop_model::Hub3::Coupled,
     }
 }
 
@@ -114,9 +115,13 @@ pub fn kinetic_energy_from_positions<const NE: usize, const D: usize, const N: u
         w[(1, 0)]
     };
     let h = p.hub_inertia;
+    let hub3_rate = match p.hub3 {
+        flexloop_model::Hub3::Coupled => spin(FlexLink::Link3),
+        flexloop_model::Hub3::JointRate => qd[2],
+    };
     t + 0.5 * h[0] * qd[0] * qd[0]
         + 0.5 * h[1] * spin(FlexLink::Link2).powi(2)
-        + 0.5 * h[2] * spin(FlexLink::Link3).powi(2)
+        + 0.5 * h[2] * hub3_rate.powi(2)
 }
 
 /// Gravity potential from positions alone.
