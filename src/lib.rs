@@ -7,3 +7,4 @@ pub mod record;
 pub mod results;
 pub mod scenario;
 pub mod sim;
+pub mod table2;

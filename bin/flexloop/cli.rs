@@ -24,6 +24,12 @@ pub enum Command {
     /// Simulate one case offline (plant and controller in one process) and
     /// write summary.json, trajectory.csv and plots.
     Sim(SimArgs),
+    /// Run the paper's three cases and print our Table 2 beside the paper's.
+    Table2(Table2Args),
+    /// The paper's section 3.1: is the closed-loop frequency matrix
+    /// W - H dW positive definite along the trajectory for a computed model
+    /// with these mass and stiffness scales?
+    Analyze(AnalyzeArgs),
 }
 
 /// `flexloop sim`.
@@ -89,4 +95,36 @@ fn parse_elements(s: &str) -> Result<usize, String> {
             "`{s}` is not a supported element count (1, 2, 4 or 8)"
         )),
     }
+}
+
+/// `flexloop table2`.
+#[derive(Debug, Args)]
+pub struct Table2Args {
+    /// Output directory (default: results/table2).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// `flexloop analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Scale of every mass and inertia in the computed model.
+    #[arg(long, default_value_t = 1.0)]
+    pub mass_scale: f64,
+    /// Scale of the stiffness in the computed model (> 1: over-estimated,
+    /// as finite elements do).
+    #[arg(long, default_value_t = 1.25)]
+    pub stiffness_scale: f64,
+    /// Elements per flexible link.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    pub elements: usize,
+    /// Points along the trajectory.
+    #[arg(long, default_value_t = 201)]
+    pub samples: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }

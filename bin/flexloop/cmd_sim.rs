@@ -1,6 +1,6 @@
 //! `flexloop sim` and `flexloop table2`: offline runs of scenarios.
 
-use crate::cli::SimArgs;
+use crate::cli::{SimArgs, Table2Args};
 use anyhow::{Context, Result};
 use flexloop::results::{TrackingErrors, write_json, write_trajectory_csv};
 use flexloop::scenario::Scenario;
@@ -39,6 +39,17 @@ pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimOutput
         &cfg,
         &mut progress_printer(&format!("simulating {}", s.name)),
     )?;
+    let errors = write_outputs(s, &out, dir, plots)?;
+    Ok((out, errors))
+}
+
+/// Writes one run's summary.json, trajectory.csv and (optionally) plots.
+pub fn write_outputs(
+    s: &Scenario,
+    out: &SimOutput,
+    dir: &Path,
+    plots: bool,
+) -> Result<TrackingErrors> {
     let errors = TrackingErrors::of(&out.samples);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
@@ -73,7 +84,7 @@ pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimOutput
             dir,
         )?;
     }
-    Ok((out, errors))
+    Ok(errors)
 }
 
 pub fn run_sim(args: &SimArgs) -> Result<()> {
@@ -118,4 +129,70 @@ fn print_errors(e: &TrackingErrors) {
     row("joint vel. error (deg/s)", &e.joint_vel_deg_s, 3);
     row("tip pos. error (m)", &e.tip_pos_m, 4);
     row("tip vel. error (m/s)", &e.tip_vel_m_s, 4);
+}
+
+pub fn run_table2(args: &Table2Args) -> Result<()> {
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join("table2"));
+    let tty = std::io::stderr().is_terminal();
+    let mut progress = |name: &str, f: f64| {
+        if tty {
+            eprint!("\rsimulating {name}: {:3.0} %", f * 100.0);
+            if f >= 1.0 {
+                eprintln!();
+            }
+        }
+    };
+    let table = flexloop::table2::run(&mut progress, &mut |s, out| {
+        write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ())
+    })?;
+    write_json(&dir.join("table2.json"), &table)?;
+    std::fs::write(dir.join("table2.md"), table.to_markdown())
+        .with_context(|| format!("cannot write {}", dir.join("table2.md").display()))?;
+    println!(
+        "Table 2: joint and tip errors, ours (paper's in parentheses); 3 s runs, 1 kHz, NE = 2"
+    );
+    print!("{:<24}{:<5}", "", "");
+    for c in 1..=3 {
+        print!(
+            "{:>19}{:>19}",
+            format!("case {c} peak"),
+            format!("case {c} final")
+        );
+    }
+    println!();
+    for (label, prec, names, get) in flexloop::table2::rows() {
+        for (axis, name) in names.iter().enumerate() {
+            print!("{:<24}{:<5}", if axis == 0 { label } else { "" }, name);
+            for c in 0..3 {
+                let (o, p) = (get(&table.ours[c]), get(&table.paper[c]));
+                print!(
+                    "{:>19}{:>19}",
+                    format!("{:.prec$} ({:.prec$})", o.peak[axis], p.peak[axis]),
+                    format!("{:.prec$} ({:.prec$})", o.r#final[axis], p.r#final[axis])
+                );
+            }
+            println!();
+        }
+    }
+    println!();
+    for c in &table.checks {
+        println!(
+            "{} {}: {:.4}",
+            if c.pass { "ok  " } else { "FAIL" },
+            c.what,
+            c.value
+        );
+    }
+    println!(
+        "written: {}/table2.json, table2.md, and one folder per case",
+        dir.display()
+    );
+    if table.checks.iter().all(|c| c.pass) {
+        Ok(())
+    } else {
+        anyhow::bail!("the reproduction fails a check of Table 2's shape (see above)")
+    }
 }

@@ -2,6 +2,7 @@
 //! simulations and benchmarks as they land).
 
 mod cli;
+mod cmd_analyze;
 mod cmd_model;
 mod cmd_modes;
 mod cmd_sim;
@@ -16,6 +17,8 @@ fn main() -> ExitCode {
         cli::Command::Model(args) => cmd_model::run(&args),
         cli::Command::Modes(args) => cmd_modes::run(&args),
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),
+        cli::Command::Table2(args) => cmd_sim::run_table2(&args),
+        cli::Command::Analyze(args) => cmd_analyze::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,177 @@
+//! The paper's Table 2 (joint and tip errors of its three cases) and ours
+//! beside it.
+
+use crate::results::{PeakFinal, TrackingErrors};
+use crate::scenario::Scenario;
+use crate::sim::{SimOutput, simulate};
+use anyhow::Result;
+use serde::Serialize;
+
+/// The three cases, in the paper's order.
+pub const CASES: [&str; 3] = ["paper-case1", "paper-case2", "paper-case3"];
+
+const fn pf(peak: [f64; 3], fin: [f64; 3]) -> PeakFinal {
+    PeakFinal { peak, r#final: fin }
+}
+
+/// The paper's Table 2, as printed (deg, deg/s, m, m/s).
+pub const PAPER: [TrackingErrors; 3] = [
+    TrackingErrors {
+        joint_pos_deg: pf([0.027, 1.186, 0.337], [0.002, 1.186, 0.039]),
+        joint_vel_deg_s: pf([1.209, 29.342, 9.638], [0.035, 0.071, 0.039]),
+        tip_pos_m: pf([0.011, 0.011, 0.046], [0.002, 0.004, 0.013]),
+        tip_vel_m_s: pf([0.090, 0.120, 0.288], [0.0001, 0.001, 0.0006]),
+    },
+    TrackingErrors {
+        joint_pos_deg: pf([4.515, 8.466, 19.291], [0.044, 1.551, 1.335]),
+        joint_vel_deg_s: pf([81.308, 61.977, 106.822], [0.066, 0.882, 3.101]),
+        tip_pos_m: pf([0.202, 0.299, 0.238], [0.012, 0.026, 0.014]),
+        tip_vel_m_s: pf([0.949, 1.814, 1.247], [0.025, 0.052, 0.003]),
+    },
+    TrackingErrors {
+        joint_pos_deg: pf([0.027, 1.187, 0.329], [0.002, 1.187, 0.040]),
+        joint_vel_deg_s: pf([1.355, 29.034, 9.468], [0.018, 0.069, 0.038]),
+        tip_pos_m: pf([0.011, 0.011, 0.046], [0.002, 0.004, 0.013]),
+        tip_vel_m_s: pf([0.090, 0.120, 0.291], [0.0006, 0.0008, 0.0005]),
+    },
+];
+
+/// Ours and the paper's, per case.
+#[derive(Debug, Clone, Serialize)]
+pub struct Table2 {
+    /// Case names.
+    pub cases: [String; 3],
+    /// Our errors per case.
+    pub ours: [TrackingErrors; 3],
+    /// The paper's.
+    pub paper: [TrackingErrors; 3],
+    /// The shape checks the reproduction must pass.
+    pub checks: Vec<Check>,
+}
+
+/// One property of the table that must hold.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What is checked.
+    pub what: String,
+    /// The measured value.
+    pub value: f64,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+fn max3(v: &[f64; 3]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(*x))
+}
+
+impl Table2 {
+    /// Builds the table and its checks from the three runs' errors.
+    pub fn new(ours: [TrackingErrors; 3]) -> Self {
+        let peak = |i: usize| max3(&ours[i].tip_pos_m.peak);
+        let fin = |i: usize| max3(&ours[i].tip_pos_m.r#final);
+        let ratio13 = (peak(0) - peak(2)).abs() / peak(0);
+        let checks = vec![
+            Check {
+                what: "case 1 and case 3 peak tip errors within 25 % of each other".into(),
+                value: ratio13,
+                pass: ratio13 <= 0.25,
+            },
+            Check {
+                what: "case 2 peak tip error at least 3x case 1's".into(),
+                value: peak(1) / peak(0),
+                pass: peak(1) >= 3.0 * peak(0),
+            },
+            Check {
+                what: "case 1 peak tip error between 0.5 and 10 cm (m)".into(),
+                value: peak(0),
+                pass: (0.005..=0.10).contains(&peak(0)),
+            },
+            Check {
+                what: "case 1 final tip error at most 2 cm per axis (m)".into(),
+                value: fin(0),
+                pass: fin(0) <= 0.02,
+            },
+            Check {
+                what: "case 3 final tip error at most 2 cm per axis (m)".into(),
+                value: fin(2),
+                pass: fin(2) <= 0.02,
+            },
+        ];
+        Self {
+            cases: CASES.map(String::from),
+            ours,
+            paper: PAPER,
+            checks,
+        }
+    }
+
+    /// The table as Markdown: ours, then the paper's in parentheses.
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::from(
+            "| | | case 1 peak | case 1 final | case 2 peak | case 2 final | case 3 peak | case 3 final |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for (label, prec, names, get) in rows() {
+            for (axis, name) in names.iter().enumerate() {
+                s += &format!("| {} | {name} |", if axis == 0 { label } else { "" });
+                for c in 0..3 {
+                    let (o, p) = (get(&self.ours[c]), get(&self.paper[c]));
+                    s += &format!(
+                        " {:.prec$} ({:.prec$}) | {:.prec$} ({:.prec$}) |",
+                        o.peak[axis], p.peak[axis], o.r#final[axis], p.r#final[axis]
+                    );
+                }
+                s += "\n";
+            }
+        }
+        s += "\nOurs, then the paper's in parentheses.\n\n";
+        for c in &self.checks {
+            s += &format!(
+                "- {}: {:.4} ({})\n",
+                c.what,
+                c.value,
+                if c.pass { "holds" } else { "FAILS" }
+            );
+        }
+        s
+    }
+}
+
+type Row = (
+    &'static str,
+    usize,
+    [&'static str; 3],
+    fn(&TrackingErrors) -> &PeakFinal,
+);
+
+/// Table rows: label, decimals, axis names, accessor.
+pub fn rows() -> [Row; 4] {
+    [
+        ("jt. pos. error (deg)", 3, ["e1", "e2", "e3"], |e| {
+            &e.joint_pos_deg
+        }),
+        ("jt. vel. error (deg/s)", 3, ["e1'", "e2'", "e3'"], |e| {
+            &e.joint_vel_deg_s
+        }),
+        ("tip pos. error (m)", 4, ["ex", "ey", "ez"], |e| {
+            &e.tip_pos_m
+        }),
+        ("tip vel. error (m/s)", 4, ["ex'", "ey'", "ez'"], |e| {
+            &e.tip_vel_m_s
+        }),
+    ]
+}
+
+/// Runs the three built-in cases; `each` sees every run as it finishes.
+pub fn run(
+    progress: &mut dyn FnMut(&str, f64),
+    each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
+) -> Result<Table2> {
+    let mut ours = Vec::new();
+    for name in CASES {
+        let s = Scenario::preset(name)?;
+        let out = simulate(&s.to_config()?, &mut |f| progress(name, f))?;
+        each(&s, &out)?;
+        ours.push(TrackingErrors::of(&out.samples));
+    }
+    Ok(Table2::new([ours[0], ours[1], ours[2]]))
+}

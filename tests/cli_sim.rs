@@ -1,0 +1,171 @@
+//! The offline commands through the real binary: outputs, bad scenarios,
+//! and the section 3.1 analysis against simulation.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn flexloop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args(args)
+        .output()
+        .expect("run flexloop")
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("flexloop-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+    fn file(&self, name: &str, text: &str) -> String {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn sim_writes_summary_csv_and_plots() {
+    let dir = TempDir::new("sim");
+    let out_dir = dir.0.join("case3");
+    let out = flexloop(&[
+        "sim",
+        "--case",
+        "paper-case3",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["case"], "paper-case3");
+    assert_eq!(summary["cycles"], 3000);
+    assert_eq!(summary["rate_hz"], 1000.0);
+    for key in [
+        "joint_pos_deg",
+        "joint_vel_deg_s",
+        "tip_pos_m",
+        "tip_vel_m_s",
+    ] {
+        assert_eq!(
+            summary["errors"][key]["peak"].as_array().unwrap().len(),
+            3,
+            "{key}"
+        );
+        assert_eq!(
+            summary["errors"][key]["final"].as_array().unwrap().len(),
+            3,
+            "{key}"
+        );
+    }
+    assert!(summary["controller"]["phi_max_rad_s2"].as_f64().unwrap() > 1e6);
+    let csv = std::fs::read_to_string(out_dir.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3001);
+    for fig in ["fig2_trajectory", "fig3_errors", "fig4_flexible", "torques"] {
+        for ext in ["png", "svg"] {
+            assert!(out_dir.join(format!("{fig}.{ext}")).exists(), "{fig}.{ext}");
+        }
+    }
+}
+
+#[test]
+fn bad_scenarios_are_one_line_errors_naming_the_key() {
+    let dir = TempDir::new("bad");
+    for (text, needle) in [
+        (
+            "name = \"x\"\nrate_hz = 1000.0\nduraton_s = 3.0\n",
+            "duraton_s",
+        ),
+        ("name = \"x\"\n[gains]\ngp = [64.0, 64.0]\n", "line 3"),
+        (
+            "name = \"x\"\n[robust]\nenabled = true\nalpha0 = 1.0\n",
+            "alpha0",
+        ),
+        ("name = \"x\"\n[gains]\ngv = [32.0, -1.0, 32.0]\n", "gv"),
+        (
+            "name = \"x\"\n[trajectory]\ncentre = [1.9, 0.0, 0.0]\n",
+            "workspace",
+        ),
+        ("name = \"x\"\nrate_hz = 0.0\n", "rate_hz"),
+        ("name = [\n", "line"),
+    ] {
+        let path = dir.file("s.toml", text);
+        let out = flexloop(&[
+            "sim",
+            "--scenario",
+            &path,
+            "--no-plots",
+            "--out",
+            dir.0.to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{text}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(err.trim_end().lines().count(), 1, "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+    }
+    let out = flexloop(&["sim", "--scenario", "/nonexistent/s.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/s.toml"));
+}
+
+fn min_lambda(stiffness: &str) -> f64 {
+    let out = flexloop(&[
+        "analyze",
+        "--stiffness-scale",
+        stiffness,
+        "--samples",
+        "21",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["min_lambda_closed_loop"].as_f64().unwrap()
+}
+
+#[test]
+fn section_3_1_analysis_predicts_what_the_simulation_does() {
+    // Stiffness over-estimated 4x: W - H dW loses definiteness, and the
+    // uncompensated inversion law indeed diverges. Under-estimated: both
+    // stay bounded. (The over-estimation by 25 % of case 3 keeps it
+    // positive, but lower than the exact model's.)
+    let (over, exact, under) = (min_lambda("4.0"), min_lambda("1.0"), min_lambda("0.75"));
+    assert!(
+        over < 0.0 && under > exact && exact > 0.0,
+        "{over} {exact} {under}"
+    );
+    assert!(min_lambda("1.25") < exact);
+    let dir = TempDir::new("analyze");
+    for (scale, diverges) in [("4.0", true), ("0.75", false)] {
+        let path = dir.file(
+            "s.toml",
+            &format!("name = \"k\"\nduration_s = 1.0\n[controller]\nstiffness_scale = {scale}\nswitch_time_s = 1e9\n"),
+        );
+        let out = flexloop(&[
+            "sim",
+            "--scenario",
+            &path,
+            "--no-plots",
+            "--out",
+            dir.0.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(!out.status.success(), diverges, "stiffness x{scale}: {err}");
+        if diverges {
+            assert!(err.contains("diverged"), "{err}");
+        }
+    }
+}
