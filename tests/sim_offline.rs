@@ -50,3 +50,35 @@ fn sampled_runs_are_deterministic_and_write_a_parseable_csv() {
     assert!(rows.iter().all(|r| r.len() == header.len()));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn stage_two_drives_the_tip_velocity_towards_zero() {
+    let cfg = Scenario::preset("paper-case1")
+        .unwrap()
+        .to_config()
+        .unwrap();
+    let out = simulate(&cfg, &mut |_| {}).unwrap();
+    let rms = |a: f64, b: f64| {
+        let v: Vec<f64> = out
+            .samples
+            .iter()
+            .filter(|s| s.t >= a && s.t < b)
+            .map(|s| {
+                (0..3)
+                    .map(|i| (s.tip_vel[i] - s.tip_vel_des[i]).powi(2))
+                    .sum::<f64>()
+            })
+            .collect();
+        (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+    };
+    assert!(out.samples.iter().all(|s| (s.stage == 2) == (s.t >= 1.0)));
+    let (early, late) = (rms(1.0, 1.5), rms(2.5, 3.0));
+    // Measured: 0.045 -> 0.006 m/s.
+    assert!(late < 0.2 * early, "tip speed {early} -> {late} m/s");
+    let last = out.samples.last().unwrap();
+    assert!(
+        last.tip_vel.iter().all(|v| v.abs() < 0.01),
+        "{:?}",
+        last.tip_vel
+    );
+}
