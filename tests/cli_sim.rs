@@ -21,10 +21,19 @@ impl TempDir {
         std::fs::create_dir_all(&p).unwrap();
         Self(p)
     }
-    fn file(&self, name: &str, text: &str) -> String {
-        let p = self.0.join(name);
-        std::fs::write(&p, text).unwrap();
-        p.display().to_string()
+    /// Runs `flexloop sim` on a scenario file with this text, output here.
+    fn sim(&self, scenario: &str) -> Output {
+        let path = self.0.join("s.toml");
+        std::fs::write(&path, scenario).unwrap();
+        let out = self.0.join("out");
+        flexloop(&[
+            "sim",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--no-plots",
+            "--out",
+            out.to_str().unwrap(),
+        ])
     }
 }
 
@@ -103,15 +112,7 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         ("name = \"x\"\nrate_hz = 0.0\n", "rate_hz"),
         ("name = [\n", "line"),
     ] {
-        let path = dir.file("s.toml", text);
-        let out = flexloop(&[
-            "sim",
-            "--scenario",
-            &path,
-            "--no-plots",
-            "--out",
-            dir.0.to_str().unwrap(),
-        ]);
+        let out = dir.sim(text);
         assert_eq!(out.status.code(), Some(2), "{text}");
         let err = String::from_utf8(out.stderr).unwrap();
         assert_eq!(err.trim_end().lines().count(), 1, "{text}: {err}");
@@ -150,18 +151,9 @@ fn section_3_1_analysis_predicts_what_the_simulation_does() {
     assert!(min_lambda("1.25") < exact);
     let dir = TempDir::new("analyze");
     for (scale, diverges) in [("4.0", true), ("0.75", false)] {
-        let path = dir.file(
-            "s.toml",
-            &format!("name = \"k\"\nduration_s = 1.0\n[controller]\nstiffness_scale = {scale}\nswitch_time_s = 1e9\n"),
-        );
-        let out = flexloop(&[
-            "sim",
-            "--scenario",
-            &path,
-            "--no-plots",
-            "--out",
-            dir.0.to_str().unwrap(),
-        ]);
+        let out = dir.sim(&format!(
+            "name = \"k\"\nduration_s = 1.0\n[controller]\nstiffness_scale = {scale}\nswitch_time_s = 1e9\n"
+        ));
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(!out.status.success(), diverges, "stiffness x{scale}: {err}");
         if diverges {
