@@ -3,6 +3,7 @@
 //! and print; everything they run lives here.
 
 pub mod plots;
+pub mod process;
 pub mod record;
 pub mod results;
 pub mod scenario;

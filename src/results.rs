@@ -109,3 +109,29 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
     std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
 }
+
+/// Percentiles of a histogram as JSON (µs).
+pub fn percentiles_json(h: &flexloop_rt::LatencyHistogram) -> serde_json::Value {
+    let p = h.percentiles();
+    serde_json::json!({"p50": p.p50, "p90": p.p90, "p99": p.p99, "p99.9": p.p999, "p99.99": p.p9999, "max": p.max, "count": p.count})
+}
+
+/// Writes each histogram's .hgrm into `dir`.
+pub fn write_hgrms(dir: &std::path::Path, hs: &[flexloop_rt::LatencyHistogram]) -> Result<()> {
+    for h in hs {
+        let path = dir.join(format!("{}.hgrm", h.name()));
+        std::fs::write(&path, h.to_hgrm())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The RT setup report as JSON.
+pub fn rt_json(r: &flexloop_rt::RtReport) -> serde_json::Value {
+    serde_json::json!({
+        "memory_lock": r.memory.to_string(),
+        "stack_prefault": r.stack.to_string(),
+        "cpu": r.cpu.to_string(),
+        "scheduler": r.scheduler.to_string(),
+    })
+}

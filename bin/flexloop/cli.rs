@@ -15,6 +15,9 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The main job: plant emulator and controller as two processes over
+    /// iceoryx2 at the loop rate; tracking and latency summary.
+    Run(RunArgs),
     /// Evaluate the arm model at one state: M, h, c, K, tip, Jacobian,
     /// natural frequencies.
     Model(ModelArgs),
@@ -127,4 +130,15 @@ pub struct AnalyzeArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `flexloop run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Settings shared with both processes.
+    #[command(flatten)]
+    pub run: crate::loop_args::LoopArgs,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_plots: bool,
 }

@@ -5,7 +5,10 @@ mod cli;
 mod cmd_analyze;
 mod cmd_model;
 mod cmd_modes;
+mod cmd_run;
 mod cmd_sim;
+#[path = "../common/loop_args.rs"]
+mod loop_args;
 mod sizes;
 
 use clap::Parser;
@@ -14,6 +17,7 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match cli.command {
+        cli::Command::Run(args) => cmd_run::run(&args),
         cli::Command::Model(args) => cmd_model::run(&args),
         cli::Command::Modes(args) => cmd_modes::run(&args),
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),

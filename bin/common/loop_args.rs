@@ -1,0 +1,148 @@
+//! Arguments both processes take (the launcher passes the same to each).
+
+use anyhow::{Result, bail};
+use clap::Args;
+use flexloop::process::LoopSettings;
+use flexloop::scenario::{RunConfig, Scenario};
+use flexloop_ipc::WakeStrategy;
+use flexloop_rt::RtRequest;
+use std::path::PathBuf;
+
+/// Settings of a two-process run.
+#[derive(Debug, Clone, Args)]
+pub struct LoopArgs {
+    /// A built-in case: paper-case1, paper-case2 or paper-case3 (default).
+    #[arg(long, conflicts_with = "scenario")]
+    pub case: Option<String>,
+    /// A scenario TOML file instead of a built-in case.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Run length, s (overrides the scenario's).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Loop rate, Hz (overrides the scenario's).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// The plant waits for each torque this long after the release, µs.
+    #[arg(long, default_value_t = 500.0)]
+    pub deadline_us: f64,
+    /// How each process waits for the other: spin, event or hybrid.
+    #[arg(long, default_value = "event")]
+    pub wake: WakeStrategy,
+    /// No deadline: the plant waits for every torque (deterministic).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// iceoryx2 instance name: services live under `flexloop/<instance>/`.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Seconds either process waits for its peer before giving up.
+    #[arg(long, default_value_t = 5.0)]
+    pub liveness_s: f64,
+    /// Pin the loops to these CPUs: PLANT,CONTROLLER (e.g. 0,1).
+    #[arg(long, value_delimiter = ',')]
+    pub cpus: Option<Vec<usize>>,
+    /// SCHED_FIFO priority (1-99), where permitted.
+    #[arg(long)]
+    pub priority: Option<i32>,
+    /// Output directory.
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+}
+
+impl LoopArgs {
+    /// The scenario, with the overrides applied and validated.
+    pub fn run_config(&self) -> Result<(Scenario, RunConfig)> {
+        let mut s = match (&self.case, &self.scenario) {
+            (_, Some(p)) => Scenario::from_file(p)?,
+            (Some(c), None) => Scenario::preset(c)?,
+            (None, None) => Scenario::preset("paper-case3")?,
+        };
+        if let Some(d) = self.duration {
+            s.duration_s = d;
+        }
+        if let Some(r) = self.rate {
+            s.rate_hz = r;
+        }
+        let cfg = s.to_config()?;
+        Ok((s, cfg))
+    }
+
+    /// The loop settings, validated; `role` 0 is the plant, 1 the
+    /// controller (which of `--cpus` to take).
+    pub fn settings(&self, period_s: f64, role: usize) -> Result<LoopSettings> {
+        if !(self.deadline_us.is_finite()
+            && self.deadline_us > 0.0
+            && self.deadline_us * 1e-6 <= period_s)
+        {
+            bail!(
+                "--deadline-us must be in (0, {}] µs (one period), got {}",
+                period_s * 1e6,
+                self.deadline_us
+            );
+        }
+        if !(self.liveness_s.is_finite() && self.liveness_s > 0.0) {
+            bail!("--liveness-s must be positive, got {}", self.liveness_s);
+        }
+        if let Some(c) = &self.cpus
+            && c.len() != 2
+        {
+            bail!(
+                "--cpus takes two CPUs, PLANT,CONTROLLER (e.g. 0,1), got {}",
+                c.len()
+            );
+        }
+        if let Some(p) = self.priority
+            && !(1..=99).contains(&p)
+        {
+            bail!("--priority must be 1-99, got {p}");
+        }
+        Ok(LoopSettings {
+            instance: self.instance.clone(),
+            deadline_ns: (self.deadline_us * 1e3) as u64,
+            wake: self.wake,
+            lockstep: self.lockstep,
+            liveness_ns: (self.liveness_s * 1e9) as u64,
+            rt: RtRequest {
+                lock_memory: self.priority.is_some(),
+                prefault_stack: 256 * 1024,
+                cpu: self.cpus.as_ref().and_then(|c| c.get(role).copied()),
+                fifo_priority: self.priority,
+            },
+        })
+    }
+
+    /// The same settings as command-line words, for the launcher (the
+    /// process binaries include this file too, hence the allow).
+    #[allow(dead_code)]
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(c) = &self.case {
+            a.extend(["--case".into(), c.clone()]);
+        }
+        if let Some(s) = &self.scenario {
+            a.extend(["--scenario".into(), s.display().to_string()]);
+        }
+        if let Some(d) = self.duration {
+            a.extend(["--duration".into(), d.to_string()]);
+        }
+        if let Some(r) = self.rate {
+            a.extend(["--rate".into(), r.to_string()]);
+        }
+        a.extend(["--deadline-us".into(), self.deadline_us.to_string()]);
+        a.extend(["--wake".into(), self.wake.to_string()]);
+        if self.lockstep {
+            a.push("--lockstep".into());
+        }
+        a.extend(["--instance".into(), self.instance.clone()]);
+        a.extend(["--liveness-s".into(), self.liveness_s.to_string()]);
+        if let Some(c) = &self.cpus {
+            let list: Vec<String> = c.iter().map(|v| v.to_string()).collect();
+            a.extend(["--cpus".into(), list.join(",")]);
+        }
+        if let Some(p) = self.priority {
+            a.extend(["--priority".into(), p.to_string()]);
+        }
+        a.extend(["--out".into(), self.out.display().to_string()]);
+        a
+    }
+}

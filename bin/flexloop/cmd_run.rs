@@ -1,0 +1,203 @@
+//! `flexloop run`: the main job. Starts the controller and the plant
+//! emulator as two processes with the same settings, waits for both, and
+//! prints one summary: the Table 2 quantities of the run and the latency
+//! of every stage, with summary.json, .hgrm files, trajectory.csv and
+//! figures in the output directory.
+
+use crate::cli::RunArgs;
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn sibling(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate this executable")?;
+    let path = exe.with_file_name(name);
+    if !path.exists() {
+        bail!(
+            "{} not found next to {} (build the workspace: cargo build --release)",
+            name,
+            exe.display()
+        );
+    }
+    Ok(path)
+}
+
+fn spawn(name: &str, args: &[String]) -> Result<Child> {
+    Command::new(sibling(name)?)
+        .args(args)
+        .stdin(Stdio::null())
+        .spawn()
+        .with_context(|| format!("cannot start {name}"))
+}
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let (scenario, cfg) = args.run.run_config()?;
+    args.run.settings(cfg.period, 0)?;
+    flexloop_ipc::quiet_iceoryx2_logs();
+    // Leftovers of a killed run: clean them, but a failure here (another
+    // process may be cleaning the same node) must not stop this run.
+    match flexloop_ipc::cleanup_stale_nodes() {
+        Ok(0) => {}
+        Ok(n) => eprintln!(
+            "flexloop: cleaned up the resources of {n} dead process(es) left by an earlier run"
+        ),
+        Err(e) => eprintln!("flexloop: warning: {e}"),
+    }
+    let mut words = args.run.to_args();
+    if args.no_plots {
+        words.push("--no-plots".into());
+    }
+    let mut controller = spawn("flexloop-controller", &words)?;
+    let mut plant = spawn("flexloop-plant", &words)?;
+    let started = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let (plant_status, controller_status) = loop {
+        if let Some(p) = plant.try_wait()? {
+            // The controller ends after the last period; give it a moment.
+            let deadline = Instant::now() + Duration::from_secs_f64(args.run.liveness_s + 1.0);
+            let c = loop {
+                if let Some(c) = controller.try_wait()? {
+                    break c;
+                }
+                if Instant::now() > deadline {
+                    let _ = controller.kill();
+                    break controller.wait()?;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            };
+            break (p, c);
+        }
+        if let Some(c) = controller.try_wait()?
+            && !c.success()
+        {
+            let _ = plant.kill();
+            break (plant.wait()?, c);
+        }
+        if tty {
+            eprint!(
+                "\rrunning {}: {:.1} / {:.1} s",
+                scenario.name,
+                started.elapsed().as_secs_f64(),
+                scenario.duration_s
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    if tty {
+        eprintln!();
+    }
+    if !plant_status.success() || !controller_status.success() {
+        bail!(
+            "the run failed: plant {plant_status}, controller {controller_status} (their messages are above)"
+        );
+    }
+    let dir = &args.run.out;
+    let plant_json = read_json(&dir.join("plant.json"))?;
+    let controller_json = read_json(&dir.join("controller.json"))?;
+    let mut latency = plant_json["latency_us"]
+        .as_object()
+        .cloned()
+        .unwrap_or_default();
+    if let Some(c) = controller_json["latency_us"].as_object() {
+        latency.extend(c.clone());
+    }
+    let summary = json!({
+        "case": plant_json["case"],
+        "mode": if args.run.lockstep { "lockstep" } else { "real-time" },
+        "rate_hz": plant_json["rate_hz"],
+        "duration_s": plant_json["duration_s"],
+        "cycles": plant_json["cycles"],
+        "deadline_us": plant_json["deadline_us"],
+        "wake": plant_json["wake"],
+        "deadline_misses": plant_json["deadline_misses"],
+        "stale_samples": plant_json["stale_samples"],
+        "skipped_periods": plant_json["skipped_periods"],
+        "safe_mode_entries": 0,
+        "errors": plant_json["errors"],
+        "latency_us": latency,
+        "allocations_in_loop": {
+            "plant": plant_json["allocations_in_loop"],
+            "controller": controller_json["allocations_in_loop"],
+        },
+        "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
+    });
+    flexloop::results::write_json(&dir.join("summary.json"), &summary)?;
+    print_summary(&summary);
+    println!("results in {}", dir.display());
+    Ok(())
+}
+
+fn print_summary(s: &Value) {
+    println!(
+        "{} ({}), {} cycles at {} Hz, wake-up: {}, deadline {} µs",
+        s["case"].as_str().unwrap_or("?"),
+        s["mode"].as_str().unwrap_or("?"),
+        s["cycles"],
+        s["rate_hz"],
+        s["wake"].as_str().unwrap_or("?"),
+        s["deadline_us"]
+    );
+    println!(
+        "deadline misses {}, stale samples {}, skipped periods {}, allocations in loop: plant {}, controller {}",
+        s["deadline_misses"],
+        s["stale_samples"],
+        s["skipped_periods"],
+        s["allocations_in_loop"]["plant"],
+        s["allocations_in_loop"]["controller"]
+    );
+    println!(
+        "\ntracking (Table 2 quantities)   {:>27} {:>27}",
+        "peak (1, 2, 3 / x, y, z)", "final"
+    );
+    for (key, label, prec) in [
+        ("joint_pos_deg", "joint pos. error (deg)", 3),
+        ("joint_vel_deg_s", "joint vel. error (deg/s)", 3),
+        ("tip_pos_m", "tip pos. error (m)", 4),
+        ("tip_vel_m_s", "tip vel. error (m/s)", 4),
+    ] {
+        let f = |v: &Value| {
+            let a: Vec<String> = v
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .map(|x| format!("{:8.prec$}", x.as_f64().unwrap_or(f64::NAN)))
+                        .collect()
+                })
+                .unwrap_or_default();
+            a.join(" ")
+        };
+        println!(
+            "{label:<32}{:>27} {:>27}",
+            f(&s["errors"][key]["peak"]),
+            f(&s["errors"][key]["final"])
+        );
+    }
+    println!(
+        "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"
+    );
+    if let Some(map) = s["latency_us"].as_object() {
+        for (name, v) in map {
+            let g = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{name:<26}{:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
+                g("p50"),
+                g("p90"),
+                g("p99"),
+                g("p99.9"),
+                g("p99.99"),
+                g("max"),
+                v["count"]
+            );
+        }
+    }
+}

@@ -1,0 +1,763 @@
+//! The two port sets: [`PlantPorts`] and [`ControllerPorts`].
+
+use core::cell::Cell;
+use core::fmt::Debug;
+
+use flexloop_msgs::{PlantState, TorqueCommand};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
+use iceoryx2::port::update_connections::ConnectionFailure;
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
+use iceoryx2::prelude::{
+    MessagingPattern, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ZeroCopySend, ipc,
+};
+use iceoryx2::service::Service as _;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
+
+use crate::error::{IpcError, Role};
+use crate::sys::{self, Poll};
+use crate::wake::WakeStrategy;
+
+type Svc = ipc::Service;
+
+/// Longest accepted instance name, bytes.
+pub const MAX_INSTANCE_LEN: usize = 64;
+const _: () = assert!(
+    MAX_INSTANCE_LEN == 64,
+    "update the message in validate_instance"
+);
+
+// Quality of service. Both processes build every service with exactly these
+// values; iceoryx2 refuses to open a service whose settings do not satisfy
+// the opener's.
+/// One publisher per sample service: a second plant (or controller) on the
+/// same instance is refused.
+const MAX_PUBLISHERS: usize = 1;
+/// One subscriber per sample service: the peer.
+const MAX_SUBSCRIBERS: usize = 1;
+/// A late subscriber gets nothing old.
+const HISTORY: usize = 0;
+/// With safe overflow, a new sample replaces an unread one: latest wins.
+const SUBSCRIBER_BUFFER: usize = 1;
+/// Each sample is copied out and released at once.
+const SUBSCRIBER_BORROWED: usize = 1;
+/// The publisher loans one sample at a time.
+const PUBLISHER_LOANS: usize = 1;
+/// Processes that may have a service open at once (the two peers, plus a
+/// refused second plant or controller while it fails, plus slack).
+const MAX_NODES: usize = 8;
+/// One notifier (the publisher's process) and one listener per event
+/// service.
+const MAX_NOTIFIERS: usize = 1;
+const MAX_LISTENERS: usize = 1;
+/// Only the default event id 0 is used.
+const EVENT_ID_MAX: usize = 1;
+
+/// The four service names of an instance, built once in `create`.
+struct Names {
+    instance: String,
+    state: (ServiceName, String),
+    torque: (ServiceName, String),
+    state_ready: (ServiceName, String),
+    torque_ready: (ServiceName, String),
+}
+
+impl Names {
+    fn new(instance: &str) -> Result<Self, IpcError> {
+        validate_instance(instance)?;
+        let name = |suffix: &str| -> Result<(ServiceName, String), IpcError> {
+            let s = format!("flexloop/{instance}/{suffix}");
+            match ServiceName::new(&s) {
+                Ok(n) => Ok((n, s)),
+                Err(e) => Err(IpcError::Create {
+                    service: s,
+                    what: "service name",
+                    reason: format!("{e:?}"),
+                }),
+            }
+        };
+        Ok(Self {
+            instance: instance.to_owned(),
+            state: name("state")?,
+            torque: name("torque")?,
+            state_ready: name("state-ready")?,
+            torque_ready: name("torque-ready")?,
+        })
+    }
+}
+
+fn validate_instance(instance: &str) -> Result<(), IpcError> {
+    let invalid = |reason| {
+        Err(IpcError::InvalidInstance {
+            instance: instance.to_owned(),
+            reason,
+        })
+    };
+    if instance.is_empty() {
+        return invalid("it is empty");
+    }
+    if instance.len() > MAX_INSTANCE_LEN {
+        return invalid("it is longer than 64 bytes");
+    }
+    if !instance
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
+    {
+        return invalid("only ASCII letters, digits, `_`, `-` and `.` are allowed");
+    }
+    Ok(())
+}
+
+fn create_node(role: Role) -> Result<Node<Svc>, IpcError> {
+    crate::quiet_iceoryx2_logs();
+    let name = match role {
+        Role::Plant => "flexloop-plant",
+        Role::Controller => "flexloop-controller",
+    };
+    let name = NodeName::new(name).map_err(|e| IpcError::Node {
+        reason: format!("{e:?}"),
+    })?;
+    NodeBuilder::new()
+        .name(&name)
+        .config(crate::iceoryx2_config())
+        // We never call `Node::wait`; leave SIGINT/SIGTERM to the program.
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Svc>()
+        .map_err(|e| IpcError::Node {
+            reason: format!("{e:?}"),
+        })
+}
+
+/// The type name and size our side uses for `T`: what iceoryx2 compares.
+fn our_type<T: ZeroCopySend>() -> (String, usize) {
+    // `TypeDetail::new` is the safe way to read the `type_name` the
+    // `ZeroCopySend` derive generated.
+    let detail = TypeDetail::new::<T>(TypeVariant::FixedSize);
+    (detail.type_name().to_string(), detail.size())
+}
+
+/// The payload type name and size of the existing publish-subscribe service
+/// `name`, if it can be read.
+fn existing_payload(name: &ServiceName) -> Option<(String, usize)> {
+    let details = Svc::details(
+        name,
+        crate::iceoryx2_config(),
+        MessagingPattern::PublishSubscribe,
+    )
+    .ok()??;
+    let payload = &details
+        .static_details
+        .publish_subscribe()
+        .message_type_details()
+        .payload;
+    Some((payload.type_name().to_string(), payload.size()))
+}
+
+fn pubsub_mismatch(e: PublishSubscribeOpenError) -> Option<&'static str> {
+    use PublishSubscribeOpenError as E;
+    Some(match e {
+        E::IncompatibleMessagingPattern => "IncompatibleMessagingPattern",
+        E::IncompatibleAttributes => "IncompatibleAttributes",
+        E::DoesNotSupportRequestedMinBufferSize => "DoesNotSupportRequestedMinBufferSize",
+        E::DoesNotSupportRequestedMinHistorySize => "DoesNotSupportRequestedMinHistorySize",
+        E::DoesNotSupportRequestedMinSubscriberBorrowedSamples => {
+            "DoesNotSupportRequestedMinSubscriberBorrowedSamples"
+        }
+        E::DoesNotSupportRequestedAmountOfPublishers => "DoesNotSupportRequestedAmountOfPublishers",
+        E::DoesNotSupportRequestedAmountOfSubscribers => {
+            "DoesNotSupportRequestedAmountOfSubscribers"
+        }
+        E::DoesNotSupportRequestedAmountOfNodes => "DoesNotSupportRequestedAmountOfNodes",
+        E::IncompatibleOverflowBehavior => "IncompatibleOverflowBehavior",
+        E::VersionMismatch => "VersionMismatch (another iceoryx2 version)",
+        _ => return None,
+    })
+}
+
+fn event_mismatch(e: EventOpenError) -> Option<&'static str> {
+    use EventOpenError as E;
+    Some(match e {
+        E::IncompatibleMessagingPattern => "IncompatibleMessagingPattern",
+        E::IncompatibleAttributes => "IncompatibleAttributes",
+        E::IncompatibleDeadline => "IncompatibleDeadline",
+        E::IncompatibleNotifierCreatedEvent => "IncompatibleNotifierCreatedEvent",
+        E::IncompatibleNotifierDroppedEvent => "IncompatibleNotifierDroppedEvent",
+        E::IncompatibleNotifierDeadEvent => "IncompatibleNotifierDeadEvent",
+        E::DoesNotSupportRequestedAmountOfNotifiers => "DoesNotSupportRequestedAmountOfNotifiers",
+        E::DoesNotSupportRequestedAmountOfListeners => "DoesNotSupportRequestedAmountOfListeners",
+        E::DoesNotSupportRequestedMaxEventId => "DoesNotSupportRequestedMaxEventId",
+        E::DoesNotSupportRequestedAmountOfNodes => "DoesNotSupportRequestedAmountOfNodes",
+        E::VersionMismatch => "VersionMismatch (another iceoryx2 version)",
+        _ => return None,
+    })
+}
+
+fn open_pubsub<T: Debug + ZeroCopySend>(
+    node: &Node<Svc>,
+    (name, name_str): &(ServiceName, String),
+) -> Result<PubSubFactory<Svc, T, ()>, IpcError> {
+    let result = node
+        .service_builder(name)
+        .publish_subscribe::<T>()
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .history_size(HISTORY)
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+        .subscriber_max_borrowed_samples(SUBSCRIBER_BORROWED)
+        .enable_safe_overflow(true)
+        .max_nodes(MAX_NODES)
+        .open_or_create();
+    result.map_err(|e| {
+        if let PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(open) = e {
+            if open == PublishSubscribeOpenError::IncompatibleTypes {
+                let (ours, ours_size) = our_type::<T>();
+                return IpcError::IncompatibleType {
+                    service: name_str.clone(),
+                    ours,
+                    ours_size,
+                    theirs: existing_payload(name),
+                };
+            }
+            if let Some(reason) = pubsub_mismatch(open) {
+                return IpcError::IncompatibleService {
+                    service: name_str.clone(),
+                    reason,
+                };
+            }
+        }
+        IpcError::Create {
+            service: name_str.clone(),
+            what: "publish-subscribe service",
+            reason: format!("{e:?}"),
+        }
+    })
+}
+
+fn open_event(
+    node: &Node<Svc>,
+    (name, name_str): &(ServiceName, String),
+) -> Result<EventFactory<Svc>, IpcError> {
+    let result = node
+        .service_builder(name)
+        .event()
+        .max_notifiers(MAX_NOTIFIERS)
+        .max_listeners(MAX_LISTENERS)
+        .max_nodes(MAX_NODES)
+        .event_id_max_value(EVENT_ID_MAX)
+        .disable_deadline()
+        .disable_notifier_created_event()
+        .disable_notifier_dropped_event()
+        .disable_notifier_dead_event()
+        .open_or_create();
+    result.map_err(|e| {
+        if let EventOpenOrCreateError::EventOpenError(open) = e
+            && let Some(reason) = event_mismatch(open)
+        {
+            return IpcError::IncompatibleService {
+                service: name_str.clone(),
+                reason,
+            };
+        }
+        IpcError::Create {
+            service: name_str.clone(),
+            what: "event service",
+            reason: format!("{e:?}"),
+        }
+    })
+}
+
+fn taken(role: Role, names: &Names, service: &str) -> IpcError {
+    IpcError::AlreadyRunning {
+        role,
+        instance: names.instance.clone(),
+        service: service.to_owned(),
+    }
+}
+
+fn create_publisher<T: Debug + ZeroCopySend>(
+    role: Role,
+    names: &Names,
+    node: &Node<Svc>,
+    service: &(ServiceName, String),
+) -> Result<Publisher<Svc, T, ()>, IpcError> {
+    let factory = open_pubsub::<T>(node, service)?;
+    factory
+        .publisher_builder()
+        .max_loaned_samples(PUBLISHER_LOANS)
+        .create()
+        .map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => taken(role, names, &service.1),
+            e => IpcError::Create {
+                service: service.1.clone(),
+                what: "publisher",
+                reason: format!("{e:?}"),
+            },
+        })
+}
+
+fn create_subscriber<T: Debug + ZeroCopySend>(
+    role: Role,
+    names: &Names,
+    node: &Node<Svc>,
+    service: &(ServiceName, String),
+) -> Result<Subscriber<Svc, T, ()>, IpcError> {
+    let factory = open_pubsub::<T>(node, service)?;
+    factory
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER)
+        .create()
+        .map_err(|e| match e {
+            SubscriberCreateError::ExceedsMaxSupportedSubscribers => taken(role, names, &service.1),
+            e => IpcError::Create {
+                service: service.1.clone(),
+                what: "subscriber",
+                reason: format!("{e:?}"),
+            },
+        })
+}
+
+fn create_notifier(
+    role: Role,
+    names: &Names,
+    node: &Node<Svc>,
+    service: &(ServiceName, String),
+) -> Result<Notifier<Svc>, IpcError> {
+    let factory = open_event(node, service)?;
+    factory.notifier_builder().create().map_err(|e| match e {
+        NotifierCreateError::ExceedsMaxSupportedNotifiers => taken(role, names, &service.1),
+        e => IpcError::Create {
+            service: service.1.clone(),
+            what: "notifier",
+            reason: format!("{e:?}"),
+        },
+    })
+}
+
+fn create_listener(
+    role: Role,
+    names: &Names,
+    node: &Node<Svc>,
+    service: &(ServiceName, String),
+) -> Result<Listener<Svc>, IpcError> {
+    let factory = open_event(node, service)?;
+    factory.listener_builder().create().map_err(|e| match e {
+        ListenerCreateError::ExceedsMaxSupportedListeners => taken(role, names, &service.1),
+        e => IpcError::Create {
+            service: service.1.clone(),
+            what: "listener",
+            reason: format!("{e:?}"),
+        },
+    })
+}
+
+// ---------------------------------------------------------------------------
+// Hot path: no allocation, no lock of ours, no logging, no panic below.
+
+fn connection_err(e: ConnectionFailure) -> &'static str {
+    match e {
+        ConnectionFailure::FailedToEstablishConnection(_) => {
+            "the connection to the peer could not be established"
+        }
+        ConnectionFailure::UnableToMapSendersDataSegment(_) => {
+            "the peer's data segment could not be mapped"
+        }
+    }
+}
+
+fn loan_err(e: LoanError) -> &'static str {
+    match e {
+        LoanError::OutOfMemory => "the data segment is out of memory",
+        LoanError::ExceedsMaxLoans => "too many samples are loaned",
+        LoanError::ExceedsMaxLoanSize => "the sample exceeds the maximum loan size",
+        LoanError::InternalFailure => "internal iceoryx2 failure while loaning",
+    }
+}
+
+fn send_err(e: SendError) -> &'static str {
+    match e {
+        SendError::ConnectionBrokenSinceSenderNoLongerExists => "the publisher no longer exists",
+        SendError::ConnectionCorrupted => "the connection to the subscriber is corrupted",
+        SendError::LoanError(e) => loan_err(e),
+        SendError::ConnectionError(e) => connection_err(e),
+        SendError::UnableToDeliver => "the sample could not be delivered",
+        SendError::InternalError => "internal iceoryx2 failure while sending",
+    }
+}
+
+fn receive_err(e: ReceiveError) -> &'static str {
+    match e {
+        ReceiveError::ExceedsMaxBorrows => "too many samples are borrowed",
+        ReceiveError::ConnectionFailure(e) => connection_err(e),
+    }
+}
+
+fn notify_err(e: NotifierNotifyError) -> &'static str {
+    match e {
+        NotifierNotifyError::EventIdOutOfBounds => "the event id is out of bounds",
+        NotifierNotifyError::MissedDeadline => "the event deadline was missed",
+        NotifierNotifyError::UnableToAcquireElapsedTime => "the elapsed time is unavailable",
+        NotifierNotifyError::InvalidListenerKey => "the listener key is invalid",
+    }
+}
+
+/// Publishes `value` zero-copy: loan a chunk of shared memory, write, send,
+/// then wake the peer's listener.
+fn publish<T: Debug + ZeroCopySend + Copy>(
+    publisher: &Publisher<Svc, T, ()>,
+    notifier: &Notifier<Svc>,
+    value: &T,
+) -> Result<(), IpcError> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| IpcError::Publish(loan_err(e)))?;
+    let sample = sample.write_payload(*value);
+    sample.send().map_err(|e| IpcError::Publish(send_err(e)))?;
+    notifier
+        .notify()
+        .map_err(|e| IpcError::Notify(notify_err(e)))?;
+    Ok(())
+}
+
+/// Consumes pending notifications so that the next `ppoll` sleeps.
+fn drain(listener: &Listener<Svc>) -> Result<(), IpcError> {
+    match listener.try_wait(|_| {}) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(ListenerWaitError::ContractViolation) => {
+            Err(IpcError::Wait("the listener reported a contract violation"))
+        }
+        Err(ListenerWaitError::InternalFailure) => {
+            Err(IpcError::Wait("internal iceoryx2 failure in the listener"))
+        }
+    }
+}
+
+/// Calls `poll` until it yields a value or `deadline_ns` passes, waking as
+/// `wake` says. `poll` is always called at least once, also when the
+/// deadline has already passed.
+///
+/// No lost wake-up: the publisher sends the sample before it notifies, and
+/// a notification stays pending in the listener's socket until drained, so
+/// a sample that lands between `poll` and `ppoll` makes `ppoll` return at
+/// once; `poll` runs again after every drain.
+fn wait_for<T>(
+    mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
+    listener: &Listener<Svc>,
+    listener_fd: i32,
+    deadline_ns: Option<u64>,
+    wake: WakeStrategy,
+) -> Result<Option<T>, IpcError> {
+    let spin_until = match wake {
+        WakeStrategy::Spin => None,
+        WakeStrategy::Event => Some(0),
+        WakeStrategy::Hybrid { spin_ns } => Some(sys::monotonic_ns().saturating_add(spin_ns)),
+    };
+    loop {
+        if let Some(v) = poll()? {
+            return Ok(Some(v));
+        }
+        let now = sys::monotonic_ns();
+        if deadline_ns.is_some_and(|d| now >= d) {
+            return Ok(None);
+        }
+        match spin_until {
+            Some(t) if now >= t => break,
+            _ => core::hint::spin_loop(),
+        }
+    }
+    loop {
+        let timeout = match deadline_ns {
+            Some(d) => {
+                let now = sys::monotonic_ns();
+                if now >= d {
+                    return Ok(None);
+                }
+                Some(d - now)
+            }
+            None => None,
+        };
+        match sys::wait_readable(listener_fd, timeout) {
+            Ok(Poll::Readable) => drain(listener)?,
+            Ok(Poll::TimedOutOrInterrupted) => {}
+            Err(reason) => return Err(IpcError::Wait(reason)),
+        }
+        if let Some(v) = poll()? {
+            return Ok(Some(v));
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+
+/// The outcome of [`PlantPorts::wait_torque`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueWait {
+    /// The torque answering the awaited state; `None` if the deadline
+    /// passed first.
+    pub torque: Option<TorqueCommand>,
+    /// Torques answering older states that this call received and
+    /// discarded.
+    pub stale: u32,
+}
+
+/// The plant process's ports on one instance: publishes [`PlantState`]s on
+/// `flexloop/<instance>/state` (and wakes the controller through
+/// `flexloop/<instance>/state-ready`), receives [`TorqueCommand`]s from
+/// `flexloop/<instance>/torque` (woken through
+/// `flexloop/<instance>/torque-ready`).
+///
+/// Only one `PlantPorts` per instance can exist at a time, system-wide.
+/// Dropping it releases the instance. Not `Send`: create it on the thread
+/// that uses it.
+pub struct PlantPorts {
+    // Ports are dropped before the node (declaration order).
+    state_pub: Publisher<Svc, PlantState, ()>,
+    state_ready: Notifier<Svc>,
+    torque_sub: Subscriber<Svc, TorqueCommand, ()>,
+    torque_ready: Listener<Svc>,
+    torque_ready_fd: i32,
+    stale_total: Cell<u64>,
+    instance: String,
+    _node: Node<Svc>,
+}
+
+impl Debug for PlantPorts {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("PlantPorts")
+            .field("instance", &self.instance)
+            .field("stale_total", &self.stale_total.get())
+            .finish_non_exhaustive()
+    }
+}
+
+impl PlantPorts {
+    /// Opens (or creates) the instance's four services and the plant's
+    /// ports on them. The controller may start before or after.
+    ///
+    /// Fails with [`IpcError::AlreadyRunning`] if another plant holds the
+    /// instance, [`IpcError::IncompatibleType`] or
+    /// [`IpcError::IncompatibleService`] if the peer was built with other
+    /// samples or settings, [`IpcError::InvalidInstance`] for a bad name.
+    /// Resources of dead processes (killed with SIGKILL) are cleaned up
+    /// here on the way (iceoryx2 does this when a node is created).
+    pub fn create(instance: &str) -> Result<Self, IpcError> {
+        let names = Names::new(instance)?;
+        let role = Role::Plant;
+        let node = create_node(role)?;
+        // The publisher first: a second plant fails on it with the clear
+        // error before touching anything else.
+        let state_pub = create_publisher::<PlantState>(role, &names, &node, &names.state)?;
+        let state_ready = create_notifier(role, &names, &node, &names.state_ready)?;
+        let torque_sub = create_subscriber::<TorqueCommand>(role, &names, &node, &names.torque)?;
+        let torque_ready = create_listener(role, &names, &node, &names.torque_ready)?;
+        let torque_ready_fd = sys::raw_fd(&torque_ready);
+        Ok(Self {
+            state_pub,
+            state_ready,
+            torque_sub,
+            torque_ready,
+            torque_ready_fd,
+            stale_total: Cell::new(0),
+            instance: names.instance,
+            _node: node,
+        })
+    }
+
+    /// The instance name.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// Publishes `s` (zero-copy: loan a shared-memory chunk, write, send),
+    /// then notifies `state-ready`. If no controller is connected the
+    /// sample is dropped (history 0). No lock, log or panic; one small
+    /// heap allocation inside iceoryx2 0.10's loan, and more on the first
+    /// call after a peer appears (iceoryx2 connects lazily): see the crate
+    /// docs, "Real time".
+    pub fn publish_state(&self, s: &PlantState) -> Result<(), IpcError> {
+        publish(&self.state_pub, &self.state_ready, s)
+    }
+
+    /// Waits for the torque answering state `seq` until CLOCK_MONOTONIC
+    /// `deadline_ns` (or forever if `None`); `torque` is `None` at the
+    /// deadline. Torques for lower `seq`s are discarded and counted in
+    /// [`TorqueWait::stale`] (and [`Self::stale_torques`]); a torque for a
+    /// higher `seq` is [`IpcError::UnexpectedSeq`].
+    ///
+    /// The subscriber is checked at least once, also with a past deadline.
+    /// With [`WakeStrategy::Spin`] and no deadline it spins until the torque
+    /// comes. No allocation, lock, log or panic.
+    pub fn wait_torque(
+        &self,
+        seq: u64,
+        deadline_ns: Option<u64>,
+        wake: WakeStrategy,
+    ) -> Result<TorqueWait, IpcError> {
+        let mut stale = 0u32;
+        let poll = || loop {
+            match self.torque_sub.receive() {
+                Ok(Some(sample)) => {
+                    let t = *sample.payload();
+                    drop(sample);
+                    if t.seq == seq {
+                        return Ok(Some(t));
+                    }
+                    if t.seq > seq {
+                        return Err(IpcError::UnexpectedSeq {
+                            awaited: seq,
+                            got: t.seq,
+                        });
+                    }
+                    stale = stale.saturating_add(1);
+                    self.stale_total
+                        .set(self.stale_total.get().saturating_add(1));
+                }
+                Ok(None) => return Ok(None),
+                Err(e) => return Err(IpcError::Receive(receive_err(e))),
+            }
+        };
+        let torque = wait_for(
+            poll,
+            &self.torque_ready,
+            self.torque_ready_fd,
+            deadline_ns,
+            wake,
+        )?;
+        Ok(TorqueWait { torque, stale })
+    }
+
+    /// Stale torques discarded by all `wait_torque` calls so far.
+    pub fn stale_torques(&self) -> u64 {
+        self.stale_total.get()
+    }
+}
+
+/// The controller process's ports on one instance: receives
+/// [`PlantState`]s, publishes [`TorqueCommand`]s (mirror of
+/// [`PlantPorts`]).
+///
+/// Only one `ControllerPorts` per instance can exist at a time,
+/// system-wide. Not `Send`: create it on the thread that uses it.
+pub struct ControllerPorts {
+    // Ports are dropped before the node (declaration order).
+    torque_pub: Publisher<Svc, TorqueCommand, ()>,
+    torque_ready: Notifier<Svc>,
+    state_sub: Subscriber<Svc, PlantState, ()>,
+    state_ready: Listener<Svc>,
+    state_ready_fd: i32,
+    instance: String,
+    _node: Node<Svc>,
+}
+
+impl Debug for ControllerPorts {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("ControllerPorts")
+            .field("instance", &self.instance)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ControllerPorts {
+    /// Opens (or creates) the instance's four services and the
+    /// controller's ports on them. The plant may start before or after.
+    ///
+    /// Fails like [`PlantPorts::create`], with
+    /// [`IpcError::AlreadyRunning`] naming the controller role.
+    pub fn create(instance: &str) -> Result<Self, IpcError> {
+        let names = Names::new(instance)?;
+        let role = Role::Controller;
+        let node = create_node(role)?;
+        let torque_pub = create_publisher::<TorqueCommand>(role, &names, &node, &names.torque)?;
+        let torque_ready = create_notifier(role, &names, &node, &names.torque_ready)?;
+        let state_sub = create_subscriber::<PlantState>(role, &names, &node, &names.state)?;
+        let state_ready = create_listener(role, &names, &node, &names.state_ready)?;
+        let state_ready_fd = sys::raw_fd(&state_ready);
+        Ok(Self {
+            torque_pub,
+            torque_ready,
+            state_sub,
+            state_ready,
+            state_ready_fd,
+            instance: names.instance,
+            _node: node,
+        })
+    }
+
+    /// The instance name.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// Waits for a state newer than `after_seq` (`None`: any) until
+    /// CLOCK_MONOTONIC `deadline_ns` (or forever if `None`); `Ok(None)` at
+    /// the deadline. States not newer than `after_seq` are discarded. The
+    /// subscriber is checked at least once, also with a past deadline.
+    ///
+    /// A restarted plant starts again at seq 0: pass `None` to accept it.
+    /// No allocation, lock, log or panic.
+    pub fn wait_state(
+        &self,
+        after_seq: Option<u64>,
+        deadline_ns: Option<u64>,
+        wake: WakeStrategy,
+    ) -> Result<Option<PlantState>, IpcError> {
+        let poll = || {
+            let mut newest: Option<PlantState> = None;
+            loop {
+                match self.state_sub.receive() {
+                    Ok(Some(sample)) => {
+                        let s = sample.payload();
+                        if after_seq.is_none_or(|a| s.seq > a) {
+                            newest = Some(*s);
+                        }
+                    }
+                    Ok(None) => return Ok(newest),
+                    Err(e) => return Err(IpcError::Receive(receive_err(e))),
+                }
+            }
+        };
+        wait_for(
+            poll,
+            &self.state_ready,
+            self.state_ready_fd,
+            deadline_ns,
+            wake,
+        )
+    }
+
+    /// Publishes `t` (zero-copy), then notifies `torque-ready`. Same
+    /// guarantees as [`PlantPorts::publish_state`].
+    pub fn publish_torque(&self, t: &TorqueCommand) -> Result<(), IpcError> {
+        publish(&self.torque_pub, &self.torque_ready, t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn instance_names_are_checked() {
+        assert!(validate_instance("arm-1_a.b").is_ok());
+        assert!(validate_instance(&"x".repeat(MAX_INSTANCE_LEN)).is_ok());
+        for bad in ["", "a/b", "a b", "ü", &"x".repeat(MAX_INSTANCE_LEN + 1)] {
+            let e = validate_instance(bad).unwrap_err();
+            assert!(matches!(e, IpcError::InvalidInstance { .. }), "{bad}");
+            assert!(e.to_string().contains("invalid instance name"), "{e}");
+        }
+    }
+
+    #[test]
+    fn our_type_names_are_the_versioned_ones() {
+        assert_eq!(our_type::<PlantState>().0, "flexloop::PlantState::v1");
+        assert_eq!(our_type::<TorqueCommand>().0, "flexloop::TorqueCommand::v1");
+    }
+}

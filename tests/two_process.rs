@@ -1,0 +1,190 @@
+//! The two-process loop through the real binaries: plant emulator and
+//! controller over iceoryx2, started by `flexloop run`. No latency is
+//! asserted; behaviour only. Unique instance names; each process removes
+//! its iceoryx2 resources when it exits.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+fn bin(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_flexloop")).with_file_name(name)
+}
+
+fn flexloop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args(args)
+        .output()
+        .expect("run flexloop")
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("flexloop-2p-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+    fn path(&self, sub: &str) -> String {
+        self.0.join(sub).display().to_string()
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn instance(tag: &str) -> String {
+    format!("test-{tag}-{}", std::process::id())
+}
+
+#[test]
+fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
+    let dir = TempDir::new("lockstep");
+    let inst = instance("lockstep");
+    let out = flexloop(&[
+        "run",
+        "--case",
+        "paper-case3",
+        "--lockstep",
+        "--instance",
+        &inst,
+        "--out",
+        &dir.path("run"),
+        "--no-plots",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = flexloop(&[
+        "sim",
+        "--case",
+        "paper-case3",
+        "--out",
+        &dir.path("sim"),
+        "--no-plots",
+    ]);
+    assert!(out.status.success());
+    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("sim/trajectory.csv")).unwrap();
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "lockstep trajectory differs from the offline one");
+    let s: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["mode"], "lockstep");
+    assert_eq!(s["deadline_misses"], 0);
+}
+
+#[test]
+fn real_time_run_writes_every_output_and_tracks() {
+    let dir = TempDir::new("rt");
+    let inst = instance("rt");
+    let out = flexloop(&[
+        "run",
+        "--case",
+        "paper-case1",
+        "--duration",
+        "1.5",
+        "--instance",
+        &inst,
+        "--out",
+        &dir.path("run"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("latency (µs)") && text.contains("round_trip"),
+        "{text}"
+    );
+    let s: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["cycles"], 1500);
+    assert_eq!(s["case"], "paper-case1");
+    for h in [
+        "plant_wakeup",
+        "round_trip",
+        "plant_integration",
+        "controller_state_latency",
+        "control_law",
+        "controller_total",
+    ] {
+        assert!(s["latency_us"][h]["count"].as_u64().unwrap() > 1000, "{h}");
+        let hgrm = std::fs::read_to_string(dir.0.join(format!("run/{h}.hgrm"))).unwrap();
+        assert!(
+            hgrm.contains("1/(1-Percentile)") && hgrm.contains("#[Max"),
+            "{h}.hgrm"
+        );
+    }
+    let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1501);
+    assert!(dir.0.join("run/fig3_errors.png").exists());
+    // Tracking as offline: a missed deadline holds one torque for one more
+    // period, which moves the tip by far less than the errors themselves.
+    let peak = s["errors"]["tip_pos_m"]["peak"].as_array().unwrap();
+    let worst = peak.iter().map(|v| v.as_f64().unwrap()).fold(0.0, f64::max);
+    assert!(
+        worst > 0.005 && worst < 0.02,
+        "peak tip error {worst} m (offline: 0.0113)"
+    );
+}
+
+#[test]
+fn a_second_plant_on_the_same_instance_is_refused() {
+    let dir = TempDir::new("second");
+    let inst = instance("second");
+    // The first plant waits (for a controller that never comes) for 3 s.
+    let first = Command::new(bin("flexloop-plant"))
+        .args([
+            "--lockstep",
+            "--liveness-s",
+            "3",
+            "--instance",
+            &inst,
+            "--out",
+            &dir.path("a"),
+            "--no-plots",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Give the first one time to create its ports (it waits 2 s after).
+    std::thread::sleep(Duration::from_millis(700));
+    let out = Command::new(bin("flexloop-plant"))
+        .args([
+            "--lockstep",
+            "--liveness-s",
+            "0.2",
+            "--instance",
+            &inst,
+            "--out",
+            &dir.path("b"),
+            "--no-plots",
+        ])
+        .output()
+        .unwrap();
+    let refused = (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    );
+    let first = first.wait_with_output().unwrap();
+    assert_eq!(
+        first.status.code(),
+        Some(2),
+        "the first plant gives up on its own"
+    );
+    assert!(String::from_utf8_lossy(&first.stderr).contains("no controller answered"));
+    assert_eq!(refused.0, Some(2), "{}", refused.1);
+    assert!(refused.1.contains("already"), "{}", refused.1);
+    assert_eq!(refused.1.trim_end().lines().count(), 1, "{}", refused.1);
+}
