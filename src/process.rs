@@ -50,6 +50,8 @@ pub struct PlantOutput {
     pub allocations_in_loop: u64,
     /// What the real-time setup got.
     pub rt: RtReport,
+    /// A SIGINT or SIGTERM ended the run before its last period.
+    pub stopped_early: bool,
 }
 
 /// What the controller process measured.
@@ -97,6 +99,9 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
     let (ctrl, mut plant) = build::<NE, D, N>(cfg)?;
     let helix = *ctrl.trajectory();
     let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+    // After the ports: iceoryx2 installs signal handlers of its own while
+    // creating them, which would swallow SIGINT/SIGTERM.
+    flexloop_rt::install_stop_handler();
     let period_ns = (cfg.period * 1e9).round() as u64;
     let mut hist = [
         LatencyHistogram::new("plant_wakeup"),
@@ -119,7 +124,12 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
     };
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
     let allocs_before = flexloop_rt::allocations();
+    let mut done = cfg.cycles;
     for k in 0..cfg.cycles {
+        if flexloop_rt::stop_requested() {
+            done = k;
+            break;
+        }
         // Period 0 is the handshake: no deadline, and the state is
         // published again until the controller, which may start later,
         // answers it. The grid starts one period after.
@@ -157,6 +167,9 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             stale += u64::from(w.stale);
             if w.torque.is_some() || !handshake {
                 break w.torque;
+            }
+            if flexloop_rt::stop_requested() {
+                bail!("stopped by a signal before the controller answered");
             }
             if monotonic_ns() > release + set.liveness_ns {
                 bail!(
@@ -202,7 +215,10 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         }
     }
     let allocations_in_loop = flexloop_rt::allocations() - allocs_before;
+    // Stopped early by a signal: keep what was recorded.
+    samples.truncate(done);
     Ok(PlantOutput {
+        stopped_early: done < cfg.cycles,
         samples,
         deadline_misses: misses,
         stale_samples: stale,
@@ -219,6 +235,8 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
 ) -> Result<ControllerOutput> {
     let mut ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(|e| anyhow!("{e}"))?;
     let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+    // After the ports: see run_plant.
+    flexloop_rt::install_stop_handler();
     let mut hist = [
         LatencyHistogram::new("controller_state_latency"),
         LatencyHistogram::new("control_law"),
@@ -230,17 +248,27 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
     let mut cycles = 0u64;
     let allocs_before = flexloop_rt::allocations();
     let last_seq = cfg.cycles as u64 - 1;
-    loop {
-        let deadline = monotonic_ns() + set.liveness_ns;
-        let st = ports
-            .wait_state(last, Some(deadline), set.wake)
-            .map_err(|e| anyhow!("{e}"))?;
-        let Some(st) = st else {
-            bail!(
-                "no state from the plant on instance `{}` for {:.1} s",
-                set.instance,
-                set.liveness_ns as f64 / 1e9
-            );
+    'run: loop {
+        // Wait in slices of at most 100 ms so that a stop request is seen.
+        let give_up = monotonic_ns() + set.liveness_ns;
+        let st = loop {
+            if flexloop_rt::stop_requested() {
+                break 'run;
+            }
+            let slice = (monotonic_ns() + 100_000_000).min(give_up);
+            if let Some(st) = ports
+                .wait_state(last, Some(slice), set.wake)
+                .map_err(|e| anyhow!("{e}"))?
+            {
+                break st;
+            }
+            if monotonic_ns() >= give_up {
+                bail!(
+                    "no state from the plant on instance `{}` for {:.1} s",
+                    set.instance,
+                    set.liveness_ns as f64 / 1e9
+                );
+            }
         };
         let received = monotonic_ns();
         if st.n_coords as usize != D {

@@ -188,3 +188,46 @@ fn a_second_plant_on_the_same_instance_is_refused() {
     assert!(refused.1.contains("already"), "{}", refused.1);
     assert_eq!(refused.1.trim_end().lines().count(), 1, "{}", refused.1);
 }
+
+#[test]
+fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
+    let dir = TempDir::new("sigterm");
+    let inst = instance("sigterm");
+    let run = dir.path("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args([
+            "run",
+            "--duration",
+            "20",
+            "--instance",
+            &inst,
+            "--out",
+            &run,
+            "--no-plots",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Well inside the 20 s run.
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: SIGTERM to our own child.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["stopped_early"], true);
+    let cycles = s["cycles"].as_u64().unwrap();
+    assert!(cycles > 0 && cycles < 20_000, "{cycles}");
+    let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, cycles + 1);
+    assert!(dir.0.join("run/controller.json").exists());
+}

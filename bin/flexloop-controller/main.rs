@@ -30,6 +30,7 @@ fn run(cli: &Cli) -> Result<()> {
     let (_, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 1)?;
     flexloop_ipc::quiet_iceoryx2_logs();
+    flexloop_rt::install_stop_handler();
     let out = flexloop::process::run_controller(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-controller: warning: {w}");

@@ -31,9 +31,16 @@ fn run(cli: &Cli) -> Result<()> {
     let (scenario, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 0)?;
     flexloop_ipc::quiet_iceoryx2_logs();
+    flexloop_rt::install_stop_handler();
     let out = flexloop::process::run_plant(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
+    }
+    if out.stopped_early {
+        eprintln!(
+            "flexloop-plant: stopped by a signal after {} periods; writing what was recorded",
+            out.samples.len()
+        );
     }
     let dir = &cli.run.out;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -52,6 +59,7 @@ fn run(cli: &Cli) -> Result<()> {
         "lockstep": settings.lockstep,
         "deadline_us": settings.deadline_ns as f64 / 1e3,
         "wake": settings.wake.to_string(),
+        "stopped_early": out.stopped_early,
         "deadline_misses": out.deadline_misses,
         "stale_samples": out.stale_samples,
         "skipped_periods": out.skipped_periods,

@@ -56,11 +56,27 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if args.no_plots {
         words.push("--no-plots".into());
     }
+    // Ctrl-C (or SIGTERM) stops both children at a period boundary; they
+    // write what they recorded and this prints the summary of that.
+    flexloop_rt::install_stop_handler();
     let mut controller = spawn("flexloop-controller", &words)?;
     let mut plant = spawn("flexloop-plant", &words)?;
     let started = Instant::now();
+    let mut forwarded = false;
     let tty = std::io::stderr().is_terminal();
     let (plant_status, controller_status) = loop {
+        if flexloop_rt::stop_requested() && !forwarded {
+            // A SIGTERM sent to us alone: pass it on (a terminal's Ctrl-C
+            // reaches the children directly).
+            for child in [&plant, &controller] {
+                // SAFETY: kill with a child's pid and SIGTERM.
+                #[allow(unsafe_code)]
+                unsafe {
+                    libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+                }
+            }
+            forwarded = true;
+        }
         if let Some(p) = plant.try_wait()? {
             // The controller ends after the last period; give it a moment.
             let deadline = Instant::now() + Duration::from_secs_f64(args.run.liveness_s + 1.0);
@@ -122,6 +138,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "stale_samples": plant_json["stale_samples"],
         "skipped_periods": plant_json["skipped_periods"],
         "safe_mode_entries": 0,
+        "stopped_early": plant_json["stopped_early"],
         "errors": plant_json["errors"],
         "latency_us": latency,
         "allocations_in_loop": {

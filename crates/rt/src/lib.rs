@@ -35,3 +35,6 @@ pub use timer::{PeriodicTimer, Wakeup};
 
 mod alloc_count;
 pub use alloc_count::{CountingAllocator, allocations};
+
+mod stop;
+pub use stop::{install_stop_handler, request_stop, stop_requested};
