@@ -12,6 +12,11 @@
 //! | `fig4_flexible`   | link-2 tip deflection v (m) and its rate (m/s); link-3 tip slope v′ (rad) and its rate (rad/s) |
 //! | `torques`         | the three joint torques (N m)                                   |
 //!
+//! [`latency_figure`] draws the percentile curves of several latency
+//! histograms (read from `.hgrm` text with [`hgrm_points`]) on one chart
+//! of the same size, `latency_percentiles.png` and `.svg`, on
+//! HdrHistogram's usual axis: 1/(1 − percentile), log scale.
+//!
 //! Errors are measured minus desired, as in the paper's Table 2. Every time
 //! axis shades the periods of stage 2 (impedance control) and draws a
 //! dashed line where the controller stage changes. Very small or large
@@ -37,6 +42,7 @@ use std::sync::OnceLock;
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use anyhow::{Context, Result, anyhow, bail};
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -106,19 +112,105 @@ pub fn tracking_figures(samples: &[Sample], title: &str, dir: &Path) -> Result<V
     let run = Run::new(samples, title);
     let mut written = Vec::with_capacity(2 * FIGURES.len());
     for fig in FIGURES {
+        let tracking = Tracking { fig, run: &run };
         written.push(write_png(
-            fig,
-            &run,
+            &tracking,
             fonts,
             &dir.join(format!("{}.png", fig.stem())),
         )?);
         written.push(write_svg(
-            fig,
-            &run,
+            &tracking,
             &dir.join(format!("{}.svg", fig.stem())),
         )?);
     }
     Ok(written)
+}
+
+/// File stem of the figure [`latency_figure`] writes, as `<stem>.png` and
+/// `<stem>.svg`.
+pub const LATENCY_FIGURE_NAME: &str = "latency_percentiles";
+
+/// Latency percentile curves of several histograms on one chart, on the usual HdrHistogram axis.
+///
+/// Each curve is `(name, points)`, the points `(percentile, latency in µs)`
+/// in ascending percentile with the percentile in [0, 1), as
+/// [`hgrm_points`] reads them from a `.hgrm` file. The x axis is
+/// 1/(1 − percentile) on a log scale, from 0 % (x = 1) to at least
+/// 99.999 % (x = 10⁵), further when the data go further; the y axis is
+/// the latency in µs, on a log scale when the plotted values span more
+/// than two decades and linear otherwise. Points at or above the 100th
+/// percentile, and points with a value that is not finite (or not
+/// positive, on a log axis), are left out. Every curve gets its own
+/// colour and dash style and a legend entry; a dot marks its last point.
+/// `title` names the histograms' run in the figure title.
+///
+/// Writes [`LATENCY_FIGURE_NAME`]`.png` and `.svg` into `dir` (created if
+/// missing; existing files are overwritten) and returns both paths.
+///
+/// # Errors
+/// If there are no curves or no curve has a point to plot (then nothing is
+/// written), or a directory or file cannot be written (the error names the
+/// path).
+pub fn latency_figure(
+    curves: &[(String, Vec<(f64, f64)>)],
+    title: &str,
+    dir: &Path,
+) -> Result<Vec<PathBuf>> {
+    if curves.is_empty() {
+        bail!("no latency curves to plot for {title:?}");
+    }
+    let chart = LatencyChart::new(curves, title);
+    if chart.lines.iter().all(|l| l.points.is_empty()) {
+        bail!(
+            "no latency points to plot for {title:?}: every point is at or above the \
+             100th percentile or has a value that is not finite"
+        );
+    }
+    let fonts = fonts()?;
+    fs::create_dir_all(dir)
+        .with_context(|| format!("creating the plot directory {}", dir.display()))?;
+    Ok(vec![
+        write_png(
+            &chart,
+            fonts,
+            &dir.join(format!("{LATENCY_FIGURE_NAME}.png")),
+        )?,
+        write_svg(&chart, &dir.join(format!("{LATENCY_FIGURE_NAME}.svg")))?,
+    ])
+}
+
+/// The `(percentile, value)` rows of HdrHistogram percentile-distribution
+/// text (`.hgrm`, as [`flexloop_rt::LatencyHistogram::to_hgrm`] and
+/// HistogramLogProcessor write it), in file order: percentile as a
+/// fraction in [0, 1], value in the file's unit (µs for ours).
+///
+/// A row is a line whose first three fields are numbers: Value,
+/// Percentile, TotalCount (the fourth, 1/(1 − Percentile), is missing on
+/// the 100 % row and is not read). Other lines (the column header, blank
+/// lines, anything unparsable, values that are not finite, percentiles
+/// outside [0, 1]) are skipped; the first line starting with `#` after a
+/// row (the `#[Mean = …]` footer) ends the table.
+pub fn hgrm_points(text: &str) -> Vec<(f64, f64)> {
+    let mut points = Vec::new();
+    for line in text.lines() {
+        let line = line.trim_start();
+        if line.starts_with('#') {
+            if points.is_empty() {
+                continue;
+            }
+            break;
+        }
+        let mut fields = line.split_whitespace().map(str::parse::<f64>);
+        let (Some(Ok(value)), Some(Ok(p)), Some(Ok(_count))) =
+            (fields.next(), fields.next(), fields.next())
+        else {
+            continue;
+        };
+        if value.is_finite() && (0.0..=1.0).contains(&p) {
+            points.push((p, value));
+        }
+    }
+    points
 }
 
 /// DejaVu Sans regular and bold, parsed once; registered with plotters as
@@ -327,13 +419,30 @@ impl<B: DrawingBackend> DrawingBackend for Raster<B> {
     }
 }
 
-fn write_png(fig: Figure, run: &Run<'_>, fonts: &'static Fonts, path: &Path) -> Result<PathBuf> {
+/// A whole figure, drawn the same way into a PNG or an SVG.
+trait Drawing {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+}
+
+/// One of the tracking figures of a run.
+struct Tracking<'a> {
+    fig: Figure,
+    run: &'a Run<'a>,
+}
+
+impl Drawing for Tracking<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        self.fig.draw(root, self.run)
+    }
+}
+
+fn write_png(fig: &impl Drawing, fonts: &'static Fonts, path: &Path) -> Result<PathBuf> {
     let (w, h) = FIGURE_SIZE;
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     {
         let inner = BitMapBackend::with_buffer(&mut rgb, FIGURE_SIZE);
         let root = Raster { inner, fonts }.into_drawing_area();
-        fig.draw(&root, run)
+        fig.draw(&root)
             .and_then(|()| root.present())
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     }
@@ -351,11 +460,11 @@ fn write_png(fig: Figure, run: &Run<'_>, fonts: &'static Fonts, path: &Path) -> 
     Ok(path.to_path_buf())
 }
 
-fn write_svg(fig: Figure, run: &Run<'_>, path: &Path) -> Result<PathBuf> {
+fn write_svg(fig: &impl Drawing, path: &Path) -> Result<PathBuf> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE).into_drawing_area();
-        fig.draw(&root, run)
+        fig.draw(&root)
             .and_then(|()| root.present())
             .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
     }
@@ -922,36 +1031,47 @@ fn draw_legend<DB: DrawingBackend>(
     let text_style = legend_style().pos(Pos::new(HPos::Left, VPos::Center));
     for e in entries {
         let (x0, x1) = (x, x + SWATCH_W);
-        match e.swatch {
-            Swatch::Line(color, dash) => {
-                let style = ShapeStyle::from(&color).stroke_width(2);
-                match dash.pattern() {
-                    None => area.draw(&PathElement::new([(x0, y), (x1, y)], style))?,
-                    Some((on, off)) => {
-                        area.draw(&DashedPathElement::new([(x0, y), (x1, y)], on, off, style))?
-                    }
-                }
-            }
-            Swatch::Circle(color) => {
-                let style = ShapeStyle::from(&color).stroke_width(2);
-                area.draw(&Circle::new(((x0 + x1) / 2, y), 6, style))?;
-            }
-            Swatch::Square(color) => {
-                let style = ShapeStyle::from(&color).stroke_width(2);
-                let c = (x0 + x1) / 2;
-                area.draw(&Rectangle::new([(c - 5, y - 5), (c + 5, y + 5)], style))?;
-            }
-            Swatch::Fill(color) => {
-                area.draw(&Rectangle::new([(x0, y - 8), (x1, y + 8)], color.filled()))?;
-                area.draw(&Rectangle::new(
-                    [(x0, y - 8), (x1, y + 8)],
-                    SWITCH_LINE.mix(0.5),
-                ))?;
-            }
-        }
+        draw_swatch(area, e.swatch, (x0, x1), y)?;
         x = x1 + SWATCH_GAP;
         area.draw(&Text::new(e.label.clone(), (x, y), text_style.clone()))?;
         x += area.estimate_text_size(&e.label, &legend_style())?.0 as i32 + ENTRY_GAP;
+    }
+    Ok(())
+}
+
+/// Draws `swatch` between `x0` and `x1`, centred on `y`.
+fn draw_swatch<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    swatch: Swatch,
+    (x0, x1): (i32, i32),
+    y: i32,
+) -> DrawResult<DB> {
+    match swatch {
+        Swatch::Line(color, dash) => {
+            let style = ShapeStyle::from(&color).stroke_width(2);
+            match dash.pattern() {
+                None => area.draw(&PathElement::new([(x0, y), (x1, y)], style))?,
+                Some((on, off)) => {
+                    area.draw(&DashedPathElement::new([(x0, y), (x1, y)], on, off, style))?
+                }
+            }
+        }
+        Swatch::Circle(color) => {
+            let style = ShapeStyle::from(&color).stroke_width(2);
+            area.draw(&Circle::new(((x0 + x1) / 2, y), 6, style))?;
+        }
+        Swatch::Square(color) => {
+            let style = ShapeStyle::from(&color).stroke_width(2);
+            let c = (x0 + x1) / 2;
+            area.draw(&Rectangle::new([(c - 5, y - 5), (c + 5, y + 5)], style))?;
+        }
+        Swatch::Fill(color) => {
+            area.draw(&Rectangle::new([(x0, y - 8), (x1, y + 8)], color.filled()))?;
+            area.draw(&Rectangle::new(
+                [(x0, y - 8), (x1, y + 8)],
+                SWITCH_LINE.mix(0.5),
+            ))?;
+        }
     }
     Ok(())
 }
@@ -1047,12 +1167,17 @@ fn draw_stages<DB: DrawingBackend>(
 }
 
 /// Draws one line, broken where its points are not plottable; a time
-/// series (`time` is its time range) is decimated first.
-fn draw_line<DB: DrawingBackend>(
-    chart: &mut Chart2d<'_, DB>,
+/// series (`time` is its time range; or any line sorted by x, with its x
+/// range) is decimated first.
+fn draw_line<DB: DrawingBackend, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
     line: &Line,
     time: Option<(f64, f64)>,
-) -> DrawResult<DB> {
+) -> DrawResult<DB>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
     let style = ShapeStyle::from(&line.color).stroke_width(2);
     let runs = line.points.split(|&(x, y)| !(plottable(x) && plottable(y)));
     for run in runs.filter(|r| !r.is_empty()) {
@@ -1235,6 +1360,436 @@ fn draw_tip_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, run: &Run<'_>)
                 chart.draw_series(LineSeries::new(seg, style))?;
             }
         }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------- latency
+
+/// Colours of the latency curves: Tableau 10, starting with [`PALETTE`]
+/// (the pale olive and cyan left out).
+const CURVE_PALETTE: [RGBColor; 8] = [
+    PALETTE[0],
+    PALETTE[1],
+    PALETTE[2],
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// Decades of 1/(1 − percentile) the x axis spans at least (0 % to
+/// 99.999 %) and at most (where 1 − percentile reaches f64's resolution).
+const X_DECADES: (i32, i32) = (5, 16);
+
+/// The latency figure: its lines in chart coordinates, x = log₁₀ of
+/// 1/(1 − percentile), y = latency or its log₁₀.
+struct LatencyChart<'a> {
+    title: &'a str,
+    lines: Vec<Line>,
+    /// The x axis ends at 10^x_decades.
+    x_decades: i32,
+    y: LatencyAxis,
+}
+
+/// The latency axis: its range, grid and labels in chart coordinates.
+struct LatencyAxis {
+    /// Log₁₀ of the latency is plotted (else the latency).
+    log: bool,
+    range: (f64, f64),
+    /// Labelled ticks (bold grid lines).
+    bold: Vec<f64>,
+    /// Light grid lines.
+    light: Vec<f64>,
+    /// Labels and title of a linear axis.
+    format: AxisFormat,
+}
+
+impl<'a> LatencyChart<'a> {
+    fn new(curves: &[(String, Vec<(f64, f64)>)], title: &'a str) -> Self {
+        let usable = |&(p, v): &(f64, f64)| (0.0..1.0).contains(&p) && plottable(v);
+        let values = || curves.iter().flat_map(|c| c.1.iter().filter(|q| usable(q)));
+        let (lo, hi) = values().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+            (lo.min(q.1), hi.max(q.1))
+        });
+        let y = LatencyAxis::new(lo, hi);
+        let lines: Vec<Line> = curves
+            .iter()
+            .enumerate()
+            .map(|(i, (name, points))| {
+                let points: Vec<(f64, f64)> = points
+                    .iter()
+                    .filter(|q| usable(q) && (!y.log || q.1 > 0.0))
+                    .map(|&(p, v)| (-(1.0 - p).log10(), if y.log { v.log10() } else { v }))
+                    .collect();
+                Line {
+                    label: if points.is_empty() {
+                        format!("{name} (no data)")
+                    } else {
+                        name.clone()
+                    },
+                    color: CURVE_PALETTE[i % CURVE_PALETTE.len()],
+                    dash: Dash::nth(i % 3),
+                    points,
+                }
+            })
+            .collect();
+        let max_x = lines
+            .iter()
+            .flat_map(|l| l.points.iter().map(|p| p.0))
+            .fold(0.0, f64::max);
+        // A hair of slack: 99.999 % is 5 decades, not 6, after rounding.
+        let x_decades = ((max_x - 1e-6).ceil() as i32).clamp(X_DECADES.0, X_DECADES.1);
+        Self {
+            title,
+            lines,
+            x_decades,
+            y,
+        }
+    }
+}
+
+impl LatencyAxis {
+    /// The axis for latencies from `lo` to `hi` (µs): logarithmic when they
+    /// are positive and span more than two decades, else linear.
+    fn new(lo: f64, hi: f64) -> Self {
+        if lo > 0.0 && hi / lo > 100.0 {
+            // Whole decades; 2 and 5 labelled too when there are few.
+            let d0 = (lo.log10() + 1e-9).floor();
+            let d1 = (hi.log10() - 1e-9).ceil();
+            let few = d1 - d0 <= 4.0;
+            let (mut bold, mut light) = (Vec::new(), Vec::new());
+            let mut d = d0;
+            while d <= d1 {
+                bold.push(d);
+                for k in 2..=9 {
+                    let v = d + f64::from(k).log10();
+                    if v < d1 {
+                        if few && (k == 2 || k == 5) {
+                            bold.push(v);
+                        } else {
+                            light.push(v);
+                        }
+                    }
+                }
+                d += 1.0;
+            }
+            return Self {
+                log: true,
+                range: (d0, d1),
+                bold,
+                light,
+                format: AxisFormat {
+                    exp: 0,
+                    decimals: 0,
+                },
+            };
+        }
+        // From zero (up to a tick) when the data are well away from it,
+        // else around them.
+        let (range, step) = if hi > 0.0 && lo >= 0.0 && lo <= 0.5 * hi {
+            let step = nice_step((0.0, 1.06 * hi), 8);
+            ((0.0, (1.06 * hi / step - 1e-9).ceil() * step), step)
+        } else {
+            let range = data_range([lo, hi].into_iter(), 0.06);
+            (range, nice_step(range, 8))
+        };
+        let bold = ticks_on(range, step, 1);
+        // Five light intervals per tick, off the ticks.
+        let light = ticks_on(range, step / 5.0, 5);
+        let mut format = AxisFormat::new(range.0, range.1);
+        format.decimals = decimals_of(step / 10f64.powi(format.exp));
+        Self {
+            log: false,
+            range,
+            bold,
+            light,
+            format,
+        }
+    }
+
+    /// The tick label at `v` (chart coordinate).
+    fn label(&self, v: f64) -> String {
+        if self.log {
+            log_label(v)
+        } else {
+            self.format.format(v)
+        }
+    }
+
+    fn desc(&self) -> String {
+        if self.log {
+            "latency (µs, log scale)".into()
+        } else {
+            self.format.describe("latency (µs)")
+        }
+    }
+}
+
+/// The tick step of about `n` intervals across `range`: 1, 2, 2.5 or 5
+/// times a power of ten.
+fn nice_step((lo, hi): (f64, f64), n: u32) -> f64 {
+    let raw = (hi - lo) / f64::from(n);
+    if !(raw > 0.0 && raw.is_finite()) {
+        return 1.0;
+    }
+    let mag = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 2.5, 5.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|&s| s >= raw * (1.0 - 1e-9))
+        .unwrap_or(10.0 * mag)
+}
+
+/// The multiples of `step` in `range` (with a rounding tolerance), but
+/// those of `step * skip` when `skip` > 1.
+fn ticks_on((lo, hi): (f64, f64), step: f64, skip: i64) -> Vec<f64> {
+    let first = (lo / step - 1e-9).ceil() as i64;
+    let last = (hi / step + 1e-9).floor() as i64;
+    (first..=last)
+        .filter(|k| skip <= 1 || k % skip != 0)
+        .map(|k| k as f64 * step)
+        .collect()
+}
+
+/// Decimals needed to write multiples of `step` exactly (at most 8).
+fn decimals_of(step: f64) -> usize {
+    (0..8)
+        .find(|&d| {
+            let scaled = step * 10f64.powi(d as i32);
+            (scaled - scaled.round()).abs() < 1e-6 * scaled.abs().max(1.0)
+        })
+        .unwrap_or(8)
+}
+
+/// The label of a log-axis tick at log₁₀ value `v`: plain digits from
+/// 0.001 to 100000 ("0.02", "500", "10000"), else "10⁶" or "2·10⁶".
+fn log_label(v: f64) -> String {
+    let d = (v + 1e-9).floor();
+    let mantissa = 10f64.powf(v - d).round();
+    if (-3.0..6.0).contains(&d) {
+        let value = mantissa * 10f64.powf(d);
+        format!("{value:.*}", (-d).max(0.0) as usize)
+    } else if mantissa == 1.0 {
+        format!("10{}", superscript(d as i32))
+    } else {
+        format!("{mantissa}·10{}", superscript(d as i32))
+    }
+}
+
+/// The label of the x tick at 10ⁿ = 1/(1 − percentile): "0%", "90%",
+/// "99%", "99.9%", …
+fn percentile_label(n: i32) -> String {
+    match n {
+        ..=0 => "0%".into(),
+        1 => "90%".into(),
+        2 => "99%".into(),
+        _ => format!("99.{}%", "9".repeat((n - 2) as usize)),
+    }
+}
+
+impl Drawing for LatencyChart<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let heading = if self.title.trim().is_empty() {
+            "Latency by percentile".to_string()
+        } else {
+            format!("Latency by percentile — {}", self.title)
+        };
+        let scale = if self.y.log {
+            "Latency on a log scale."
+        } else {
+            "Latency on a linear scale."
+        };
+        let body = titled(
+            root,
+            &heading,
+            [
+                "HdrHistogram percentile distribution: x = 1/(1 − percentile) on a log scale, \
+                 so at 99.9 % one sample in 1000 took longer than the curve.",
+                &format!("{scale} A dot ends each curve at its highest percentile below 100 %."),
+            ],
+        )?;
+        let xr = (0.0, f64::from(self.x_decades));
+        let yr = self.y.range;
+        let x_axis = TickedAxis {
+            coord: (xr.0..xr.1).into(),
+            bold: (0..=self.x_decades).map(f64::from).collect(),
+            light: (0..self.x_decades)
+                .flat_map(|n| (2..=9).map(move |k| f64::from(n) + f64::from(k).log10()))
+                .collect(),
+        };
+        let y_axis = TickedAxis {
+            coord: (yr.0..yr.1).into(),
+            bold: self.y.bold.clone(),
+            light: self.y.light.clone(),
+        };
+        let mut chart = ChartBuilder::on(&body)
+            .margin(CHART_MARGIN)
+            .margin_top(14)
+            .margin_right(44)
+            .x_label_area_size(X_LABEL_AREA + 6)
+            .y_label_area_size(Y_LABEL_AREA)
+            .build_cartesian_2d(x_axis, y_axis)?;
+        let x_fmt = |v: &f64| percentile_label(v.round() as i32);
+        let y_fmt = |v: &f64| self.y.label(*v);
+        chart
+            .configure_mesh()
+            .light_line_style(GRID_LIGHT)
+            .bold_line_style(GRID_BOLD)
+            .axis_style(TEXT_GREY)
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .x_desc("percentile (axis: 1/(1 − percentile), log scale)")
+            .y_desc(self.y.desc())
+            .label_style(label_style())
+            .axis_desc_style(axis_desc_style())
+            .draw()?;
+        for line in &self.lines {
+            draw_line(&mut chart, line, Some(xr))?;
+        }
+        let ends = self.lines.iter().filter_map(|l| {
+            let style = ShapeStyle::from(&l.color).filled();
+            l.points.last().map(|&p| Circle::new(p, 4, style))
+        });
+        chart.draw_series(ends)?;
+        chart.plotting_area().draw(&Rectangle::new(
+            [(xr.0, yr.0), (xr.1, yr.1)],
+            ShapeStyle::from(&GRID_BOLD).stroke_width(1),
+        ))?;
+        let entries: Vec<Entry> = self.lines.iter().map(Entry::of).collect();
+        // The legend in the corner where it hides least of the lines.
+        let area = chart.plotting_area().strip_coord_spec();
+        let size = legend_box_size(&area, &entries)?;
+        let base = chart.plotting_area().get_base_pixel();
+        let pixels: Vec<Vec<BackendCoord>> = self
+            .lines
+            .iter()
+            .map(|l| {
+                l.points
+                    .iter()
+                    .map(|p| {
+                        let (x, y) = chart.backend_coord(p);
+                        (x - base.0, y - base.1)
+                    })
+                    .collect()
+            })
+            .collect();
+        let corner = quietest_corner(area.dim_in_pixel(), size, &pixels);
+        draw_legend_box(&area, &entries, corner)
+    }
+}
+
+/// Layout of the legend box of [`draw_legend_box`].
+const LEGEND_PAD: i32 = 12;
+const LEGEND_ROW: i32 = 26;
+const LEGEND_SWATCH: i32 = 40;
+
+/// Width and height of the legend box of `entries`.
+fn legend_box_size<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[Entry],
+) -> Result<(i32, i32), DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut text_w = 0;
+    for e in entries {
+        text_w = text_w.max(area.estimate_text_size(&e.label, &legend_style())?.0 as i32);
+    }
+    Ok((
+        2 * LEGEND_PAD + LEGEND_SWATCH + SWATCH_GAP + text_w,
+        2 * (LEGEND_PAD - 4) + LEGEND_ROW * entries.len() as i32,
+    ))
+}
+
+/// The top-left position of a box of `size` in a corner of an area of
+/// `dim` pixels that covers the fewest pixels of the `lines` (polylines in
+/// pixels of that area); top left, bottom right, top right, bottom left in
+/// that order on ties.
+fn quietest_corner(
+    dim: (u32, u32),
+    (w, h): (i32, i32),
+    lines: &[Vec<BackendCoord>],
+) -> BackendCoord {
+    let (aw, ah) = (dim.0 as i32, dim.1 as i32);
+    let (left, top) = (16, 14);
+    let (right, bottom) = ((aw - 16 - w).max(left), (ah - 14 - h).max(top));
+    let corners = [(left, top), (right, bottom), (right, top), (left, bottom)];
+    // Points every few pixels along the lines, and a margin around the box.
+    let mut samples = Vec::new();
+    for line in lines {
+        samples.extend(line.first().copied());
+        for pair in line.windows(2) {
+            let ((x0, y0), (x1, y1)) = (pair[0], pair[1]);
+            let n = ((x1 - x0).abs().max((y1 - y0).abs()) / 3).clamp(1, 2000);
+            samples.extend((1..=n).map(|k| (x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n)));
+        }
+    }
+    let covered = |&(cx, cy): &BackendCoord| {
+        let m = 6;
+        samples
+            .iter()
+            .filter(|&&(x, y)| x >= cx - m && x <= cx + w + m && y >= cy - m && y <= cy + h + m)
+            .count()
+    };
+    corners
+        .iter()
+        .min_by_key(|c| covered(c))
+        .copied()
+        .unwrap_or((left, top))
+}
+
+/// An axis with the grid given: labelled ticks on bold lines, light lines.
+struct TickedAxis {
+    coord: RangedCoordf64,
+    bold: Vec<f64>,
+    light: Vec<f64>,
+}
+
+impl Ranged for TickedAxis {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.coord.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.light.clone()
+        } else {
+            self.bold.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.coord.range()
+    }
+}
+
+/// Draws the legend `entries` one under the other in a framed box with its
+/// top left at `(x0, y0)` in `area`.
+fn draw_legend_box<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[Entry],
+    (x0, y0): BackendCoord,
+) -> DrawResult<DB> {
+    let (w, h) = legend_box_size(area, entries)?;
+    let corners = [(x0, y0), (x0 + w, y0 + h)];
+    area.draw(&Rectangle::new(corners, WHITE.mix(0.92).filled()))?;
+    area.draw(&Rectangle::new(
+        corners,
+        ShapeStyle::from(&GRID_BOLD).stroke_width(1),
+    ))?;
+    let text_style = legend_style().pos(Pos::new(HPos::Left, VPos::Center));
+    for (i, e) in entries.iter().enumerate() {
+        let y = y0 + LEGEND_PAD - 4 + LEGEND_ROW / 2 + LEGEND_ROW * i as i32;
+        let x = x0 + LEGEND_PAD;
+        draw_swatch(area, e.swatch, (x, x + LEGEND_SWATCH), y)?;
+        area.draw(&Text::new(
+            e.label.clone(),
+            (x + LEGEND_SWATCH + SWATCH_GAP, y),
+            text_style.clone(),
+        ))?;
     }
     Ok(())
 }
@@ -1609,5 +2164,292 @@ mod tests {
         assert_eq!(f.describe("v"), "v (×10⁻⁴)");
         assert_eq!(AxisFormat::new(0.0, 2e5).describe("τ (N m)"), "τ (10⁵ N m)");
         assert_eq!(AxisFormat::new(0.0, 3.0).format(-0.0001), "0.0");
+    }
+
+    /// Three histograms of a few thousand synthetic latencies each (a base,
+    /// an exponential body and rare spikes), as `.hgrm` text.
+    fn synthetic_hgrms() -> Vec<(String, String)> {
+        // (name, base µs, body mean µs, spike every n samples, spike µs)
+        let specs = [
+            ("plant_wakeup", 4.0, 3.0, 400, 180.0),
+            ("round_trip", 22.0, 9.0, 250, 650.0),
+            ("control_law", 1.5, 0.4, 900, 35.0),
+        ];
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        specs
+            .iter()
+            .enumerate()
+            .map(|(i, &(name, base, mean, every, spike))| {
+                let mut h = flexloop_rt::LatencyHistogram::new(name);
+                for k in 0..3000 + 1000 * i {
+                    let mut us = base - mean * (1.0 - uniform()).ln();
+                    if k % every == every / 2 {
+                        us += spike * (0.5 + uniform());
+                    }
+                    h.record((us * 1e3) as u64);
+                }
+                (name.to_string(), h.to_hgrm())
+            })
+            .collect()
+    }
+
+    fn synthetic_curves() -> Vec<(String, Vec<(f64, f64)>)> {
+        synthetic_hgrms()
+            .into_iter()
+            .map(|(name, text)| (name, hgrm_points(&text)))
+            .collect()
+    }
+
+    fn check_latency_files(paths: &[PathBuf], dir: &Path, names: &[&str]) {
+        let expected: Vec<PathBuf> = ["png", "svg"]
+            .iter()
+            .map(|ext| dir.join(format!("{LATENCY_FIGURE_NAME}.{ext}")))
+            .collect();
+        assert_eq!(paths, expected.as_slice());
+        let png = fs::read(&paths[0]).unwrap();
+        assert!(png.len() > 10_000, "the PNG is only {} bytes", png.len());
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+        let svg = fs::read_to_string(&paths[1]).unwrap();
+        assert!(svg.len() > 10_000, "the SVG is only {} bytes", svg.len());
+        assert!(svg.contains("<svg"), "not an SVG");
+        for label in ["0%", "90%", "99%", "99.9%", "99.99%", "99.999%"] {
+            assert!(
+                svg.lines().any(|l| l.trim() == label),
+                "no tick label {label}"
+            );
+        }
+        for name in names {
+            assert!(svg.contains(name), "no legend entry {name}");
+        }
+    }
+
+    #[test]
+    fn latency_figure_writes_png_and_svg() {
+        let curves = synthetic_curves();
+        let tmp = TempDir::new("latency");
+        let dir = tmp.0.join("nested/out");
+        let paths = latency_figure(&curves, "synthetic histograms", &dir).unwrap();
+        check_latency_files(&paths, &dir, &["plant_wakeup", "round_trip", "control_law"]);
+        // Their values span more than two decades: a log latency axis.
+        let chart = LatencyChart::new(&curves, "t");
+        assert!(chart.y.log);
+        assert_eq!(chart.x_decades, 5);
+        assert!(chart.lines.iter().all(|l| !l.points.is_empty()));
+    }
+
+    #[test]
+    fn latency_figure_odd_curves() {
+        // A narrow range (linear axis), a curve with nothing usable, a
+        // single point, NaN, ±inf and percentiles at or above 1, a curve
+        // reaching 99.99999 %.
+        let curves = vec![
+            (
+                "narrow".to_string(),
+                vec![(0.0, 20.0), (0.5, 21.0), (0.9, 25.0), (0.999, 40.0)],
+            ),
+            ("unusable".to_string(), vec![(1.0, 5.0), (0.5, f64::NAN)]),
+            ("one point".to_string(), vec![(0.99, 30.0)]),
+            ("zero".to_string(), vec![(0.0, 0.0), (0.5, 0.0)]),
+            (
+                "spoilt".to_string(),
+                vec![
+                    (0.0, 22.0),
+                    (f64::NAN, 23.0),
+                    (0.9, f64::INFINITY),
+                    (0.99, 28.0),
+                    (0.999_999_9, 55.0),
+                    (1.0, 60.0),
+                    (1.5, 70.0),
+                ],
+            ),
+        ];
+        let chart = LatencyChart::new(&curves, "odd");
+        assert!(!chart.y.log, "20..55 µs is under two decades");
+        assert_eq!(chart.x_decades, 7);
+        assert_eq!(chart.lines[1].label, "unusable (no data)");
+        assert_eq!(chart.lines[4].points.len(), 3);
+        let tmp = TempDir::new("latency-odd");
+        let paths = latency_figure(&curves, LONG_TITLE, &tmp.0).unwrap();
+        check_latency_files(&paths, &tmp.0, &["narrow", "unusable", "one point"]);
+    }
+
+    #[test]
+    fn latency_figure_without_data_is_an_error() {
+        let tmp = TempDir::new("latency-empty");
+        let err = latency_figure(&[], "empty", &tmp.0).unwrap_err();
+        assert!(err.to_string().contains("no latency curves"), "{err}");
+        let useless = vec![
+            ("none".to_string(), vec![]),
+            (
+                "at 100 %".to_string(),
+                vec![(1.0, 3.0), (0.5, f64::NAN), (0.9, f64::NEG_INFINITY)],
+            ),
+        ];
+        let err = latency_figure(&useless, "useless", &tmp.0).unwrap_err();
+        assert!(err.to_string().contains("no latency points"), "{err}");
+        assert!(!tmp.0.exists(), "nothing should be written");
+    }
+
+    #[test]
+    fn hgrm_points_reads_the_rows() {
+        for (name, text) in synthetic_hgrms() {
+            let points = hgrm_points(&text);
+            // One point per row: the lines between the header and the footer.
+            let rows = text
+                .lines()
+                .skip(1)
+                .take_while(|l| !l.starts_with('#'))
+                .filter(|l| !l.trim().is_empty())
+                .count();
+            assert_eq!(points.len(), rows, "{name}");
+            assert!(points.len() > 50, "{name}: {}", points.len());
+            assert!(
+                points
+                    .windows(2)
+                    .all(|w| w[0].0 <= w[1].0 && w[0].1 <= w[1].1),
+                "{name}: percentiles and values ascend"
+            );
+            let (first, last) = (points[0], points[points.len() - 1]);
+            assert!(first.0 < 0.01 && first.1 > 0.0, "{name}: {first:?}");
+            assert_eq!(last.0, 1.0, "{name}: the 100 % row");
+            assert!(points[..points.len() - 1].iter().all(|p| p.0 < 1.0));
+            // The values are those of the rows' first column.
+            let max: f64 = text
+                .lines()
+                .find_map(|l| l.strip_prefix("#[Max     ="))
+                .and_then(|l| l.split(',').next())
+                .map(|v| v.trim().parse().unwrap())
+                .unwrap();
+            assert!(
+                (last.1 - max).abs() <= 1e-3 * max,
+                "{name}: {last:?} vs {max}"
+            );
+            // Junk, blank and comment lines before the table, and anything
+            // after its footer, change nothing.
+            let noisy = format!(
+                "# a comment\nnot a row\n1.0 x 3\n\n{text}\n  Value Percentile\n1.0 0.5 3 2.0\n"
+            );
+            assert_eq!(hgrm_points(&noisy), points, "{name}");
+        }
+        assert!(hgrm_points("").is_empty());
+        assert_eq!(
+            hgrm_points("1.5 0.25 3 1.33\n2 NaN 4\ninf 0.5 5\n3 1.5 6\n4 0.75 7 4.00\n"),
+            vec![(0.25, 1.5), (0.75, 4.0)]
+        );
+    }
+
+    #[test]
+    fn latency_axis_ticks_and_labels() {
+        assert_eq!(
+            (0..=6).map(percentile_label).collect::<Vec<_>>(),
+            ["0%", "90%", "99%", "99.9%", "99.99%", "99.999%", "99.9999%"]
+        );
+        assert_eq!(log_label(0.0), "1");
+        assert_eq!(log_label(2f64.log10() - 2.0), "0.02");
+        assert_eq!(log_label(5f64.log10() + 2.0), "500");
+        assert_eq!(log_label(4.0), "10000");
+        assert_eq!(log_label(7.0), "10⁷");
+        assert_eq!(log_label(2f64.log10() - 5.0), "2·10⁻⁵");
+        let log = LatencyAxis::new(1.5, 900.0);
+        assert!(log.log);
+        assert_eq!(log.range, (0.0, 3.0));
+        assert_eq!(log.bold.len(), 3 * 3 + 1);
+        let lin = LatencyAxis::new(20.0, 55.0);
+        assert!(!lin.log);
+        assert_eq!(lin.range.0, 0.0);
+        assert!(
+            lin.bold.len() >= 5 && lin.bold.len() <= 12,
+            "{:?}",
+            lin.bold
+        );
+        assert_eq!(lin.label(lin.bold[1]), "10");
+        let zero = LatencyAxis::new(0.0, 0.0);
+        assert!(zero.range.0 < 0.0 && zero.range.1 > 0.0, "{:?}", zero.range);
+        let negative = LatencyAxis::new(-5.0, -1.0);
+        assert!(!negative.log && negative.range.0 < -5.0 && negative.range.1 > -1.0);
+        let tight = LatencyAxis::new(1000.0, 1010.0);
+        assert!(tight.range.0 > 990.0 && tight.range.1 < 1020.0);
+        assert_eq!(tight.format.decimals, 0, "{:?}", tight.bold);
+        assert_eq!(tight.label(1002.0), "1002");
+        let quarters = LatencyAxis::new(0.5, 1.8);
+        assert!(quarters.bold.contains(&0.25), "{:?}", quarters.bold);
+        assert_eq!(quarters.label(0.25), "0.25");
+        assert_eq!(quarters.label(1.0), "1.00");
+    }
+
+    #[test]
+    fn legend_goes_where_the_lines_are_not() {
+        let dim = (1000, 600);
+        let size = (200, 100);
+        // Nothing, or a line along the bottom: top left.
+        assert_eq!(quietest_corner(dim, size, &[]), (16, 14));
+        assert_eq!(
+            quietest_corner(dim, size, &[vec![(0, 590), (1000, 590)]]),
+            (16, 14)
+        );
+        // A line from the top left down to the bottom right, then a line
+        // across the top: the other corners in turn.
+        let diagonal = vec![(0, 0), (1000, 600)];
+        assert_eq!(
+            quietest_corner(dim, size, std::slice::from_ref(&diagonal)),
+            (784, 14)
+        );
+        let top = vec![(0, 20), (1000, 20)];
+        assert_eq!(quietest_corner(dim, size, &[diagonal, top]), (16, 486));
+    }
+
+    /// `FLEXLOOP_PLOT_DIR=/some/dir cargo test -p flexloop --lib -- --ignored
+    /// plots::tests::latency_figures_for_inspection` keeps the latency
+    /// figures of the synthetic and the odd curves there.
+    #[test]
+    #[ignore = "writes into FLEXLOOP_PLOT_DIR for a person to look at"]
+    fn latency_figures_for_inspection() {
+        let dir =
+            PathBuf::from(std::env::var_os("FLEXLOOP_PLOT_DIR").expect("set FLEXLOOP_PLOT_DIR"));
+        latency_figure(
+            &synthetic_curves(),
+            "synthetic histograms",
+            &dir.join("latency"),
+        )
+        .unwrap();
+        let narrow = vec![
+            (
+                "narrow".to_string(),
+                vec![(0.0, 20.0), (0.5, 21.0), (0.9, 25.0), (0.999, 40.0)],
+            ),
+            ("unusable".to_string(), vec![(1.0, 5.0)]),
+            ("one point".to_string(), vec![(0.99, 30.0)]),
+            (
+                "deep tail".to_string(),
+                vec![(0.0, 22.0), (0.99, 28.0), (0.999_999_9, 55.0)],
+            ),
+        ];
+        latency_figure(&narrow, LONG_TITLE, &dir.join("latency_odd")).unwrap();
+        // Six curves with the process's histogram names, over eight decades.
+        let names = [
+            "plant_wakeup",
+            "round_trip",
+            "plant_integration",
+            "controller_state_latency",
+            "control_law",
+            "controller_total",
+        ];
+        let base = synthetic_curves();
+        let six: Vec<(String, Vec<(f64, f64)>)> = names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let scale = 10f64.powi(i as i32 - 2);
+                let points = base[i % 3].1.iter().map(|&(p, v)| (p, v * scale)).collect();
+                (name.to_string(), points)
+            })
+            .collect();
+        latency_figure(&six, "six histograms", &dir.join("latency_six")).unwrap();
     }
 }

@@ -129,6 +129,8 @@ fn real_time_run_writes_every_output_and_tracks() {
     let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1501);
     assert!(dir.0.join("run/fig3_errors.png").exists());
+    assert!(dir.0.join("run/latency_percentiles.png").exists());
+    assert!(dir.0.join("run/latency_percentiles.svg").exists());
     // Tracking as offline: a missed deadline holds one torque for one more
     // period, which moves the tip by far less than the errors themselves.
     let peak = s["errors"]["tip_pos_m"]["peak"].as_array().unwrap();

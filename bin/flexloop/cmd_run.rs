@@ -148,6 +148,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
     });
     flexloop::results::write_json(&dir.join("summary.json"), &summary)?;
+    if !args.no_plots {
+        // Every histogram's percentile curve on one chart.
+        let mut curves = Vec::new();
+        for name in latency.keys() {
+            let path = dir.join(format!("{name}.hgrm"));
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            curves.push((name.clone(), flexloop::plots::hgrm_points(&text)));
+        }
+        let title = format!("{}, {} Hz", scenario.name, scenario.rate_hz);
+        flexloop::plots::latency_figure(&curves, &title, dir)?;
+    }
     print_summary(&summary);
     println!("results in {}", dir.display());
     Ok(())
