@@ -116,6 +116,15 @@ pub fn percentiles_json(h: &flexloop_rt::LatencyHistogram) -> serde_json::Value 
     serde_json::json!({"p50": p.p50, "p90": p.p90, "p99": p.p99, "p99.9": p.p999, "p99.99": p.p9999, "max": p.max, "count": p.count})
 }
 
+/// Each histogram's percentiles keyed by its name, for a report.
+pub fn latency_map(
+    hs: &[flexloop_rt::LatencyHistogram],
+) -> serde_json::Map<String, serde_json::Value> {
+    hs.iter()
+        .map(|h| (h.name().to_string(), percentiles_json(h)))
+        .collect()
+}
+
 /// Writes each histogram's .hgrm into `dir`.
 pub fn write_hgrms(dir: &std::path::Path, hs: &[flexloop_rt::LatencyHistogram]) -> Result<()> {
     for h in hs {

@@ -1,47 +1,10 @@
 //! The offline commands through the real binary: outputs, bad scenarios,
 //! and the section 3.1 analysis against simulation.
 
+mod common;
+
+use common::{TempDir, flexloop};
 use serde_json::Value;
-use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn flexloop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flexloop"))
-        .args(args)
-        .output()
-        .expect("run flexloop")
-}
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("flexloop-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-    /// Runs `flexloop sim` on a scenario file with this text, output here.
-    fn sim(&self, scenario: &str) -> Output {
-        let path = self.0.join("s.toml");
-        std::fs::write(&path, scenario).unwrap();
-        let out = self.0.join("out");
-        flexloop(&[
-            "sim",
-            "--scenario",
-            path.to_str().unwrap(),
-            "--no-plots",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 #[test]
 fn sim_writes_summary_csv_and_plots() {

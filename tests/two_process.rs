@@ -3,41 +3,12 @@
 //! asserted; behaviour only. Unique instance names; each process removes
 //! its iceoryx2 resources when it exits.
 
+mod common;
+
+use common::{TempDir, bin, flexloop};
 use serde_json::Value;
-use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
-
-fn bin(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_flexloop")).with_file_name(name)
-}
-
-fn flexloop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flexloop"))
-        .args(args)
-        .output()
-        .expect("run flexloop")
-}
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("flexloop-2p-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-    fn path(&self, sub: &str) -> String {
-        self.0.join(sub).display().to_string()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 fn instance(tag: &str) -> String {
     format!("test-{tag}-{}", std::process::id())

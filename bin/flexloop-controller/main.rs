@@ -7,7 +7,7 @@ mod loop_args;
 use anyhow::{Context, Result};
 use clap::Parser;
 use flexloop::results::write_json;
-use flexloop::results::{percentiles_json, rt_json, write_hgrms};
+use flexloop::results::{latency_map, rt_json, write_hgrms};
 use loop_args::LoopArgs;
 use std::process::ExitCode;
 
@@ -38,11 +38,7 @@ fn run(cli: &Cli) -> Result<()> {
     let dir = &cli.run.out;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     write_hgrms(dir, &out.histograms)?;
-    let latency: serde_json::Map<String, serde_json::Value> = out
-        .histograms
-        .iter()
-        .map(|h| (h.name().to_string(), percentiles_json(h)))
-        .collect();
+    let latency = latency_map(&out.histograms);
     let report = serde_json::json!({
         "cycles": out.cycles,
         "latency_us": latency,

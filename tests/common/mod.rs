@@ -1,0 +1,56 @@
+//! Helpers for the tests that run the real binaries.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// Runs `flexloop` with these arguments.
+pub fn flexloop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args(args)
+        .output()
+        .expect("run flexloop")
+}
+
+/// Another binary of the package (`flexloop-plant`, `flexloop-controller`).
+pub fn bin(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_flexloop")).with_file_name(name)
+}
+
+/// A directory of this test process's own, removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    /// A fresh directory named after `tag` and the process id.
+    pub fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("flexloop-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+
+    /// A path inside it, as a string for command lines.
+    pub fn path(&self, sub: &str) -> String {
+        self.0.join(sub).display().to_string()
+    }
+
+    /// Runs `flexloop sim` on a scenario file with this text, output here.
+    pub fn sim(&self, scenario: &str) -> Output {
+        let path = self.0.join("s.toml");
+        std::fs::write(&path, scenario).unwrap();
+        flexloop(&[
+            "sim",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--no-plots",
+            "--out",
+            &self.path("out"),
+        ])
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
