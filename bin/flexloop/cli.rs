@@ -18,6 +18,13 @@ pub enum Command {
     /// The main job: plant emulator and controller as two processes over
     /// iceoryx2 at the loop rate; tracking and latency summary.
     Run(RunArgs),
+    /// The plant emulator process (what `flexloop run` starts; also the
+    /// `flexloop-plant` binary).
+    #[command(hide = true)]
+    Plant(crate::process_main::ProcessArgs),
+    /// The controller process (also the `flexloop-controller` binary).
+    #[command(hide = true)]
+    Controller(crate::process_main::ProcessArgs),
     /// Evaluate the arm model at one state: M, h, c, K, tip, Jacobian,
     /// natural frequencies.
     Model(ModelArgs),

@@ -8,29 +8,20 @@ use crate::cli::RunArgs;
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn sibling(name: &str) -> Result<PathBuf> {
+/// Starts this executable again as `flexloop <role> ...`: the same build,
+/// so the processes always agree on the sample layout.
+fn spawn(role: &str, args: &[String]) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot locate this executable")?;
-    let path = exe.with_file_name(name);
-    if !path.exists() {
-        bail!(
-            "{} not found next to {} (build the workspace: cargo build --release)",
-            name,
-            exe.display()
-        );
-    }
-    Ok(path)
-}
-
-fn spawn(name: &str, args: &[String]) -> Result<Child> {
-    Command::new(sibling(name)?)
+    Command::new(exe)
+        .arg(role)
         .args(args)
         .stdin(Stdio::null())
         .spawn()
-        .with_context(|| format!("cannot start {name}"))
+        .with_context(|| format!("cannot start the {role} process"))
 }
 
 fn read_json(path: &Path) -> Result<Value> {
@@ -59,8 +50,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     // Ctrl-C (or SIGTERM) stops both children at a period boundary; they
     // write what they recorded and this prints the summary of that.
     flexloop_rt::install_stop_handler();
-    let mut controller = spawn("flexloop-controller", &words)?;
-    let mut plant = spawn("flexloop-plant", &words)?;
+    let mut controller = spawn("controller", &words)?;
+    let mut plant = spawn("plant", &words)?;
     let started = Instant::now();
     let mut forwarded = false;
     let tty = std::io::stderr().is_terminal();

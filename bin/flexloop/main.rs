@@ -9,15 +9,24 @@ mod cmd_run;
 mod cmd_sim;
 #[path = "../common/loop_args.rs"]
 mod loop_args;
+#[path = "../common/process_main.rs"]
+mod process_main;
 mod sizes;
 
 use clap::Parser;
+
+// Counts allocations: `flexloop plant` and `flexloop controller` report
+// those made inside their loops.
+#[global_allocator]
+static ALLOC: flexloop_rt::CountingAllocator = flexloop_rt::CountingAllocator;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match cli.command {
         cli::Command::Run(args) => cmd_run::run(&args),
+        cli::Command::Plant(args) => process_main::plant(&args),
+        cli::Command::Controller(args) => process_main::controller(&args),
         cli::Command::Model(args) => cmd_model::run(&args),
         cli::Command::Modes(args) => cmd_modes::run(&args),
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),

@@ -1,0 +1,97 @@
+//! The bodies of the two processes, shared by their own binaries
+//! (`flexloop-plant`, `flexloop-controller`) and by `flexloop plant` /
+//! `flexloop controller`, which the launcher starts (so that `cargo run --
+//! run` needs no other binary built).
+
+use crate::loop_args::LoopArgs;
+use anyhow::{Context, Result};
+use clap::Args;
+use flexloop::results::{
+    TrackingErrors, latency_map, rt_json, write_hgrms, write_json, write_trajectory_csv,
+};
+
+/// What either process takes.
+#[derive(Debug, Clone, Args)]
+pub struct ProcessArgs {
+    /// Settings shared by both processes.
+    #[command(flatten)]
+    pub run: LoopArgs,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// The plant emulator process (`flexloop-plant`, or `flexloop plant`).
+// Each process binary uses one of the two functions.
+#[allow(dead_code)]
+pub fn plant(cli: &ProcessArgs) -> Result<()> {
+    let (scenario, cfg) = cli.run.run_config()?;
+    let settings = cli.run.settings(cfg.period, 0)?;
+    flexloop_ipc::quiet_iceoryx2_logs();
+    flexloop_rt::install_stop_handler();
+    let out = flexloop::process::run_plant(&cfg, &settings)?;
+    for w in out.rt.warnings() {
+        eprintln!("flexloop-plant: warning: {w}");
+    }
+    if out.stopped_early {
+        eprintln!(
+            "flexloop-plant: stopped by a signal after {} periods; writing what was recorded",
+            out.samples.len()
+        );
+    }
+    let dir = &cli.run.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
+    write_hgrms(dir, &out.histograms)?;
+    let latency = latency_map(&out.histograms);
+    let report = serde_json::json!({
+        "case": scenario.name,
+        "rate_hz": scenario.rate_hz,
+        "duration_s": scenario.duration_s,
+        "cycles": out.samples.len(),
+        "lockstep": settings.lockstep,
+        "deadline_us": settings.deadline_ns as f64 / 1e3,
+        "wake": settings.wake.to_string(),
+        "stopped_early": out.stopped_early,
+        "deadline_misses": out.deadline_misses,
+        "stale_samples": out.stale_samples,
+        "skipped_periods": out.skipped_periods,
+        "errors": TrackingErrors::of(&out.samples),
+        "latency_us": latency,
+        "allocations_in_loop": out.allocations_in_loop,
+        "rt": rt_json(&out.rt),
+    });
+    write_json(&dir.join("plant.json"), &report)?;
+    if !cli.no_plots {
+        let title = format!(
+            "{} ({}, two processes)",
+            scenario.name, scenario.description
+        );
+        flexloop::plots::tracking_figures(&out.samples, &title, dir)?;
+    }
+    Ok(())
+}
+
+/// The controller process (`flexloop-controller`, or `flexloop controller`).
+#[allow(dead_code)]
+pub fn controller(cli: &ProcessArgs) -> Result<()> {
+    let (_, cfg) = cli.run.run_config()?;
+    let settings = cli.run.settings(cfg.period, 1)?;
+    flexloop_ipc::quiet_iceoryx2_logs();
+    flexloop_rt::install_stop_handler();
+    let out = flexloop::process::run_controller(&cfg, &settings)?;
+    for w in out.rt.warnings() {
+        eprintln!("flexloop-controller: warning: {w}");
+    }
+    let dir = &cli.run.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_hgrms(dir, &out.histograms)?;
+    let latency = latency_map(&out.histograms);
+    let report = serde_json::json!({
+        "cycles": out.cycles,
+        "latency_us": latency,
+        "allocations_in_loop": out.allocations_in_loop,
+        "rt": rt_json(&out.rt),
+    });
+    write_json(&dir.join("controller.json"), &report)
+}
