@@ -182,8 +182,9 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Well inside the 20 s run.
-    std::thread::sleep(Duration::from_millis(1500));
+    // Long enough for both processes to be in their loops even on a loaded
+    // machine, well inside the 20 s run.
+    std::thread::sleep(Duration::from_millis(3000));
     // SAFETY: SIGTERM to our own child.
     #[allow(unsafe_code)]
     unsafe {
