@@ -131,8 +131,9 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Give the first one time to create its ports (it waits 2 s after).
-    std::thread::sleep(Duration::from_millis(700));
+    // Give the first one time to create its ports, even on a loaded
+    // machine (it then waits 6 s).
+    std::thread::sleep(Duration::from_millis(2000));
     let out = Command::new(bin("flexloop-plant"))
         .args([
             "--lockstep",
