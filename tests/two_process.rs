@@ -116,12 +116,13 @@ fn real_time_run_writes_every_output_and_tracks() {
 fn a_second_plant_on_the_same_instance_is_refused() {
     let dir = TempDir::new("second");
     let inst = instance("second");
-    // The first plant waits (for a controller that never comes) for 3 s.
+    // The first plant waits 8 s for a controller that never comes, then
+    // exits by itself (a killed one would leave stale resources behind).
     let first = Command::new(bin("flexloop-plant"))
         .args([
             "--lockstep",
             "--liveness-s",
-            "3",
+            "8",
             "--instance",
             &inst,
             "--out",
@@ -132,7 +133,7 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         .spawn()
         .unwrap();
     // Give the first one time to create its ports, even on a loaded
-    // machine (it then waits 6 s).
+    // machine (it waits 8 s in all).
     std::thread::sleep(Duration::from_millis(2000));
     let out = Command::new(bin("flexloop-plant"))
         .args([
