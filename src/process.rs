@@ -123,7 +123,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         delta_u: [0.0; 3],
     };
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
-    let allocs_before = flexloop_rt::allocations();
+    let mut allocs_before = flexloop_rt::allocations();
     let mut done = cfg.cycles;
     for k in 0..cfg.cycles {
         if flexloop_rt::stop_requested() {
@@ -206,6 +206,11 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             .step(&held.torque)
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         hist[2].record(monotonic_ns() - t0);
+        if handshake {
+            // Count from the end of the handshake: iceoryx2 sets up the
+            // connection (~100 allocations) on the first samples.
+            allocs_before = flexloop_rt::allocations();
+        }
         if handshake && !set.lockstep {
             timer = Some(PeriodicTimer::new(
                 MonotonicClock,
@@ -246,7 +251,7 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
     let mut m = Measurement::<D>::zeros();
     let mut last: Option<u64> = None;
     let mut cycles = 0u64;
-    let allocs_before = flexloop_rt::allocations();
+    let mut allocs_before = flexloop_rt::allocations();
     let last_seq = cfg.cycles as u64 - 1;
     'run: loop {
         // Wait in slices of at most 100 ms so that a stop request is seen.
@@ -297,6 +302,10 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         hist[0].record(received.saturating_sub(st.publish_ns));
         hist[1].record(computed - received);
         hist[2].record(out.publish_ns - received);
+        if cycles == 0 {
+            // As the plant: count from the end of the handshake period.
+            allocs_before = flexloop_rt::allocations();
+        }
         cycles += 1;
         last = Some(st.seq);
         if st.seq >= last_seq {
