@@ -3,12 +3,12 @@
 
 use crate::record::Sample;
 use anyhow::{Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
 /// Peak and final absolute error per axis.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PeakFinal {
     /// max |e| over the run.
     pub peak: [f64; 3],
@@ -17,7 +17,7 @@ pub struct PeakFinal {
 }
 
 /// The error measures of the paper's Table 2.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrackingErrors {
     /// Joint position errors e = q_r - q_r^d, deg.
     pub joint_pos_deg: PeakFinal,

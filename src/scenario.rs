@@ -264,6 +264,16 @@ impl Scenario {
         Self::from_toml(text, name)
     }
 
+    /// The scenario a command names: a file if given, else a built-in case,
+    /// else paper case 3 (the default of every command).
+    pub fn choose(case: Option<&str>, file: Option<&Path>) -> Result<Self> {
+        match (case, file) {
+            (_, Some(path)) => Self::from_file(path),
+            (Some(name), None) => Self::preset(name),
+            (None, None) => Self::preset("paper-case3"),
+        }
+    }
+
     /// Parses TOML; `origin` names the source in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| {

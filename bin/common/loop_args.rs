@@ -52,11 +52,7 @@ pub struct LoopArgs {
 impl LoopArgs {
     /// The scenario, with the overrides applied and validated.
     pub fn run_config(&self) -> Result<(Scenario, RunConfig)> {
-        let mut s = match (&self.case, &self.scenario) {
-            (_, Some(p)) => Scenario::from_file(p)?,
-            (Some(c), None) => Scenario::preset(c)?,
-            (None, None) => Scenario::preset("paper-case3")?,
-        };
+        let mut s = Scenario::choose(self.case.as_deref(), self.scenario.as_deref())?;
         if let Some(d) = self.duration {
             s.duration_s = d;
         }

@@ -4,19 +4,19 @@ use crate::cli::ModesArgs;
 use crate::sizes::with_elements;
 use anyhow::{Context, Result, bail};
 use core::f64::consts::PI;
-use flexloop_model::{ArmParams, ElbowBranch, FlexArm, RigidArm};
+use flexloop_control::{Helix, HelixConfig};
+use flexloop_model::{ArmParams, FlexArm, RigidArm};
 use nalgebra::{SVector, Vector3};
 use serde_json::json;
 
-/// The start of the paper's helix, (0.93315, 0, 0.04453) m, elbow up.
+/// The start of the paper's helix, elbow up.
 fn helix_start() -> Result<Vector3<f64>> {
-    let p = ArmParams::table1();
-    let rigid = RigidArm {
-        a1: p.lengths[0],
-        a2: p.lengths[1],
-        a3: p.lengths[2],
-    };
-    Ok(rigid.inverse_kinematics(&Vector3::new(0.93315, 0.0, 0.04453), ElbowBranch::Up)?)
+    let rigid = RigidArm::from_params(&ArmParams::table1());
+    let helix = Helix::new(HelixConfig::paper(), rigid).map_err(|e| anyhow::anyhow!("{e}"))?;
+    helix
+        .at(0.0)
+        .map(|r| r.q)
+        .context("the helix start has no inverse kinematics")
 }
 
 fn frequencies<const NE: usize, const D: usize, const N: usize>(

@@ -174,32 +174,10 @@ fn print_summary(s: &Value) {
         s["allocations_in_loop"]["plant"],
         s["allocations_in_loop"]["controller"]
     );
-    println!(
-        "\ntracking (Table 2 quantities)   {:>27} {:>27}",
-        "peak (1, 2, 3 / x, y, z)", "final"
-    );
-    for (key, label, prec) in [
-        ("joint_pos_deg", "joint pos. error (deg)", 3),
-        ("joint_vel_deg_s", "joint vel. error (deg/s)", 3),
-        ("tip_pos_m", "tip pos. error (m)", 4),
-        ("tip_vel_m_s", "tip vel. error (m/s)", 4),
-    ] {
-        let f = |v: &Value| {
-            let a: Vec<String> = v
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .map(|x| format!("{:8.prec$}", x.as_f64().unwrap_or(f64::NAN)))
-                        .collect()
-                })
-                .unwrap_or_default();
-            a.join(" ")
-        };
-        println!(
-            "{label:<32}{:>27} {:>27}",
-            f(&s["errors"][key]["peak"]),
-            f(&s["errors"][key]["final"])
-        );
+    println!("\ntracking (Table 2 quantities)");
+    match serde_json::from_value::<flexloop::results::TrackingErrors>(s["errors"].clone()) {
+        Ok(e) => crate::cmd_sim::print_errors(&e),
+        Err(e) => println!("(no tracking errors in the summary: {e})"),
     }
     println!(
         "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",

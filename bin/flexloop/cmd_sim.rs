@@ -9,15 +9,6 @@ use serde_json::json;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
-/// The scenario named by --case or read from --scenario.
-pub fn load(case: Option<&str>, file: Option<&Path>) -> Result<Scenario> {
-    match (case, file) {
-        (_, Some(path)) => Scenario::from_file(path),
-        (Some(name), None) => Scenario::preset(name),
-        (None, None) => Scenario::preset("paper-case3"),
-    }
-}
-
 /// A progress line on stderr when it is a terminal.
 pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
     let tty = std::io::stderr().is_terminal();
@@ -88,7 +79,7 @@ pub fn write_outputs(
 }
 
 pub fn run_sim(args: &SimArgs) -> Result<()> {
-    let s = load(args.case.as_deref(), args.scenario.as_deref())?;
+    let s = Scenario::choose(args.case.as_deref(), args.scenario.as_deref())?;
     let dir = args
         .out
         .clone()
@@ -116,7 +107,8 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
     Ok(())
 }
 
-fn print_errors(e: &TrackingErrors) {
+/// The Table 2 quantities of one run, peak and final per axis.
+pub fn print_errors(e: &TrackingErrors) {
     println!(
         "{:<26} {:>30} {:>30}",
         "", "peak (1, 2, 3 / x, y, z)", "final"
@@ -136,15 +128,7 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join("table2"));
-    let tty = std::io::stderr().is_terminal();
-    let mut progress = |name: &str, f: f64| {
-        if tty {
-            eprint!("\rsimulating {name}: {:3.0} %", f * 100.0);
-            if f >= 1.0 {
-                eprintln!();
-            }
-        }
-    };
+    let mut progress = |name: &str, f: f64| progress_printer(&format!("simulating {name}"))(f);
     let table = flexloop::table2::run(&mut progress, &mut |s, out| {
         write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ())
     })?;

@@ -261,9 +261,9 @@ mod tests {
     use super::*;
 
     const ARM: RigidArm = RigidArm {
-        a1: 0.12,
-        a2: 1.0,
-        a3: 1.0,
+        a1: flexloop_model::ArmParams::table1().lengths[0],
+        a2: flexloop_model::ArmParams::table1().lengths[1],
+        a3: flexloop_model::ArmParams::table1().lengths[2],
     };
 
     #[test]

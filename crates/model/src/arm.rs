@@ -160,11 +160,7 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         let [_, a2, a3] = params.lengths;
         Ok(Self {
             params,
-            rigid: RigidArm {
-                a1: params.lengths[0],
-                a2,
-                a3,
-            },
+            rigid: RigidArm::from_params(&params),
             links: [
                 LinkInertia::new(params.rho_a[0], params.ei[0], a2, 0.0),
                 LinkInertia::new(params.rho_a[1], params.ei[1], a3, params.payload_mass),
@@ -607,21 +603,6 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
             }
         }
         None
-    }
-
-    /// Natural frequencies (rad/s, ascending) of the arm with its joints
-    /// free (no joint torque or stiffness): the flexible motion with the
-    /// joint coordinates condensed out, (M_ff - M_fr M_rr^-1 M_rf) q_f'' +
-    /// K q_f = 0. Hub 3 can then turn against link 2's tip, so the stiffest
-    /// of these lies above the joints-held ones: it is what bounds an
-    /// explicit integrator's step when the joints are torque-driven.
-    pub fn free_joint_frequencies(&self, q: &SVector<f64, D>) -> Option<SVector<f64, N>> {
-        let m = self.mass_matrix(q);
-        let mrr: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-        let mfr: SMatrix<f64, N, 3> = m.fixed_view::<N, 3>(3, 0).into_owned();
-        let x = Cholesky::new(mrr)?.solve(&mfr.transpose());
-        let free = m.fixed_view::<N, N>(3, 3) - mfr * x;
-        generalized_frequencies(free, self.stiffness_matrix())
     }
 
     /// Natural frequencies omega_i (rad/s, ascending) at configuration q:

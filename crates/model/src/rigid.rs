@@ -79,6 +79,15 @@ pub struct RigidArm {
 const SINGULAR_TOL: f64 = 1e-9;
 
 impl RigidArm {
+    /// The rigid arm with the lengths of `p`.
+    pub fn from_params(p: &crate::ArmParams) -> Self {
+        Self {
+            a1: p.lengths[0],
+            a2: p.lengths[1],
+            a3: p.lengths[2],
+        }
+    }
+
     /// Tip position of the rigid arm, paper/DH convention:
     /// x = c1 (a2 c2 + a3 c23), y = s1 (...), z = a1 + a2 s2 + a3 s23.
     pub fn tip_position(&self, q: &Vector3<f64>) -> Vector3<f64> {
