@@ -2,10 +2,42 @@
 //! records, result files and plots. The binaries in `bin/` parse arguments
 //! and print; everything they run lives here.
 
+pub mod inject;
 pub mod plots;
 pub mod process;
 pub mod record;
 pub mod results;
+pub mod safety;
 pub mod scenario;
 pub mod sim;
 pub mod table2;
+
+/// An error in what the user gave (a scenario, a command-line value), as
+/// opposed to a failure while running: the binaries exit with code 2 for
+/// it and 1 for the others ([`exit_code`]).
+#[derive(Debug)]
+pub struct BadInput(pub anyhow::Error);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+impl BadInput {
+    /// Marks `e` as bad input.
+    pub fn wrap(e: anyhow::Error) -> anyhow::Error {
+        anyhow::Error::new(BadInput(e))
+    }
+}
+
+/// The process exit code for an error: 2 for [`BadInput`], 1 otherwise.
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    if e.chain().any(|c| c.is::<BadInput>()) {
+        2
+    } else {
+        1
+    }
+}

@@ -2,16 +2,29 @@
 //! the controller, exchanging samples over iceoryx2 (`flexloop-ipc`). The
 //! plant and controller code is the offline simulation's; only the
 //! transport differs, so a lockstep run reproduces it bit for bit.
+//!
+//! Faults (docs/reliability.md): the plant checks every torque, holds the
+//! last one over a missed deadline, and after
+//! [`SafetyConfig::watchdog_misses`](crate::safety::SafetyConfig) misses in
+//! a row holds the arm itself ([`crate::safety`]) while it keeps stepping,
+//! publishing and recording. A controller that answers again takes over
+//! through the state's `ref_t` (where the trajectory stopped) and a torque
+//! slew. The controller checks every state, counts gaps, repeats and
+//! out-of-order samples, picks up a restarted plant (a new epoch), and
+//! declares the plant gone after the liveness time.
 
+use crate::inject::{Fault, FaultSpec, Injector};
 use crate::record::Sample;
+use crate::safety::{Checked, SafeHold};
 use crate::scenario::RunConfig;
 use crate::sim::{build, fill_sample};
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{Command, Controller, Stage, StepFlags};
-use flexloop_ipc::{ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
+use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
-use flexloop_msgs::{MAX_COORDS, PlantState, TorqueCommand};
+use flexloop_msgs::{MAX_COORDS, PLANT_RESUMING, PLANT_SAFE, PlantState, TorqueCommand};
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
+use serde::Serialize;
 
 /// How the two processes run, shared by both (the launcher passes the
 /// same values to each).
@@ -19,7 +32,7 @@ use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtR
 pub struct LoopSettings {
     /// iceoryx2 instance: services live under `flexloop/<instance>/`.
     pub instance: String,
-    /// The plant waits for torque k until release k + deadline, ns.
+    /// The plant waits for each torque until release k + deadline, ns.
     pub deadline_ns: u64,
     /// How each process waits for the other's sample.
     pub wake: WakeStrategy,
@@ -29,6 +42,56 @@ pub struct LoopSettings {
     pub liveness_ns: u64,
     /// Real-time setup of the loop thread.
     pub rt: RtRequest,
+    /// Faults to inject into what this process publishes.
+    pub inject: FaultSpec,
+    /// Controller: when the plant is gone, wait for a new one instead of
+    /// exiting.
+    pub wait_for_plant: bool,
+}
+
+/// Something that happened to the loop, at period `cycle`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Event {
+    /// The period.
+    pub cycle: u64,
+    /// Its simulated time, s.
+    pub t: f64,
+    /// What: "safe_mode" (entered), "resume" (a controller took over),
+    /// "resumed" (its torque fully slewed in).
+    pub kind: &'static str,
+}
+
+/// Events kept per run; later ones are counted, not kept (the buffer is
+/// allocated before the loop).
+pub const MAX_EVENTS: usize = 256;
+
+/// The plant's counters, as written to plant.json.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PlantCounters {
+    /// Periods whose torque missed the deadline.
+    pub deadline_misses: u64,
+    /// Late torques for older periods, discarded.
+    pub stale_samples: u64,
+    /// Repeats of an accepted torque, discarded.
+    pub repeated_samples: u64,
+    /// Torques for future periods or another plant run, discarded.
+    pub out_of_order_samples: u64,
+    /// Non-finite or implausible torques, replaced by the safe torque.
+    pub rejected_torques: u64,
+    /// Torques clamped to the actuator limits.
+    pub limited_torques: u64,
+    /// Times the watchdog put the plant in safe mode.
+    pub safe_mode_entries: u64,
+    /// Periods spent in safe mode.
+    pub safe_mode_cycles: u64,
+    /// Times a controller took over from safe mode.
+    pub resumes: u64,
+    /// The last period a torque was accepted for.
+    pub last_accepted_cycle: Option<u64>,
+    /// Faults injected here: dropped, delayed, corrupted states, stalls.
+    pub injected: [u64; 4],
+    /// Events beyond [`MAX_EVENTS`], not kept.
+    pub events_dropped: u64,
 }
 
 /// What the plant process measured and recorded.
@@ -40,10 +103,10 @@ pub struct PlantOutput {
     /// corrected), state-publish to torque-receive round trip, and
     /// integration time of one period.
     pub histograms: [LatencyHistogram; 3],
-    /// Periods whose torque missed the deadline (the last one was held).
-    pub deadline_misses: u64,
-    /// Torques for older periods, discarded.
-    pub stale_samples: u64,
+    /// Misses, rejections, safe mode.
+    pub counters: PlantCounters,
+    /// Safe-mode entries and resumes, in order.
+    pub events: Vec<Event>,
     /// Periods the timer skipped after overruns.
     pub skipped_periods: u64,
     /// Allocations made inside the loop (counting allocator; 0 expected).
@@ -54,14 +117,50 @@ pub struct PlantOutput {
     pub stopped_early: bool,
 }
 
+/// Why the controller's loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerEnd {
+    /// It answered the plant's last period.
+    Finished,
+    /// No state came for the liveness time.
+    PlantGone,
+    /// SIGINT or SIGTERM.
+    Stopped,
+}
+
+/// The controller's counters, as written to controller.json.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ControllerCounters {
+    /// States answered with a torque.
+    pub answered: u64,
+    /// States skipped: sequence numbers never seen (a late controller or
+    /// a dropped state).
+    pub gaps: u64,
+    /// Repeats of the last state, discarded.
+    pub repeated_samples: u64,
+    /// States older than the last one, discarded.
+    pub out_of_order_samples: u64,
+    /// Non-finite or out-of-range states, not answered.
+    pub rejected_states: u64,
+    /// Plant runs (epochs) served; more than 1 after a plant restart.
+    pub plants_seen: u64,
+    /// The last state received: (plant epoch, period, simulated time s).
+    pub last_state: Option<(u64, u64, f64)>,
+    /// Faults injected here: dropped, delayed, corrupted torques, stalls.
+    pub injected: [u64; 4],
+}
+
 /// What the controller process measured.
 #[derive(Debug)]
 pub struct ControllerOutput {
     /// State latency (plant publish to controller receive), control law
     /// time, and controller total (receive to torque publish).
     pub histograms: [LatencyHistogram; 3],
-    /// States answered.
-    pub cycles: u64,
+    /// Answers, gaps, rejections.
+    pub counters: ControllerCounters,
+    /// Why the loop ended.
+    pub ended: ControllerEnd,
     /// Allocations made inside the loop.
     pub allocations_in_loop: u64,
     /// What the real-time setup got.
@@ -79,7 +178,8 @@ pub fn run_plant(cfg: &RunConfig, set: &LoopSettings) -> Result<PlantOutput> {
     }
 }
 
-/// Runs the controller until the plant's last period is answered.
+/// Runs the controller until the plant's last period is answered, the
+/// plant is gone, or a signal stops it.
 pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerOutput> {
     match cfg.elements {
         1 => controller_sized::<1, 11, 8>(cfg, set),
@@ -87,6 +187,50 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
         4 => controller_sized::<4, 35, 32>(cfg, set),
         8 => controller_sized::<8, 67, 64>(cfg, set),
         n => Err(anyhow!("unsupported element count {n}")),
+    }
+}
+
+/// Who sets the plant's torque.
+#[derive(Debug, Clone, Copy)]
+enum Mode {
+    /// The controller (its last accepted torque is held over a miss).
+    Normal,
+    /// The plant's own safe hold; the trajectory is stopped at `ref_t`.
+    Safe { hold: SafeHold, ref_t: f64 },
+    /// A controller took over: its torque is slewed in.
+    Resuming,
+}
+
+impl Mode {
+    fn flags(&self) -> u32 {
+        match self {
+            Mode::Normal => 0,
+            Mode::Safe { .. } => PLANT_SAFE,
+            Mode::Resuming => PLANT_RESUMING,
+        }
+    }
+    fn code(&self) -> u8 {
+        match self {
+            Mode::Normal => 0,
+            Mode::Safe { .. } => 1,
+            Mode::Resuming => 2,
+        }
+    }
+}
+
+/// Sleeps for a fault's stall or delay (fault injection only).
+fn sleep_ns(ns: u64) {
+    if ns > 0 {
+        std::thread::sleep(std::time::Duration::from_nanos(ns));
+    }
+}
+
+fn push_event(events: &mut Vec<Event>, dropped: &mut u64, e: Event) {
+    // Never beyond the capacity reserved before the loop: no allocation.
+    if events.len() < events.capacity() {
+        events.push(e);
+    } else {
+        *dropped += 1;
     }
 }
 
@@ -98,6 +242,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
     // The controller built here only supplies the reference for the record.
     let (ctrl, mut plant) = build::<NE, D, N>(cfg)?;
     let helix = *ctrl.trajectory();
+    let safety = cfg.safety;
     let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
     // After the ports: iceoryx2 installs signal handlers of its own while
     // creating them, which would swallow SIGINT/SIGTERM.
@@ -109,19 +254,29 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         LatencyHistogram::new("plant_integration"),
     ];
     let mut samples = vec![Sample::default(); cfg.cycles];
+    let mut events = Vec::with_capacity(MAX_EVENTS);
+    let mut inj = Injector::new(set.inject);
     let rt = flexloop_rt::apply(&set.rt);
+    let epoch = monotonic_ns();
     let mut state = PlantState {
         n_coords: D as u32,
+        epoch,
         ..PlantState::default()
     };
-    let (mut misses, mut stale) = (0u64, 0u64);
-    let mut held = Command {
+    let mut n = PlantCounters::default();
+    let mut mode = Mode::Normal;
+    let mut misses_in_a_row = 0u32;
+    // The controller's last accepted (clamped) torque, and what is applied.
+    let mut commanded = Command {
         torque: [0.0; 3],
         stage: Stage::Tracking,
         flags: StepFlags::default(),
         phi: 0.0,
         delta_u: [0.0; 3],
     };
+    let mut applied = [0.0; 3];
+    // Trajectory time = t - ref_offset outside safe mode.
+    let mut ref_offset = 0.0;
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
     let mut allocs_before = flexloop_rt::allocations();
     let mut done = cfg.cycles;
@@ -142,18 +297,44 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             None => monotonic_ns(),
         };
         let t = k as f64 * cfg.period;
+        let handshake = k == 0;
+        let fault = if handshake {
+            Fault::default()
+        } else {
+            inj.next(k as u64, t)
+        };
+        if fault.exit {
+            flexloop_rt::kill_self();
+        }
+        sleep_ns(fault.stall_ns);
         let m = plant.measurement();
+        let ref_t = match mode {
+            Mode::Safe { ref_t, .. } => ref_t,
+            _ => t - ref_offset,
+        };
         state.seq = k as u64;
         state.t = t;
+        state.ref_t = ref_t;
+        state.flags = mode.flags();
         state.release_ns = release;
         state.q[..D].copy_from_slice(&m.q);
         state.qd[..D].copy_from_slice(&m.qd);
         state.tip = m.tip;
         state.tip_vel = m.tip_vel;
-        let handshake = k == 0;
+        if fault.nan {
+            state.q[..D].fill(f64::NAN);
+        }
+        let want = AwaitedTorque {
+            seq: k as u64,
+            epoch,
+            last_accepted: n.last_accepted_cycle,
+        };
         let answer = loop {
+            sleep_ns(fault.delay_ns);
             state.publish_ns = monotonic_ns();
-            ports.publish_state(&state).map_err(|e| anyhow!("{e}"))?;
+            if !fault.drop {
+                ports.publish_state(&state).map_err(|e| anyhow!("{e}"))?;
+            }
             let deadline = if handshake {
                 state.publish_ns + 10_000_000
             } else if set.lockstep {
@@ -162,9 +343,11 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
                 release + set.deadline_ns
             };
             let w = ports
-                .wait_torque(k as u64, Some(deadline), set.wake)
+                .wait_torque(want, Some(deadline), set.wake)
                 .map_err(|e| anyhow!("{e}"))?;
-            stale += u64::from(w.stale);
+            n.stale_samples += u64::from(w.stale);
+            n.repeated_samples += u64::from(w.repeated);
+            n.out_of_order_samples += u64::from(w.out_of_order);
             if w.torque.is_some() || !handshake {
                 break w.torque;
             }
@@ -179,31 +362,124 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
                 );
             }
         };
-        match answer {
-            Some(c) => {
-                hist[1].record(monotonic_ns().saturating_sub(state.publish_ns));
-                held.torque = c.torque;
-                held.stage = if c.stage == 2 {
-                    Stage::Impedance
-                } else {
-                    Stage::Tracking
-                };
-                held.flags = StepFlags(c.flags);
-            }
+        if answer.is_some() {
+            hist[1].record(monotonic_ns().saturating_sub(state.publish_ns));
+        }
+        let fresh = match answer {
+            Some(c) => match safety.check(&c.torque) {
+                Checked::Accepted(torque) => Some((torque, c)),
+                Checked::Limited(torque) => {
+                    n.limited_torques += 1;
+                    Some((torque, c))
+                }
+                Checked::Rejected => {
+                    n.rejected_torques += 1;
+                    None
+                }
+            },
             None if set.lockstep => {
                 bail!(
                     "the controller did not answer state {k} within {:.1} s",
                     set.liveness_ns as f64 / 1e9
                 )
             }
-            // A miss: hold the last torque.
-            None => misses += 1,
+            None => {
+                n.deadline_misses += 1;
+                None
+            }
+        };
+        let rejected = answer.is_some() && fresh.is_none();
+        let arm = plant.arm();
+        match fresh {
+            Some((torque, c)) => {
+                misses_in_a_row = 0;
+                n.last_accepted_cycle = Some(k as u64);
+                commanded.torque = torque;
+                commanded.stage = if c.stage == 2 {
+                    Stage::Impedance
+                } else {
+                    Stage::Tracking
+                };
+                commanded.flags = StepFlags(c.flags);
+                if let Mode::Safe { ref_t, .. } = mode {
+                    // The controller answered a state that said "stopped
+                    // at ref_t": from the next period the trajectory runs
+                    // on from there.
+                    ref_offset = t - ref_t;
+                    mode = Mode::Resuming;
+                    n.resumes += 1;
+                    push_event(
+                        &mut events,
+                        &mut n.events_dropped,
+                        Event {
+                            cycle: k as u64,
+                            t,
+                            kind: "resume",
+                        },
+                    );
+                }
+            }
+            None => {
+                misses_in_a_row = misses_in_a_row.saturating_add(1);
+                if misses_in_a_row >= safety.watchdog_misses && !matches!(mode, Mode::Safe { .. }) {
+                    mode = Mode::Safe {
+                        hold: SafeHold::at(arm, plant.q(), safety.hold_omega),
+                        ref_t,
+                    };
+                    n.safe_mode_entries += 1;
+                    push_event(
+                        &mut events,
+                        &mut n.events_dropped,
+                        Event {
+                            cycle: k as u64,
+                            t,
+                            kind: "safe_mode",
+                        },
+                    );
+                }
+            }
         }
-        let r = helix.at(t).context("reference")?;
-        fill_sample::<NE, D, N>(t, &m, &r, &held, &mut samples[k]);
+        match mode {
+            Mode::Safe { hold, .. } => {
+                n.safe_mode_cycles += 1;
+                applied = hold.torque(arm, plant.q(), plant.qd(), &safety.torque_limit);
+            }
+            Mode::Resuming => {
+                if safety.slew(&mut applied, &commanded.torque, cfg.period) {
+                    mode = Mode::Normal;
+                    push_event(
+                        &mut events,
+                        &mut n.events_dropped,
+                        Event {
+                            cycle: k as u64,
+                            t,
+                            kind: "resumed",
+                        },
+                    );
+                }
+            }
+            // A rejected torque: hold the arm where it is for this period.
+            Mode::Normal if rejected => {
+                applied = SafeHold::at(arm, plant.q(), safety.hold_omega).torque(
+                    arm,
+                    plant.q(),
+                    plant.qd(),
+                    &safety.torque_limit,
+                );
+            }
+            // The fresh torque, or the last one held over a miss.
+            Mode::Normal => applied = commanded.torque,
+        }
+        let r = helix.at(ref_t).context("reference")?;
+        let record = Command {
+            torque: applied,
+            ..commanded
+        };
+        fill_sample::<NE, D, N>(t, &m, &r, &record, &mut samples[k]);
+        samples[k].plant_mode = mode.code();
         let t0 = monotonic_ns();
         plant
-            .step(&held.torque)
+            .step(&applied)
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         hist[2].record(monotonic_ns() - t0);
         if handshake {
@@ -220,18 +496,32 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         }
     }
     let allocations_in_loop = flexloop_rt::allocations() - allocs_before;
+    n.injected = inj.counts;
     // Stopped early by a signal: keep what was recorded.
     samples.truncate(done);
     Ok(PlantOutput {
         stopped_early: done < cfg.cycles,
         samples,
-        deadline_misses: misses,
-        stale_samples: stale,
+        counters: n,
+        events,
         skipped_periods: timer.as_ref().map_or(0, |t| t.skipped_total()),
         histograms: hist,
         allocations_in_loop,
         rt,
     })
+}
+
+/// A state is acceptable if its values are finite and within physical
+/// range: angles and deflections of at most 1e3 (rad or m), rates of at
+/// most 1e6, the tip within 1e3 m.
+fn state_is_plausible<const D: usize>(st: &PlantState) -> bool {
+    let ok = |v: &[f64], lim: f64| v.iter().all(|x| x.is_finite() && x.abs() <= lim);
+    st.t.is_finite()
+        && st.ref_t.is_finite()
+        && ok(&st.q[..D], 1e3)
+        && ok(&st.qd[..D], 1e6)
+        && ok(&st.tip, 1e3)
+        && ok(&st.tip_vel, 1e6)
 }
 
 fn controller_sized<const NE: usize, const D: usize, const N: usize>(
@@ -247,74 +537,125 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         LatencyHistogram::new("control_law"),
         LatencyHistogram::new("controller_total"),
     ];
+    let mut inj = Injector::new(set.inject);
     let rt = flexloop_rt::apply(&set.rt);
     let mut m = Measurement::<D>::zeros();
-    let mut last: Option<u64> = None;
-    let mut cycles = 0u64;
+    let mut n = ControllerCounters::default();
+    let mut last: Option<(u64, u64)> = None;
+    let mut last_seen = monotonic_ns();
+    let mut gone = false;
     let mut allocs_before = flexloop_rt::allocations();
     let last_seq = cfg.cycles as u64 - 1;
-    'run: loop {
+    let ended = 'run: loop {
         // Wait in slices of at most 100 ms so that a stop request is seen.
-        let give_up = monotonic_ns() + set.liveness_ns;
         let st = loop {
             if flexloop_rt::stop_requested() {
-                break 'run;
+                break 'run ControllerEnd::Stopped;
             }
-            let slice = (monotonic_ns() + 100_000_000).min(give_up);
-            if let Some(st) = ports
+            let now = monotonic_ns();
+            let give_up = last_seen + set.liveness_ns;
+            let slice = if gone {
+                now + 100_000_000
+            } else {
+                (now + 100_000_000).min(give_up)
+            };
+            let w = ports
                 .wait_state(last, Some(slice), set.wake)
-                .map_err(|e| anyhow!("{e}"))?
-            {
+                .map_err(|e| anyhow!("{e}"))?;
+            n.repeated_samples += u64::from(w.repeated);
+            n.out_of_order_samples += u64::from(w.out_of_order);
+            if let Some(st) = w.state {
                 break st;
             }
-            if monotonic_ns() >= give_up {
-                bail!(
-                    "no state from the plant on instance `{}` for {:.1} s",
-                    set.instance,
+            if !gone && monotonic_ns() >= give_up {
+                if !set.wait_for_plant {
+                    break 'run ControllerEnd::PlantGone;
+                }
+                // Once per loss; the loop is idle until a plant returns.
+                eprintln!(
+                    "flexloop-controller: no state from the plant for {:.1} s; waiting for a new plant",
                     set.liveness_ns as f64 / 1e9
                 );
+                gone = true;
             }
         };
         let received = monotonic_ns();
+        last_seen = received;
+        gone = false;
+        match last {
+            Some((epoch, seq)) if epoch == st.epoch => n.gaps += st.seq.saturating_sub(seq + 1),
+            _ => {
+                n.plants_seen += 1;
+                if n.plants_seen > 1 {
+                    eprintln!(
+                        "flexloop-controller: a new plant run (epoch {}) on instance `{}`; serving it",
+                        st.epoch, set.instance
+                    );
+                }
+            }
+        }
+        last = Some((st.epoch, st.seq));
+        n.last_state = Some((st.epoch, st.seq, st.t));
         if st.n_coords as usize != D {
             bail!(
                 "the plant sends {} coordinates, this controller expects {D} (different NE)",
                 st.n_coords
             );
         }
+        if !state_is_plausible::<D>(&st) {
+            // Not answered: the plant's watchdog takes over if it lasts.
+            n.rejected_states += 1;
+            continue;
+        }
+        let fault = inj.next(st.seq, st.t);
+        if fault.exit {
+            flexloop_rt::kill_self();
+        }
+        sleep_ns(fault.stall_ns);
         m.q.copy_from_slice(&st.q[..D]);
         m.qd.copy_from_slice(&st.qd[..D]);
         m.tip = st.tip;
         m.tip_vel = st.tip_vel;
-        let cmd = ctrl.step(st.t, &m);
+        // The plant says where on the trajectory the arm is (ref_t = t
+        // unless it held the arm in safe mode).
+        let cmd = ctrl.step(st.ref_t, &m);
         let computed = monotonic_ns();
-        let out = TorqueCommand {
+        let mut out = TorqueCommand {
             seq: st.seq,
+            plant_epoch: st.epoch,
             state_publish_ns: st.publish_ns,
             receive_ns: received,
             computed_ns: computed,
-            publish_ns: monotonic_ns(),
+            publish_ns: 0,
             torque: cmd.torque,
             stage: cmd.stage as u32,
             flags: cmd.flags.0,
         };
-        ports.publish_torque(&out).map_err(|e| anyhow!("{e}"))?;
+        if fault.nan {
+            out.torque = [f64::NAN; 3];
+        }
+        sleep_ns(fault.delay_ns);
+        out.publish_ns = monotonic_ns();
+        if !fault.drop {
+            ports.publish_torque(&out).map_err(|e| anyhow!("{e}"))?;
+        }
         hist[0].record(received.saturating_sub(st.publish_ns));
         hist[1].record(computed - received);
         hist[2].record(out.publish_ns - received);
-        if cycles == 0 {
+        if n.answered == 0 {
             // As the plant: count from the end of the handshake period.
             allocs_before = flexloop_rt::allocations();
         }
-        cycles += 1;
-        last = Some(st.seq);
+        n.answered += 1;
         if st.seq >= last_seq {
-            break;
+            break ControllerEnd::Finished;
         }
-    }
+    };
+    n.injected = inj.counts;
     Ok(ControllerOutput {
         histograms: hist,
-        cycles,
+        counters: n,
+        ended,
         allocations_in_loop: flexloop_rt::allocations() - allocs_before,
         rt,
     })

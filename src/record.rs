@@ -28,6 +28,9 @@ pub struct Sample {
     pub torque: [f64; 3],
     /// Controller stage: 1 = tracking (eq. 3/12), 2 = impedance (eq. 5).
     pub stage: u8,
+    /// Who set the torque: 0 the controller, 1 the plant's safe mode,
+    /// 2 the controller's, slewed in after safe mode (`crate::safety`).
+    pub plant_mode: u8,
     /// In-plane deflection v at link 2's tip (paper Fig. 4, "Y-direction,
     /// tip of flexible link 1"), m.
     pub link2_tip_v: f64,
@@ -60,6 +63,7 @@ impl Default for Sample {
             tip_vel_des: [0.0; 3],
             torque: [0.0; 3],
             stage: 1,
+            plant_mode: 0,
             link2_tip_v: 0.0,
             link2_tip_v_rate: 0.0,
             link3_tip_slope: 0.0,

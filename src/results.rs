@@ -81,6 +81,7 @@ pub fn write_trajectory_csv(path: &Path, samples: &[Sample]) -> Result<()> {
     header.extend(three("qd_des"));
     header.extend(three("torque"));
     header.push("stage".into());
+    header.push("plant_mode".into());
     writeln!(w, "{}", header.join(","))?;
     for s in samples {
         let mut row: Vec<String> = vec![format!("{}", s.t)];
@@ -98,6 +99,7 @@ pub fn write_trajectory_csv(path: &Path, samples: &[Sample]) -> Result<()> {
         push(&mut row, &s.qd_des);
         push(&mut row, &s.torque);
         row.push(s.stage.to_string());
+        row.push(s.plant_mode.to_string());
         writeln!(w, "{}", row.join(","))?;
     }
     w.flush()?;

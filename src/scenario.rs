@@ -2,10 +2,12 @@
 //! the built-in paper presets, and validated into the controller's and the
 //! plant's configurations before anything starts.
 
+use crate::safety::SafetyConfig;
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{
     BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
 };
+use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::{ArmParams, ElbowBranch, Hub3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -221,6 +223,15 @@ pub struct PlantSection {
     /// "joint-rate" (default; the form the paper's results point to) or
     /// "coupled" (the design notes' convention). docs/model.md, "Hub 3".
     pub hub3: String,
+    /// Actuator limits the plant clamps every torque to, N m.
+    pub torque_limit: [f64; 3],
+    /// A torque beyond this multiple of the limit is rejected as corrupt.
+    pub reject_factor: f64,
+    /// Missed periods in a row that put the plant in safe mode.
+    pub watchdog_misses: u32,
+    /// Largest torque change while a controller takes over from safe
+    /// mode, N m/s.
+    pub resume_rate_nm_s: f64,
 }
 
 impl Default for PlantSection {
@@ -230,6 +241,10 @@ impl Default for PlantSection {
             damping_beta: 0.0,
             control: "sampled".into(),
             hub3: "joint-rate".into(),
+            torque_limit: SafetyConfig::default().torque_limit,
+            reject_factor: SafetyConfig::default().reject_factor,
+            watchdog_misses: SafetyConfig::default().watchdog_misses,
+            resume_rate_nm_s: SafetyConfig::default().resume_rate,
         }
     }
 }
@@ -252,6 +267,8 @@ pub struct RunConfig {
     /// Evaluate the control law at every integrator stage (continuous
     /// time, as the paper simulated) instead of once per period.
     pub continuous: bool,
+    /// The plant side's torque checks, limits and watchdog.
+    pub safety: SafetyConfig,
 }
 
 impl Scenario {
@@ -399,7 +416,16 @@ impl Scenario {
                 bail!("`plant.control` must be \"sampled\" or \"continuous\", got \"{other}\"")
             }
         };
-        Ok(RunConfig {
+        let p = &self.plant;
+        let safety = SafetyConfig {
+            torque_limit: p.torque_limit,
+            reject_factor: p.reject_factor,
+            watchdog_misses: p.watchdog_misses,
+            resume_rate: p.resume_rate_nm_s,
+            ..SafetyConfig::default()
+        };
+        safety.validate().map_err(|e| anyhow!(e))?;
+        let cfg = RunConfig {
             continuous,
             elements: self.elements,
             period,
@@ -407,7 +433,63 @@ impl Scenario {
             plant,
             substeps: self.plant.substeps,
             controller,
+            safety,
+        };
+        cfg.check()?;
+        Ok(cfg)
+    }
+}
+
+impl RunConfig {
+    /// Builds the controller and the plant once, so that everything they
+    /// refuse (gains, the compensator's constants, an unreachable or
+    /// singular trajectory, arm parameters) is refused here, before any
+    /// process starts, with the scenario key that holds it.
+    pub fn check(&self) -> Result<()> {
+        let built = match self.elements {
+            1 => crate::sim::build::<1, 11, 8>(self).map(drop),
+            2 => crate::sim::build::<2, 19, 16>(self).map(drop),
+            4 => crate::sim::build::<4, 35, 32>(self).map(drop),
+            8 => crate::sim::build::<8, 67, 64>(self).map(drop),
+            n => bail!("`elements` must be 1, 2, 4 or 8, got {n}"),
+        };
+        built.map_err(|e| match e.downcast_ref::<ConfigError>() {
+            Some(c) => anyhow!(scenario_key_message(c, &self.controller)),
+            None => e,
         })
+    }
+}
+
+/// A controller configuration error in the scenario's own words: the
+/// TOML key and what is wrong with it.
+fn scenario_key_message(e: &ConfigError, c: &ControllerConfig) -> String {
+    match *e {
+        ConfigError::Gain(n) => format!("`gains.{n}` must be finite and positive"),
+        ConfigError::Robust("alpha0") => format!(
+            "`robust.alpha0` must be in [0, 1): at {} the bound Phi (eq. 19) is negative or infinite",
+            c.robust.map_or(f64::NAN, |r| r.alpha0)
+        ),
+        ConfigError::Robust("speed_bounds") => {
+            "`robust.speed_bounds_deg_s` must be finite and not negative".into()
+        }
+        ConfigError::Robust(n) => format!("`robust.{n}` is out of range"),
+        ConfigError::Trajectory(TrajectoryError::Invalid(n)) => {
+            let key = if n == "duration" { "duration_s" } else { n };
+            format!("`trajectory.{key}` is out of range or not finite")
+        }
+        ConfigError::Trajectory(t) => format!("`trajectory`: {t}"),
+        ConfigError::Timing("period") => "`rate_hz` is out of range".into(),
+        ConfigError::Timing("torque_limit") => {
+            "`controller.torque_limit` must be positive".into()
+        }
+        ConfigError::Timing("switch_time") => {
+            "`controller.switch_time_s` must not be negative".into()
+        }
+        ConfigError::Timing(n) => format!("`{n}` is out of range"),
+        ConfigError::Model(m) => format!(
+            "{m} (`controller.mass_scale`, `controller.stiffness_scale` or `plant.damping_beta`)"
+        ),
+        ConfigError::StaticDeflection => "`controller.stiffness_scale`: the computed model has no static equilibrium at the end point".into(),
     }
 }
 

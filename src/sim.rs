@@ -75,7 +75,8 @@ pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOut
 pub fn build<const NE: usize, const D: usize, const N: usize>(
     cfg: &RunConfig,
 ) -> Result<(Controller<NE, D, N>, Plant<NE, D, N>)> {
-    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(|e| anyhow!("{e}"))?;
+    // Kept typed: the scenario check names the key behind a ConfigError.
+    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(anyhow::Error::new)?;
     let mut plant = Plant::<NE, D, N>::new(
         cfg.plant,
         PlantConfig {
@@ -114,7 +115,11 @@ fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
         let m = plant.measurement();
         let cmd = ctrl.step(t, &m);
         let r = ctrl.trajectory().at(t).context("reference")?;
-        fill_sample::<NE, D, N>(t, &m, &r, &cmd, &mut out.samples[k]);
+        let applied = Command {
+            torque: cfg.safety.clamp(&cmd.torque),
+            ..cmd
+        };
+        fill_sample::<NE, D, N>(t, &m, &r, &applied, &mut out.samples[k]);
         if cmd.phi > out.phi_max {
             out.phi_max = cmd.phi;
             out.layer_width = ctrl.compensator().map_or(0.0, |c| c.layer_width(cmd.phi));
@@ -122,10 +127,12 @@ fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
         let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
         out.delta_u_max = out.delta_u_max.max(du);
         out.flags |= cmd.flags.0;
+        // The actuator limits, as the plant process applies them.
+        let limit = |c: [f64; 3]| cfg.safety.clamp(&c);
         let stepped = if cfg.continuous {
-            plant.step_continuous(t, &mut |ts, ms| ctrl.step(ts, ms).torque)
+            plant.step_continuous(t, &mut |ts, ms| limit(ctrl.step(ts, ms).torque))
         } else {
-            plant.step(&cmd.torque)
+            plant.step(&limit(cmd.torque))
         };
         stepped.map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         if k % report_every == 0 {

@@ -115,7 +115,9 @@ fn section_3_1_analysis_predicts_what_the_simulation_does() {
     let dir = TempDir::new("analyze");
     for (scale, diverges) in [("4.0", true), ("0.75", false)] {
         let out = dir.sim(&format!(
-            "name = \"k\"\nduration_s = 1.0\n[controller]\nstiffness_scale = {scale}\nswitch_time_s = 1e9\n"
+            // No actuator limit, as in the paper: a limit would bound the
+            // divergence the analysis predicts.
+            "name = \"k\"\nduration_s = 1.0\n[controller]\nstiffness_scale = {scale}\nswitch_time_s = 1e9\n[plant]\ntorque_limit = [1e12, 1e12, 1e12]\n"
         ));
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(!out.status.success(), diverges, "stiffness x{scale}: {err}");

@@ -126,9 +126,15 @@ fn real_time_run_writes_every_output_and_tracks() {
     // period, which moves the tip by far less than the errors themselves.
     let peak = s["errors"]["tip_pos_m"]["peak"].as_array().unwrap();
     let worst = peak.iter().map(|v| v.as_f64().unwrap()).fold(0.0, f64::max);
-    // A machine that misses many deadlines holds many torques; the bound
-    // widens with the miss ratio instead of failing on a busy VM.
-    let upper = if misses < 150 { 0.02 } else { 0.05 };
+    // Neither loop allocates once the handshake period is over: the
+    // counting allocator of both processes says so.
+    assert_eq!(s["allocations_in_loop"]["plant"], 0);
+    assert_eq!(s["allocations_in_loop"]["controller"], 0);
+    // A machine that misses many deadlines holds many torques (and a stall
+    // of 20 periods puts the plant in safe mode); the bound widens then
+    // instead of failing on a busy VM.
+    let calm = misses < 150 && s["safe_mode_entries"] == 0;
+    let upper = if calm { 0.02 } else { 0.1 };
     assert!(
         worst > 0.005 && worst < upper,
         "peak tip error {worst} m with {misses} misses (offline: 0.0113)"
@@ -176,13 +182,14 @@ fn a_second_plant_on_the_same_instance_is_refused() {
         String::from_utf8_lossy(&out.stderr).to_string(),
     );
     let first = first.wait_with_output().unwrap();
+    // Failures of a run exit with 1 (bad input with 2).
     assert_eq!(
         first.status.code(),
-        Some(2),
+        Some(1),
         "the first plant gives up on its own"
     );
     assert!(String::from_utf8_lossy(&first.stderr).contains("no controller answered"));
-    assert_eq!(refused.0, Some(2), "{}", refused.1);
+    assert_eq!(refused.0, Some(1), "{}", refused.1);
     assert!(refused.1.contains("already"), "{}", refused.1);
     assert_eq!(refused.1.trim_end().lines().count(), 1, "{}", refused.1);
 }

@@ -2,6 +2,8 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
+use flexloop::BadInput;
+use flexloop::inject::FaultSpec;
 use flexloop::process::LoopSettings;
 use flexloop::scenario::{RunConfig, Scenario};
 use flexloop_ipc::WakeStrategy;
@@ -44,28 +46,53 @@ pub struct LoopArgs {
     /// SCHED_FIFO priority (1-99), where permitted.
     #[arg(long)]
     pub priority: Option<i32>,
+    /// Missed periods in a row after which the plant holds the arm itself
+    /// (overrides the scenario's `plant.watchdog_misses`, default 20).
+    #[arg(long)]
+    pub watchdog_misses: Option<u32>,
+    /// Controller: when the plant is gone, wait for a new one instead of
+    /// exiting with an error.
+    #[arg(long)]
+    pub wait_for_plant: bool,
+    /// Faults to inject into what this process publishes, e.g.
+    /// `drop=0.1,delay=0.05:2ms,nan=0.01,stall=1s:300ms,exit=1500`
+    /// (docs/reliability.md). Off by default.
+    #[arg(long)]
+    pub inject: Option<String>,
     /// Output directory.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
 }
 
 impl LoopArgs {
-    /// The scenario, with the overrides applied and validated.
+    /// The scenario, with the overrides applied and validated; an error is
+    /// [`BadInput`].
     pub fn run_config(&self) -> Result<(Scenario, RunConfig)> {
-        let mut s = Scenario::choose(self.case.as_deref(), self.scenario.as_deref())?;
-        if let Some(d) = self.duration {
-            s.duration_s = d;
-        }
-        if let Some(r) = self.rate {
-            s.rate_hz = r;
-        }
-        let cfg = s.to_config()?;
-        Ok((s, cfg))
+        let build = || -> Result<(Scenario, RunConfig)> {
+            let mut s = Scenario::choose(self.case.as_deref(), self.scenario.as_deref())?;
+            if let Some(d) = self.duration {
+                s.duration_s = d;
+            }
+            if let Some(r) = self.rate {
+                s.rate_hz = r;
+            }
+            if let Some(w) = self.watchdog_misses {
+                s.plant.watchdog_misses = w;
+            }
+            let cfg = s.to_config()?;
+            Ok((s, cfg))
+        };
+        build().map_err(BadInput::wrap)
     }
 
-    /// The loop settings, validated; `role` 0 is the plant, 1 the
-    /// controller (which of `--cpus` to take).
+    /// The loop settings, validated (an error is [`BadInput`]); `role` 0 is
+    /// the plant, 1 the controller (which of `--cpus` to take).
     pub fn settings(&self, period_s: f64, role: usize) -> Result<LoopSettings> {
+        self.checked_settings(period_s, role)
+            .map_err(BadInput::wrap)
+    }
+
+    fn checked_settings(&self, period_s: f64, role: usize) -> Result<LoopSettings> {
         if !(self.deadline_us.is_finite()
             && self.deadline_us > 0.0
             && self.deadline_us * 1e-6 <= period_s)
@@ -92,7 +119,13 @@ impl LoopArgs {
         {
             bail!("--priority must be 1-99, got {p}");
         }
+        let inject = match &self.inject {
+            Some(spec) => spec.parse::<FaultSpec>()?,
+            None => FaultSpec::default(),
+        };
         Ok(LoopSettings {
+            inject,
+            wait_for_plant: self.wait_for_plant,
             instance: self.instance.clone(),
             deadline_ns: (self.deadline_us * 1e3) as u64,
             wake: self.wake,
@@ -108,7 +141,8 @@ impl LoopArgs {
     }
 
     /// The same settings as command-line words, for the launcher (the
-    /// process binaries include this file too, hence the allow).
+    /// process binaries include this file too, hence the allow). Without
+    /// `--inject`: the launcher gives each process its own.
     #[allow(dead_code)]
     pub fn to_args(&self) -> Vec<String> {
         let mut a = Vec::new();
@@ -137,6 +171,12 @@ impl LoopArgs {
         }
         if let Some(p) = self.priority {
             a.extend(["--priority".into(), p.to_string()]);
+        }
+        if let Some(w) = self.watchdog_misses {
+            a.extend(["--watchdog-misses".into(), w.to_string()]);
+        }
+        if self.wait_for_plant {
+            a.push("--wait-for-plant".into());
         }
         a.extend(["--out".into(), self.out.display().to_string()]);
         a

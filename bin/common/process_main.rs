@@ -4,8 +4,9 @@
 //! run` needs no other binary built).
 
 use crate::loop_args::LoopArgs;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use flexloop::process::ControllerEnd;
 use flexloop::results::{
     TrackingErrors, latency_map, rt_json, write_hgrms, write_json, write_trajectory_csv,
 };
@@ -21,6 +22,19 @@ pub struct ProcessArgs {
     pub no_plots: bool,
 }
 
+/// Removes what processes killed on this machine left in iceoryx2's
+/// shared memory and /tmp, and says so; a failure here (another process
+/// may be cleaning the same node) is only a warning.
+fn clean_stale(role: &str) {
+    match flexloop_ipc::cleanup_stale_nodes() {
+        Ok(0) => {}
+        Ok(n) => eprintln!(
+            "flexloop-{role}: cleaned up the resources of {n} dead process(es) left by an earlier run"
+        ),
+        Err(e) => eprintln!("flexloop-{role}: warning: {e}"),
+    }
+}
+
 /// The plant emulator process (`flexloop-plant`, or `flexloop plant`).
 // Each process binary uses one of the two functions.
 #[allow(dead_code)]
@@ -29,6 +43,7 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
     let settings = cli.run.settings(cfg.period, 0)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
+    clean_stale("plant");
     let out = flexloop::process::run_plant(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
@@ -53,9 +68,12 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
         "deadline_us": settings.deadline_ns as f64 / 1e3,
         "wake": settings.wake.to_string(),
         "stopped_early": out.stopped_early,
-        "deadline_misses": out.deadline_misses,
-        "stale_samples": out.stale_samples,
+        "deadline_misses": out.counters.deadline_misses,
+        "stale_samples": out.counters.stale_samples,
         "skipped_periods": out.skipped_periods,
+        "safe_mode_entries": out.counters.safe_mode_entries,
+        "counters": out.counters,
+        "events": out.events,
         "errors": TrackingErrors::of(&out.samples),
         "latency_us": latency,
         "allocations_in_loop": out.allocations_in_loop,
@@ -79,6 +97,7 @@ pub fn controller(cli: &ProcessArgs) -> Result<()> {
     let settings = cli.run.settings(cfg.period, 1)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
+    clean_stale("controller");
     let out = flexloop::process::run_controller(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-controller: warning: {w}");
@@ -88,10 +107,32 @@ pub fn controller(cli: &ProcessArgs) -> Result<()> {
     write_hgrms(dir, &out.histograms)?;
     let latency = latency_map(&out.histograms);
     let report = serde_json::json!({
-        "cycles": out.cycles,
+        "cycles": out.counters.answered,
+        "ended": out.ended,
+        "counters": out.counters,
         "latency_us": latency,
         "allocations_in_loop": out.allocations_in_loop,
         "rt": rt_json(&out.rt),
     });
-    write_json(&dir.join("controller.json"), &report)
+    write_json(&dir.join("controller.json"), &report)?;
+    match out.ended {
+        ControllerEnd::Finished => Ok(()),
+        ControllerEnd::Stopped => {
+            eprintln!(
+                "flexloop-controller: stopped by a signal after {} answers; wrote what was recorded",
+                out.counters.answered
+            );
+            Ok(())
+        }
+        ControllerEnd::PlantGone => bail!(
+            "the plant is gone: no state on instance `{}` for {:.1} s (last: {}); wrote what was recorded to {}",
+            settings.instance,
+            settings.liveness_ns as f64 / 1e9,
+            match out.counters.last_state {
+                Some((_, k, t)) => format!("period {k}, t = {t:.3} s"),
+                None => "none ever came".into(),
+            },
+            dir.display()
+        ),
+    }
 }

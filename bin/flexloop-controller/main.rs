@@ -27,7 +27,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("flexloop-controller: error: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(flexloop::exit_code(&e))
         }
     }
 }

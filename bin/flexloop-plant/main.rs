@@ -28,7 +28,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("flexloop-plant: error: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(flexloop::exit_code(&e))
         }
     }
 }

@@ -148,4 +148,10 @@ pub struct RunArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_plots: bool,
+    /// Faults to inject into the plant process (the syntax of `--inject`).
+    #[arg(long)]
+    pub inject_plant: Option<String>,
+    /// Faults to inject into the controller process.
+    #[arg(long)]
+    pub inject_controller: Option<String>,
 }

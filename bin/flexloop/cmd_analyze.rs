@@ -5,7 +5,7 @@
 
 use crate::cli::AnalyzeArgs;
 use crate::sizes::with_elements;
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, anyhow};
 use flexloop::scenario::Scenario;
 use flexloop_control::Helix;
 use flexloop_model::FlexArm;
@@ -18,11 +18,15 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
         ("--stiffness-scale", args.stiffness_scale),
     ] {
         if !(v.is_finite() && v > 0.0) {
-            bail!("{name} must be finite and positive, got {v}");
+            return Err(flexloop::BadInput::wrap(anyhow!(
+                "{name} must be finite and positive, got {v}"
+            )));
         }
     }
     if args.samples < 2 {
-        bail!("--samples must be at least 2");
+        return Err(flexloop::BadInput::wrap(anyhow!(
+            "--samples must be at least 2"
+        )));
     }
     with_elements!(args.elements, analyze(args))
 }

@@ -30,9 +30,29 @@ fn read_json(path: &Path) -> Result<Value> {
     serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
 }
 
+/// The child's JSON report, if it wrote one this run.
+fn report(dir: &Path, name: &str) -> Option<Value> {
+    read_json(&dir.join(name)).ok()
+}
+
+fn check_inject(flag: &str, spec: &Option<String>) -> Result<()> {
+    if let Some(s) = spec {
+        s.parse::<flexloop::inject::FaultSpec>()
+            .map_err(|e| flexloop::BadInput::wrap(e.context(flag.to_string())))?;
+    }
+    Ok(())
+}
+
 pub fn run(args: &RunArgs) -> Result<()> {
     let (scenario, cfg) = args.run.run_config()?;
     args.run.settings(cfg.period, 0)?;
+    if args.run.inject.is_some() {
+        return Err(flexloop::BadInput::wrap(anyhow::anyhow!(
+            "`flexloop run` takes --inject-plant or --inject-controller, not --inject"
+        )));
+    }
+    check_inject("--inject-plant", &args.inject_plant)?;
+    check_inject("--inject-controller", &args.inject_controller)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     // Leftovers of a killed run: clean them, but a failure here (another
     // process may be cleaning the same node) must not stop this run.
@@ -43,23 +63,40 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ),
         Err(e) => eprintln!("flexloop: warning: {e}"),
     }
+    let dir = &args.run.out;
+    // A report left by an earlier run must not pass for this run's.
+    for name in ["plant.json", "controller.json", "summary.json"] {
+        let _ = std::fs::remove_file(dir.join(name));
+    }
     let mut words = args.run.to_args();
     if args.no_plots {
         words.push("--no-plots".into());
     }
+    let with = |spec: &Option<String>| {
+        let mut w = words.clone();
+        if let Some(s) = spec {
+            w.extend(["--inject".into(), s.clone()]);
+        }
+        w
+    };
     // Ctrl-C (or SIGTERM) stops both children at a period boundary; they
     // write what they recorded and this prints the summary of that.
     flexloop_rt::install_stop_handler();
-    let mut controller = spawn("controller", &words)?;
-    let mut plant = spawn("plant", &words)?;
+    let mut controller = spawn("controller", &with(&args.inject_controller))?;
+    let mut plant = spawn("plant", &with(&args.inject_plant))?;
     let started = Instant::now();
     let mut forwarded = false;
     let tty = std::io::stderr().is_terminal();
-    let (plant_status, controller_status) = loop {
+    let mut controller_status = None;
+    let plant_status = loop {
         if flexloop_rt::stop_requested() && !forwarded {
             // A SIGTERM sent to us alone: pass it on (a terminal's Ctrl-C
             // reaches the children directly).
-            for child in [&plant, &controller] {
+            let children = [
+                Some(&plant),
+                controller_status.is_none().then_some(&controller),
+            ];
+            for child in children.into_iter().flatten() {
                 // SAFETY: kill with a child's pid and SIGTERM.
                 #[allow(unsafe_code)]
                 unsafe {
@@ -69,25 +106,22 @@ pub fn run(args: &RunArgs) -> Result<()> {
             forwarded = true;
         }
         if let Some(p) = plant.try_wait()? {
-            // The controller ends after the last period; give it a moment.
-            let deadline = Instant::now() + Duration::from_secs_f64(args.run.liveness_s + 1.0);
-            let c = loop {
-                if let Some(c) = controller.try_wait()? {
-                    break c;
-                }
-                if Instant::now() > deadline {
-                    let _ = controller.kill();
-                    break controller.wait()?;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            };
-            break (p, c);
+            break p;
         }
-        if let Some(c) = controller.try_wait()?
-            && !c.success()
+        if controller_status.is_none()
+            && let Some(c) = controller.try_wait()?
         {
-            let _ = plant.kill();
-            break (plant.wait()?, c);
+            if !c.success() {
+                // The plant's watchdog holds the arm; let it run on.
+                if tty {
+                    eprintln!();
+                }
+                eprintln!(
+                    "flexloop: the controller ended ({c}) after {:.1} s; the plant holds the arm in safe mode and runs on",
+                    started.elapsed().as_secs_f64()
+                );
+            }
+            controller_status = Some(c);
         }
         if tty {
             eprint!(
@@ -102,14 +136,38 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if tty {
         eprintln!();
     }
-    if !plant_status.success() || !controller_status.success() {
+    let controller_status = match controller_status {
+        Some(c) => c,
+        None => {
+            // The controller ends after the last period, or, if the plant
+            // died, once its watchdog gives up; give it that long.
+            let deadline = Instant::now() + Duration::from_secs_f64(args.run.liveness_s + 2.0);
+            loop {
+                if let Some(c) = controller.try_wait()? {
+                    break c;
+                }
+                if Instant::now() > deadline {
+                    let _ = controller.kill();
+                    break controller.wait()?;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    };
+    let plant_json = report(dir, "plant.json");
+    let controller_json = report(dir, "controller.json");
+    let Some(plant_json) = plant_json else {
+        let seen = controller_json
+            .as_ref()
+            .and_then(|c| c["counters"]["last_state"].as_array().cloned())
+            .map_or("nothing".to_string(), |l| {
+                format!("period {} at t = {} s", l[1], l[2])
+            });
         bail!(
-            "the run failed: plant {plant_status}, controller {controller_status} (their messages are above)"
+            "the plant ended ({plant_status}) without writing its results; the controller ({controller_status}) last saw {seen}"
         );
-    }
-    let dir = &args.run.out;
-    let plant_json = read_json(&dir.join("plant.json"))?;
-    let controller_json = read_json(&dir.join("controller.json"))?;
+    };
+    let controller_json = controller_json.unwrap_or(Value::Null);
     let mut latency = plant_json["latency_us"]
         .as_object()
         .cloned()
@@ -128,8 +186,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
         "deadline_misses": plant_json["deadline_misses"],
         "stale_samples": plant_json["stale_samples"],
         "skipped_periods": plant_json["skipped_periods"],
-        "safe_mode_entries": 0,
+        "safe_mode_entries": plant_json["safe_mode_entries"],
         "stopped_early": plant_json["stopped_early"],
+        "exit": {
+            "plant": plant_status.to_string(),
+            "controller": controller_status.to_string(),
+        },
+        "counters": {
+            "plant": plant_json["counters"],
+            "controller": controller_json["counters"],
+        },
+        "events": plant_json["events"],
         "errors": plant_json["errors"],
         "latency_us": latency,
         "allocations_in_loop": {
@@ -153,6 +220,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     print_summary(&summary);
     println!("results in {}", dir.display());
+    if !plant_status.success() || !controller_status.success() {
+        let accepted = &plant_json["counters"]["last_accepted_cycle"];
+        bail!(
+            "the run had a failure: plant {plant_status}, controller {controller_status}; the plant last accepted a torque for period {accepted} and entered safe mode {} time(s) (messages above; results written)",
+            plant_json["safe_mode_entries"]
+        );
+    }
     Ok(())
 }
 
@@ -173,6 +247,16 @@ fn print_summary(s: &Value) {
         s["skipped_periods"],
         s["allocations_in_loop"]["plant"],
         s["allocations_in_loop"]["controller"]
+    );
+    let pc = &s["counters"]["plant"];
+    println!(
+        "safe mode entries {}, resumes {}, torques rejected {}, limited {}, out of order {}, repeated {}",
+        s["safe_mode_entries"],
+        pc["resumes"],
+        pc["rejected_torques"],
+        pc["limited_torques"],
+        pc["out_of_order_samples"],
+        pc["repeated_samples"]
     );
     println!("\ntracking (Table 2 quantities)");
     match serde_json::from_value::<flexloop::results::TrackingErrors>(s["errors"].clone()) {

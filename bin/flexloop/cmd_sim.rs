@@ -25,7 +25,7 @@ pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
 
 /// Runs one scenario and writes summary.json, trajectory.csv and plots.
 pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimOutput, TrackingErrors)> {
-    let cfg = s.to_config()?;
+    let cfg = s.to_config().map_err(flexloop::BadInput::wrap)?;
     let out = simulate(
         &cfg,
         &mut progress_printer(&format!("simulating {}", s.name)),
@@ -79,7 +79,8 @@ pub fn write_outputs(
 }
 
 pub fn run_sim(args: &SimArgs) -> Result<()> {
-    let s = Scenario::choose(args.case.as_deref(), args.scenario.as_deref())?;
+    let s = Scenario::choose(args.case.as_deref(), args.scenario.as_deref())
+        .map_err(flexloop::BadInput::wrap)?;
     let dir = args
         .out
         .clone()

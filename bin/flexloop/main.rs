@@ -27,8 +27,9 @@ fn main() -> ExitCode {
         cli::Command::Run(args) => cmd_run::run(&args),
         cli::Command::Plant(args) => process_main::plant(&args),
         cli::Command::Controller(args) => process_main::controller(&args),
-        cli::Command::Model(args) => cmd_model::run(&args),
-        cli::Command::Modes(args) => cmd_modes::run(&args),
+        // Their only failures are refused arguments.
+        cli::Command::Model(args) => cmd_model::run(&args).map_err(flexloop::BadInput::wrap),
+        cli::Command::Modes(args) => cmd_modes::run(&args).map_err(flexloop::BadInput::wrap),
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),
         cli::Command::Table2(args) => cmd_sim::run_table2(&args),
         cli::Command::Analyze(args) => cmd_analyze::run(&args),
@@ -38,7 +39,7 @@ fn main() -> ExitCode {
         Err(e) => {
             // One line, the whole chain of causes.
             eprintln!("error: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(flexloop::exit_code(&e))
         }
     }
 }

@@ -31,9 +31,8 @@ impl fmt::Display for Role {
 ///
 /// The variants returned by the publish and wait functions
 /// ([`Publish`](IpcError::Publish), [`Receive`](IpcError::Receive),
-/// [`Notify`](IpcError::Notify), [`Wait`](IpcError::Wait),
-/// [`UnexpectedSeq`](IpcError::UnexpectedSeq)) carry only `&'static str`
-/// and integers: building them never allocates. The others come from
+/// [`Notify`](IpcError::Notify), [`Wait`](IpcError::Wait)) carry only
+/// `&'static str`: building them never allocates. The others come from
 /// `create` or [`cleanup_stale_nodes`](crate::cleanup_stale_nodes) and may
 /// hold owned strings.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -105,15 +104,6 @@ pub enum IpcError {
     Notify(&'static str),
     /// Waiting for the wake-up notification failed.
     Wait(&'static str),
-    /// A torque answered a state that has not been published yet: the
-    /// controller is out of step with this plant (e.g. a controller still
-    /// answering a previous plant run).
-    UnexpectedSeq {
-        /// The state number being waited for.
-        awaited: u64,
-        /// The state number the torque answered.
-        got: u64,
-    },
 }
 
 impl fmt::Display for IpcError {
@@ -170,10 +160,6 @@ impl fmt::Display for IpcError {
                 )
             }
             IpcError::Wait(reason) => write!(f, "cannot wait for a wake-up: {reason}"),
-            IpcError::UnexpectedSeq { awaited, got } => write!(
-                f,
-                "received a torque for state {got} while waiting for the torque of state {awaited}: the controller is out of step with this plant"
-            ),
         }
     }
 }

@@ -2,6 +2,7 @@
 #![deny(missing_docs)]
 
 mod error;
+mod pooled;
 mod ports;
 mod sys;
 mod wake;
@@ -10,12 +11,13 @@ use std::sync::{Once, OnceLock};
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{NodeCleanupFailure, NodeListFailure};
-use iceoryx2::prelude::{
-    CallbackProgression, FilePath, LogLevel, Node, NodeState, SemanticString, ipc,
-};
+use iceoryx2::prelude::{CallbackProgression, FilePath, LogLevel, Node, NodeState, SemanticString};
 
 pub use error::{IpcError, Role};
-pub use ports::{ControllerPorts, MAX_INSTANCE_LEN, PlantPorts, TorqueWait};
+pub use pooled::{Pooled, PooledIpc};
+pub use ports::{
+    AwaitedTorque, ControllerPorts, MAX_INSTANCE_LEN, PlantPorts, StateWait, TorqueWait,
+};
 pub use wake::{ParseWakeStrategyError, WakeStrategy};
 
 /// CLOCK_MONOTONIC now, in nanoseconds (`clock_gettime`, no allocation).
@@ -90,7 +92,7 @@ pub fn cleanup_stale_nodes_report() -> Result<CleanupReport, IpcError> {
     quiet_iceoryx2_logs();
     let mut report = CleanupReport::default();
     let mut interrupted = false;
-    Node::<ipc::Service>::list(iceoryx2_config(), |state| {
+    Node::<ports::Svc>::list(iceoryx2_config(), |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => report.cleaned += 1,

@@ -12,7 +12,7 @@ use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::port::update_connections::ConnectionFailure;
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::{
-    MessagingPattern, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ZeroCopySend, ipc,
+    MessagingPattern, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ZeroCopySend,
 };
 use iceoryx2::service::Service as _;
 use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
@@ -27,7 +27,9 @@ use crate::error::{IpcError, Role};
 use crate::sys::{self, Poll};
 use crate::wake::WakeStrategy;
 
-type Svc = ipc::Service;
+/// iceoryx2's `ipc::Service` with an allocation-free sample policy
+/// ([`crate::pooled`]).
+pub(crate) type Svc = crate::pooled::PooledIpc;
 
 /// Longest accepted instance name, bytes.
 pub const MAX_INSTANCE_LEN: usize = 64;
@@ -497,15 +499,42 @@ fn wait_for<T>(
 
 // ---------------------------------------------------------------------------
 
+/// Which torque [`PlantPorts::wait_torque`] waits for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AwaitedTorque {
+    /// The state number it must answer.
+    pub seq: u64,
+    /// This plant's epoch ([`PlantState::epoch`]).
+    pub epoch: u64,
+    /// The state number of the last torque accepted (to tell repeats from
+    /// late answers).
+    pub last_accepted: Option<u64>,
+}
+
 /// The outcome of [`PlantPorts::wait_torque`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TorqueWait {
     /// The torque answering the awaited state; `None` if the deadline
     /// passed first.
     pub torque: Option<TorqueCommand>,
-    /// Torques answering older states that this call received and
-    /// discarded.
+    /// Late torques answering older states, discarded.
     pub stale: u32,
+    /// Repeats of the last accepted torque, discarded.
+    pub repeated: u32,
+    /// Torques for a state not yet published or for another plant epoch,
+    /// discarded.
+    pub out_of_order: u32,
+}
+
+/// The outcome of [`ControllerPorts::wait_state`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StateWait {
+    /// The newest acceptable state; `None` if the deadline passed first.
+    pub state: Option<PlantState>,
+    /// States equal to the last one accepted, discarded.
+    pub repeated: u32,
+    /// States older than the last one accepted (same epoch), discarded.
+    pub out_of_order: u32,
 }
 
 /// The plant process's ports on one instance: publishes [`PlantState`]s on
@@ -586,37 +615,39 @@ impl PlantPorts {
         publish(&self.state_pub, &self.state_ready, s)
     }
 
-    /// Waits for the torque answering state `seq` until CLOCK_MONOTONIC
-    /// `deadline_ns` (or forever if `None`); `torque` is `None` at the
-    /// deadline. Torques for lower `seq`s are discarded and counted in
-    /// [`TorqueWait::stale`] (and [`Self::stale_torques`]); a torque for a
-    /// higher `seq` is [`IpcError::UnexpectedSeq`].
+    /// Waits for the torque answering `want` (state `want.seq` of plant
+    /// epoch `want.epoch`) until CLOCK_MONOTONIC `deadline_ns` (or forever
+    /// if `None`); `torque` is `None` at the deadline. Every other torque
+    /// received is discarded and counted by kind in [`TorqueWait`] (and in
+    /// [`Self::stale_torques`]): a repeat of the last accepted one, a late
+    /// answer to an older state, or one out of order (a future state, or
+    /// another plant epoch's).
     ///
     /// The subscriber is checked at least once, also with a past deadline.
     /// With [`WakeStrategy::Spin`] and no deadline it spins until the torque
     /// comes. No allocation, lock, log or panic.
     pub fn wait_torque(
         &self,
-        seq: u64,
+        want: AwaitedTorque,
         deadline_ns: Option<u64>,
         wake: WakeStrategy,
     ) -> Result<TorqueWait, IpcError> {
-        let mut stale = 0u32;
-        let poll = || loop {
+        let mut out = TorqueWait::default();
+        let poll = |out: &mut TorqueWait| loop {
             match self.torque_sub.receive() {
                 Ok(Some(sample)) => {
                     let t = *sample.payload();
                     drop(sample);
-                    if t.seq == seq {
+                    if t.plant_epoch == want.epoch && t.seq == want.seq {
                         return Ok(Some(t));
                     }
-                    if t.seq > seq {
-                        return Err(IpcError::UnexpectedSeq {
-                            awaited: seq,
-                            got: t.seq,
-                        });
+                    if t.plant_epoch != want.epoch || t.seq > want.seq {
+                        out.out_of_order = out.out_of_order.saturating_add(1);
+                    } else if want.last_accepted == Some(t.seq) {
+                        out.repeated = out.repeated.saturating_add(1);
+                    } else {
+                        out.stale = out.stale.saturating_add(1);
                     }
-                    stale = stale.saturating_add(1);
                     self.stale_total
                         .set(self.stale_total.get().saturating_add(1));
                 }
@@ -625,16 +656,17 @@ impl PlantPorts {
             }
         };
         let torque = wait_for(
-            poll,
+            || poll(&mut out),
             &self.torque_ready,
             self.torque_ready_fd,
             deadline_ns,
             wake,
         )?;
-        Ok(TorqueWait { torque, stale })
+        out.torque = torque;
+        Ok(out)
     }
 
-    /// Stale torques discarded by all `wait_torque` calls so far.
+    /// Torques discarded (of any kind) by all `wait_torque` calls so far.
     pub fn stale_torques(&self) -> u64 {
         self.stale_total.get()
     }
@@ -696,27 +728,34 @@ impl ControllerPorts {
         &self.instance
     }
 
-    /// Waits for a state newer than `after_seq` (`None`: any) until
-    /// CLOCK_MONOTONIC `deadline_ns` (or forever if `None`); `Ok(None)` at
-    /// the deadline. States not newer than `after_seq` are discarded. The
-    /// subscriber is checked at least once, also with a past deadline.
-    ///
-    /// A restarted plant starts again at seq 0: pass `None` to accept it.
-    /// No allocation, lock, log or panic.
+    /// Waits for a state newer than `after` (`(epoch, seq)` of the last
+    /// state accepted; `None`: any) until CLOCK_MONOTONIC `deadline_ns` (or
+    /// forever if `None`); `state` is `None` at the deadline. A state of
+    /// another epoch (a restarted plant, which starts again at seq 0) is
+    /// accepted; states of the same epoch that are not newer are discarded
+    /// and counted in [`StateWait`]. The subscriber is checked at least
+    /// once, also with a past deadline. No allocation, lock, log or panic.
     pub fn wait_state(
         &self,
-        after_seq: Option<u64>,
+        after: Option<(u64, u64)>,
         deadline_ns: Option<u64>,
         wake: WakeStrategy,
-    ) -> Result<Option<PlantState>, IpcError> {
-        let poll = || {
+    ) -> Result<StateWait, IpcError> {
+        let mut out = StateWait::default();
+        let poll = |out: &mut StateWait| {
             let mut newest: Option<PlantState> = None;
             loop {
                 match self.state_sub.receive() {
                     Ok(Some(sample)) => {
                         let s = sample.payload();
-                        if after_seq.is_none_or(|a| s.seq > a) {
-                            newest = Some(*s);
+                        match after {
+                            Some((epoch, seq)) if s.epoch == epoch && s.seq == seq => {
+                                out.repeated = out.repeated.saturating_add(1);
+                            }
+                            Some((epoch, seq)) if s.epoch == epoch && s.seq < seq => {
+                                out.out_of_order = out.out_of_order.saturating_add(1);
+                            }
+                            _ => newest = Some(*s),
                         }
                     }
                     Ok(None) => return Ok(newest),
@@ -724,13 +763,15 @@ impl ControllerPorts {
                 }
             }
         };
-        wait_for(
-            poll,
+        let state = wait_for(
+            || poll(&mut out),
             &self.state_ready,
             self.state_ready_fd,
             deadline_ns,
             wake,
-        )
+        )?;
+        out.state = state;
+        Ok(out)
     }
 
     /// Publishes `t` (zero-copy), then notifies `torque-ready`. Same
@@ -757,7 +798,7 @@ mod tests {
 
     #[test]
     fn our_type_names_are_the_versioned_ones() {
-        assert_eq!(our_type::<PlantState>().0, "flexloop::PlantState::v1");
-        assert_eq!(our_type::<TorqueCommand>().0, "flexloop::TorqueCommand::v1");
+        assert_eq!(our_type::<PlantState>().0, "flexloop::PlantState::v2");
+        assert_eq!(our_type::<TorqueCommand>().0, "flexloop::TorqueCommand::v2");
     }
 }

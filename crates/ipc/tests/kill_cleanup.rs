@@ -32,6 +32,7 @@ fn child_holds_ports() {
     controller
         .wait_state(None, guard(), WakeStrategy::Event)
         .unwrap()
+        .state
         .expect("child: state");
     // Never outlive the test: exit when the parent closes our stdin (it
     // died) or after a minute, whichever comes first.
@@ -131,6 +132,7 @@ fn ports_of_a_killed_process_are_cleaned_up() {
         controller
             .wait_state(None, guard(), WakeStrategy::Event)
             .unwrap()
+            .state
             .map(|s| s.seq),
         Some(1)
     );
@@ -147,6 +149,7 @@ fn ports_of_a_killed_process_are_cleaned_up() {
         controller
             .wait_state(None, guard(), WakeStrategy::Event)
             .unwrap()
+            .state
             .map(|s| s.seq),
         Some(2)
     );

@@ -1,7 +1,8 @@
 //! After `create` (and the first exchange, when iceoryx2 connects the
-//! peers), waiting allocates nothing and publishing allocates only what
-//! iceoryx2 0.10's loan does. A counting global allocator counts the
-//! allocations made by the measuring thread.
+//! peers), neither waiting nor publishing allocates: the pooled service
+//! (`src/pooled.rs`) recycles what iceoryx2 0.10's loan would allocate.
+//! A counting global allocator counts the allocations made by the
+//! measuring thread.
 
 #![allow(unsafe_code)]
 
@@ -11,7 +12,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use common::{guard, state, torque, torque_for, unique_instance};
+use common::{guard, state, torque, torque_for, unique_instance, want};
 use flexloop_ipc::{ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 
 struct Counting;
@@ -59,13 +60,8 @@ fn allocations_in(f: impl FnOnce()) -> u64 {
     ALLOCATIONS.load(Ordering::Relaxed) - before
 }
 
-/// iceoryx2 0.10 allocates one small `Rc` per `Publisher::loan_uninit`
-/// (the loaned sample's bookkeeping, freed again at `send`); that is the
-/// only allocation a publish may make.
-const ICEORYX2_ALLOCATIONS_PER_LOAN: u64 = 1;
-
 #[test]
-fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
+fn neither_waits_nor_publishes_allocate() {
     let instance = unique_instance("noalloc");
     let plant = PlantPorts::create(&instance).unwrap();
     let controller = ControllerPorts::create(&instance).unwrap();
@@ -73,9 +69,13 @@ fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
     // peer's segments lazily, and allocates doing it).
     for (seq, wake) in [(0, WakeStrategy::Event), (1, WakeStrategy::Spin)] {
         plant.publish_state(&state(seq)).unwrap();
-        let s = controller.wait_state(None, guard(), wake).unwrap().unwrap();
+        let s = controller
+            .wait_state(None, guard(), wake)
+            .unwrap()
+            .state
+            .unwrap();
         controller.publish_torque(&torque(&s)).unwrap();
-        plant.wait_torque(seq, guard(), wake).unwrap();
+        plant.wait_torque(want(seq), guard(), wake).unwrap();
     }
 
     let (mut in_publish, mut in_wait, mut publishes) = (0, 0, 0);
@@ -89,12 +89,14 @@ fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
             let s = state(seq);
             in_publish += allocations_in(|| plant.publish_state(&s).unwrap());
             let mut got = None;
-            in_wait += allocations_in(|| got = controller.wait_state(None, guard(), wake).unwrap());
+            in_wait +=
+                allocations_in(|| got = controller.wait_state(None, guard(), wake).unwrap().state);
             let t = torque(&got.unwrap());
             in_publish += allocations_in(|| controller.publish_torque(&t).unwrap());
             let mut answer = None;
-            in_wait +=
-                allocations_in(|| answer = Some(plant.wait_torque(seq, guard(), wake).unwrap()));
+            in_wait += allocations_in(|| {
+                answer = Some(plant.wait_torque(want(seq), guard(), wake).unwrap())
+            });
             assert_eq!(answer.unwrap().torque.map(|t| t.seq), Some(seq));
             publishes += 2;
             seq += 1;
@@ -108,12 +110,13 @@ fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
             controller
                 .wait_state(None, past, WakeStrategy::Event)
                 .unwrap()
+                .state
                 .is_none()
         );
         let soon = Some(monotonic_ns() + 1_000_000);
         assert!(
             plant
-                .wait_torque(seq, soon, WakeStrategy::Event)
+                .wait_torque(want(seq), soon, WakeStrategy::Event)
                 .unwrap()
                 .torque
                 .is_none()
@@ -123,7 +126,7 @@ fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
     in_wait += allocations_in(|| {
         assert_eq!(
             plant
-                .wait_torque(seq, past, WakeStrategy::Spin)
+                .wait_torque(want(seq), past, WakeStrategy::Spin)
                 .unwrap()
                 .stale,
             1
@@ -131,12 +134,18 @@ fn waits_allocate_nothing_and_publishes_only_iceoryx2s_loan() {
     });
     controller.publish_torque(&torque_for(seq + 5)).unwrap();
     in_wait += allocations_in(|| {
-        assert!(plant.wait_torque(seq, past, WakeStrategy::Spin).is_err());
+        assert_eq!(
+            plant
+                .wait_torque(want(seq), past, WakeStrategy::Spin)
+                .unwrap()
+                .out_of_order,
+            1
+        );
     });
 
     assert_eq!(in_wait, 0, "{in_wait} allocations in the waits");
-    assert!(
-        in_publish <= publishes * ICEORYX2_ALLOCATIONS_PER_LOAN,
+    assert_eq!(
+        in_publish, 0,
         "{in_publish} allocations in {publishes} publishes"
     );
 }

@@ -4,8 +4,9 @@ mod common;
 
 use std::sync::Barrier;
 
-use common::{guard, state, torque, torque_for, unique_instance};
+use common::{guard, state, torque, torque_for, unique_instance, want};
 use flexloop_ipc::{ControllerPorts, IpcError, PlantPorts, Role, WakeStrategy, monotonic_ns};
+use flexloop_msgs::{PlantState, TorqueCommand};
 use iceoryx2::prelude::{NodeBuilder, ZeroCopySend, ipc};
 
 const STRATEGIES: [WakeStrategy; 4] = [
@@ -28,12 +29,12 @@ fn round_trip_in_sequence_for_each_wake_strategy() {
 
         let s0 = state(0);
         plant.publish_state(&s0).unwrap();
-        let got = controller.wait_state(None, guard(), wake).unwrap();
+        let got = controller.wait_state(None, guard(), wake).unwrap().state;
         assert_eq!(got, Some(s0), "{wake}");
 
         let t0 = torque(&s0);
         controller.publish_torque(&t0).unwrap();
-        let answer = plant.wait_torque(0, guard(), wake).unwrap();
+        let answer = plant.wait_torque(want(0), guard(), wake).unwrap();
         assert_eq!(answer.torque, Some(t0), "{wake}");
         assert_eq!(answer.stale, 0);
 
@@ -41,13 +42,16 @@ fn round_trip_in_sequence_for_each_wake_strategy() {
         let s1 = state(1);
         plant.publish_state(&s1).unwrap();
         assert_eq!(
-            controller.wait_state(Some(0), guard(), wake).unwrap(),
+            controller
+                .wait_state(Some((0, 0)), guard(), wake)
+                .unwrap()
+                .state,
             Some(s1)
         );
         let t1 = torque(&s1);
         controller.publish_torque(&t1).unwrap();
         assert_eq!(
-            plant.wait_torque(1, guard(), wake).unwrap().torque,
+            plant.wait_torque(want(1), guard(), wake).unwrap().torque,
             Some(t1)
         );
         drop(plant);
@@ -69,7 +73,7 @@ fn round_trip_between_two_threads_for_each_wake_strategy() {
                 ready.wait();
                 for seq in 0..ROUNDS {
                     plant.publish_state(&state(seq)).unwrap();
-                    let answer = plant.wait_torque(seq, guard(), wake).unwrap();
+                    let answer = plant.wait_torque(want(seq), guard(), wake).unwrap();
                     let t = answer.torque.expect("the controller answers every state");
                     assert_eq!(t.seq, seq);
                     assert_eq!(t.torque[0], seq as f64);
@@ -85,10 +89,11 @@ fn round_trip_between_two_threads_for_each_wake_strategy() {
                     let s = controller
                         .wait_state(last, guard(), wake)
                         .unwrap()
+                        .state
                         .expect("the plant publishes every state");
                     assert_eq!(s.seq, seq);
                     assert_eq!(s.q[0], seq as f64);
-                    last = Some(s.seq);
+                    last = Some((s.epoch, s.seq));
                     controller.publish_torque(&torque(&s)).unwrap();
                 }
             });
@@ -109,13 +114,13 @@ fn a_torque_for_an_older_state_is_discarded_and_counted() {
         // for the torque of state 1.
         controller.publish_torque(&torque_for(0)).unwrap();
         let past = Some(monotonic_ns());
-        let answer = plant.wait_torque(1, past, wake).unwrap();
+        let answer = plant.wait_torque(want(1), past, wake).unwrap();
         assert_eq!(answer.torque, None, "{wake}");
         assert_eq!(answer.stale, 1, "{wake}");
         assert_eq!(plant.stale_torques(), 1);
 
         controller.publish_torque(&torque_for(1)).unwrap();
-        let answer = plant.wait_torque(1, guard(), wake).unwrap();
+        let answer = plant.wait_torque(want(1), guard(), wake).unwrap();
         assert_eq!(answer.torque.map(|t| t.seq), Some(1));
         assert_eq!(answer.stale, 0);
         assert_eq!(plant.stale_torques(), 1);
@@ -132,7 +137,9 @@ fn the_latest_sample_replaces_an_unread_one() {
     // nothing stale is ever seen.
     controller.publish_torque(&torque_for(4)).unwrap();
     controller.publish_torque(&torque_for(5)).unwrap();
-    let answer = plant.wait_torque(5, guard(), WakeStrategy::Event).unwrap();
+    let answer = plant
+        .wait_torque(want(5), guard(), WakeStrategy::Event)
+        .unwrap();
     assert_eq!(answer.torque.map(|t| t.seq), Some(5));
     assert_eq!(answer.stale, 0);
 
@@ -141,14 +148,16 @@ fn the_latest_sample_replaces_an_unread_one() {
     }
     let got = controller
         .wait_state(None, guard(), WakeStrategy::Spin)
-        .unwrap();
+        .unwrap()
+        .state;
     assert_eq!(got.map(|s| s.seq), Some(9));
     // Nothing is left.
     let past = Some(monotonic_ns());
     assert_eq!(
         controller
             .wait_state(None, past, WakeStrategy::Spin)
-            .unwrap(),
+            .unwrap()
+            .state,
         None
     );
 }
@@ -162,31 +171,91 @@ fn wait_state_skips_states_that_are_not_newer() {
     let past = Some(monotonic_ns());
     assert_eq!(
         controller
-            .wait_state(Some(3), past, WakeStrategy::Event)
-            .unwrap(),
+            .wait_state(Some((0, 3)), past, WakeStrategy::Event)
+            .unwrap()
+            .state,
         None
     );
     plant.publish_state(&state(4)).unwrap();
     assert_eq!(
         controller
-            .wait_state(Some(3), guard(), WakeStrategy::Event)
+            .wait_state(Some((0, 3)), guard(), WakeStrategy::Event)
             .unwrap()
+            .state
             .map(|s| s.seq),
         Some(4)
     );
 }
 
 #[test]
-fn a_torque_for_a_future_state_is_an_error() {
-    let instance = unique_instance("future");
+fn discarded_torques_are_counted_by_kind() {
+    let instance = unique_instance("kinds");
     let plant = PlantPorts::create(&instance).unwrap();
     let controller = ControllerPorts::create(&instance).unwrap();
-    controller.publish_torque(&torque_for(8)).unwrap();
-    let e = plant
-        .wait_torque(2, guard(), WakeStrategy::Spin)
-        .unwrap_err();
-    assert_eq!(e, IpcError::UnexpectedSeq { awaited: 2, got: 8 });
-    assert!(e.to_string().contains("out of step"), "{e}");
+    let awaited = flexloop_ipc::AwaitedTorque {
+        seq: 5,
+        epoch: 0,
+        last_accepted: Some(4),
+    };
+    let other_epoch = TorqueCommand {
+        plant_epoch: 9,
+        ..torque_for(5)
+    };
+    // One at a time (latest-value buffer), each with a past deadline.
+    for (t, kind) in [
+        (torque_for(8), "out_of_order"),
+        (other_epoch, "out_of_order"),
+        (torque_for(4), "repeated"),
+        (torque_for(2), "stale"),
+    ] {
+        controller.publish_torque(&t).unwrap();
+        let w = plant
+            .wait_torque(awaited, Some(monotonic_ns()), WakeStrategy::Spin)
+            .unwrap();
+        assert_eq!(w.torque, None, "{kind}");
+        let got = [
+            ("out_of_order", w.out_of_order),
+            ("repeated", w.repeated),
+            ("stale", w.stale),
+        ];
+        for (k, n) in got {
+            assert_eq!(n, u32::from(k == kind), "{kind}: {k} = {n}");
+        }
+    }
+    assert_eq!(plant.stale_torques(), 4);
+    controller.publish_torque(&torque_for(5)).unwrap();
+    let w = plant
+        .wait_torque(awaited, guard(), WakeStrategy::Spin)
+        .unwrap();
+    assert_eq!(w.torque.map(|t| t.seq), Some(5));
+}
+
+#[test]
+fn states_are_counted_as_repeated_or_out_of_order_and_a_new_epoch_is_taken() {
+    let instance = unique_instance("state-kinds");
+    let plant = PlantPorts::create(&instance).unwrap();
+    let controller = ControllerPorts::create(&instance).unwrap();
+    let past = || Some(monotonic_ns());
+    plant.publish_state(&state(6)).unwrap();
+    let w = controller
+        .wait_state(Some((0, 6)), past(), WakeStrategy::Spin)
+        .unwrap();
+    assert_eq!((w.state, w.repeated, w.out_of_order), (None, 1, 0));
+    plant.publish_state(&state(3)).unwrap();
+    let w = controller
+        .wait_state(Some((0, 6)), past(), WakeStrategy::Spin)
+        .unwrap();
+    assert_eq!((w.state, w.repeated, w.out_of_order), (None, 0, 1));
+    // A restarted plant: another epoch, seq 0 again.
+    let restarted = PlantState {
+        epoch: 77,
+        ..state(0)
+    };
+    plant.publish_state(&restarted).unwrap();
+    let w = controller
+        .wait_state(Some((0, 6)), guard(), WakeStrategy::Spin)
+        .unwrap();
+    assert_eq!(w.state.map(|s| (s.epoch, s.seq)), Some((77, 0)));
 }
 
 #[test]
@@ -217,6 +286,7 @@ fn a_second_plant_is_refused_while_the_first_lives() {
         controller
             .wait_state(None, guard(), WakeStrategy::Event)
             .unwrap()
+            .state
             .is_some()
     );
 
@@ -227,6 +297,7 @@ fn a_second_plant_is_refused_while_the_first_lives() {
         controller
             .wait_state(None, guard(), WakeStrategy::Event)
             .unwrap()
+            .state
             .map(|s| s.seq),
         Some(1)
     );
@@ -265,21 +336,24 @@ fn waits_return_none_when_the_deadline_passes_with_nothing_sent() {
 
         // A deadline in the past: one check, then None.
         let past = Some(monotonic_ns().saturating_sub(1));
-        assert_eq!(controller.wait_state(None, past, wake).unwrap(), None);
-        let answer = plant.wait_torque(0, past, wake).unwrap();
+        assert_eq!(controller.wait_state(None, past, wake).unwrap().state, None);
+        let answer = plant.wait_torque(want(0), past, wake).unwrap();
         assert_eq!((answer.torque, answer.stale), (None, 0));
 
         // A deadline ahead: None, and not before the deadline.
         let deadline = monotonic_ns() + 20_000_000;
         assert_eq!(
-            controller.wait_state(None, Some(deadline), wake).unwrap(),
+            controller
+                .wait_state(None, Some(deadline), wake)
+                .unwrap()
+                .state,
             None,
             "{wake}"
         );
         assert!(monotonic_ns() >= deadline, "{wake} returned early");
 
         let deadline = monotonic_ns() + 20_000_000;
-        let answer = plant.wait_torque(0, Some(deadline), wake).unwrap();
+        let answer = plant.wait_torque(want(0), Some(deadline), wake).unwrap();
         assert_eq!((answer.torque, answer.stale), (None, 0), "{wake}");
         assert!(monotonic_ns() >= deadline, "{wake} returned early");
     }
@@ -291,7 +365,7 @@ fn a_wait_without_a_peer_times_out_too() {
     let plant = PlantPorts::create(&instance).unwrap();
     let deadline = monotonic_ns() + 5_000_000;
     let answer = plant
-        .wait_torque(0, Some(deadline), WakeStrategy::Event)
+        .wait_torque(want(0), Some(deadline), WakeStrategy::Event)
         .unwrap();
     assert_eq!(answer.torque, None);
     // Publishing with nobody listening is fine: the sample is dropped.
@@ -356,7 +430,7 @@ fn a_peer_with_another_sample_type_is_named_in_the_error() {
                 ..
             } => {
                 assert_eq!(*s, service);
-                assert_eq!(ours, "flexloop::PlantState::v1");
+                assert_eq!(ours, "flexloop::PlantState::v2");
                 let (theirs, size) = theirs.as_ref().expect("their type is read back");
                 assert_eq!(theirs, "flexloop::PlantState::v0");
                 assert_eq!(*size, core::mem::size_of::<OldPlantState>());
@@ -365,7 +439,7 @@ fn a_peer_with_another_sample_type_is_named_in_the_error() {
         }
         let msg = e.to_string();
         assert!(
-            msg.contains("flexloop::PlantState::v0") && msg.contains("flexloop::PlantState::v1"),
+            msg.contains("flexloop::PlantState::v0") && msg.contains("flexloop::PlantState::v2"),
             "{msg}"
         );
     }

@@ -6,7 +6,7 @@ mod common;
 
 use std::process::{Command, Stdio};
 
-use common::{guard, state, torque, unique_instance};
+use common::{guard, state, torque, unique_instance, want};
 use flexloop_ipc::{ControllerPorts, PlantPorts, WakeStrategy, cleanup_stale_nodes};
 
 const CHILD_ENV: &str = "FLEXLOOP_IPC_TEST_QUIET_INSTANCE";
@@ -27,9 +27,17 @@ fn child_round_trip() {
     ] {
         let s = state(0);
         plant.publish_state(&s).unwrap();
-        let s = controller.wait_state(None, guard(), wake).unwrap().unwrap();
+        let s = controller
+            .wait_state(None, guard(), wake)
+            .unwrap()
+            .state
+            .unwrap();
         controller.publish_torque(&torque(&s)).unwrap();
-        plant.wait_torque(0, guard(), wake).unwrap().torque.unwrap();
+        plant
+            .wait_torque(want(0), guard(), wake)
+            .unwrap()
+            .torque
+            .unwrap();
     }
     drop(plant);
     drop(controller);

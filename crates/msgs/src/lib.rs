@@ -17,15 +17,25 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const MAX_COORDS: usize = 67;
 
 /// Layout version, part of every type name.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
+
+/// [`PlantState::flags`]: the plant applies its own safe torque (no
+/// controller, or it missed too many deadlines).
+pub const PLANT_SAFE: u32 = 1;
+/// [`PlantState::flags`]: a controller took over from safe mode; its
+/// torque is being slewed in.
+pub const PLANT_RESUMING: u32 = 2;
 
 /// What the plant publishes at the release of period k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("flexloop::PlantState::v1")]
+#[type_name("flexloop::PlantState::v2")]
 pub struct PlantState {
     /// Period number k (0, 1, 2, ...).
     pub seq: u64,
+    /// This plant run's identity (its start time, CLOCK_MONOTONIC ns): a
+    /// restarted plant starts again at seq 0 under a new epoch.
+    pub epoch: u64,
     /// Scheduled release time of period k, CLOCK_MONOTONIC ns.
     pub release_ns: u64,
     /// When this sample was published, CLOCK_MONOTONIC ns.
@@ -34,8 +44,14 @@ pub struct PlantState {
     pub t: f64,
     /// Coordinates in use (3 + 8 NE).
     pub n_coords: u32,
-    /// Plant status bits (0: normal).
+    /// Plant status bits: [`PLANT_SAFE`], [`PLANT_RESUMING`] (0: normal).
     pub flags: u32,
+    /// The trajectory time the controller is to use for this state, s:
+    /// equal to `t` until a safe-mode stop, frozen while the plant holds
+    /// the arm, then advancing again from where it stopped, so that a
+    /// controller that takes over continues from where the arm is
+    /// (docs/reliability.md).
+    pub ref_t: f64,
     /// Generalized coordinates; the first `n_coords` are valid.
     pub q: [f64; MAX_COORDS],
     /// Their rates.
@@ -49,10 +65,12 @@ pub struct PlantState {
 /// What the controller publishes in answer to state k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("flexloop::TorqueCommand::v1")]
+#[type_name("flexloop::TorqueCommand::v2")]
 pub struct TorqueCommand {
     /// The state's period number k this torque answers.
     pub seq: u64,
+    /// The epoch of the plant whose state this answers.
+    pub plant_epoch: u64,
     /// The state's publish time, copied back (for the round trip), ns.
     pub state_publish_ns: u64,
     /// When the controller received the state, CLOCK_MONOTONIC ns.
@@ -73,11 +91,13 @@ impl Default for PlantState {
     fn default() -> Self {
         Self {
             seq: 0,
+            epoch: 0,
             release_ns: 0,
             publish_ns: 0,
             t: 0.0,
             n_coords: 0,
             flags: 0,
+            ref_t: 0.0,
             q: [0.0; MAX_COORDS],
             qd: [0.0; MAX_COORDS],
             tip: [0.0; 3],
@@ -90,6 +110,7 @@ impl Default for TorqueCommand {
     fn default() -> Self {
         Self {
             seq: 0,
+            plant_epoch: 0,
             state_publish_ns: 0,
             receive_ns: 0,
             computed_ns: 0,
@@ -103,8 +124,8 @@ impl Default for TorqueCommand {
 
 // The wire layout: any change must bump the type names' version.
 const _: () =
-    assert!(core::mem::size_of::<PlantState>() == 8 * 4 + 4 * 2 + 8 * (2 * MAX_COORDS + 6));
-const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 5 + 8 * 3 + 4 * 2);
+    assert!(core::mem::size_of::<PlantState>() == 8 * 6 + 4 * 2 + 8 * (2 * MAX_COORDS + 6));
+const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
 
 #[cfg(test)]

@@ -37,4 +37,4 @@ mod alloc_count;
 pub use alloc_count::{CountingAllocator, allocations};
 
 mod stop;
-pub use stop::{install_stop_handler, request_stop, stop_requested};
+pub use stop::{install_stop_handler, kill_self, request_stop, stop_requested};

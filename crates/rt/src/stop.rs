@@ -35,6 +35,19 @@ pub fn request_stop() {
     STOP.store(true, Ordering::Relaxed);
 }
 
+/// Ends this process at once with SIGKILL, as `kill -9` would: no
+/// destructors, no files, shared-memory resources left behind. For fault
+/// injection only.
+pub fn kill_self() -> ! {
+    // SAFETY: sends SIGKILL to this process; nothing runs after it.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::kill(libc::getpid(), libc::SIGKILL);
+    }
+    // SIGKILL cannot be caught; should delivery lag, do not return.
+    std::process::abort()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -56,3 +56,13 @@ pub fn torque_for(seq: u64) -> TorqueCommand {
         ..TorqueCommand::default()
     }
 }
+
+/// What the plant awaits for state `seq` of epoch 0 (the tests' epoch),
+/// with no torque accepted before.
+pub fn want(seq: u64) -> flexloop_ipc::AwaitedTorque {
+    flexloop_ipc::AwaitedTorque {
+        seq,
+        epoch: 0,
+        last_accepted: None,
+    }
+}
