@@ -7,9 +7,11 @@
 //! last one over a missed deadline, and after
 //! [`SafetyConfig::watchdog_misses`](crate::safety::SafetyConfig) misses in
 //! a row holds the arm itself ([`crate::safety`]) while it keeps stepping,
-//! publishing and recording. A controller that answers again takes over
-//! through the state's `ref_t` (where the trajectory stopped) and a torque
-//! slew. The controller checks every state, counts gaps, repeats and
+//! publishing and recording; the trajectory is abandoned there. A
+//! controller that answers again takes over: the states say where the arm
+//! was stopped (`PLANT_STOPPED`, `hold_q`), the controller holds it there
+//! ([`Controller::hold`]) and the plant slews its torque in. The
+//! controller checks every state, counts gaps, repeats and
 //! out-of-order samples, picks up a restarted plant (a new epoch), and
 //! declares the plant gone after the liveness time.
 
@@ -19,11 +21,15 @@ use crate::safety::{Checked, SafeHold};
 use crate::scenario::RunConfig;
 use crate::sim::{build, fill_sample};
 use anyhow::{Context, Result, anyhow, bail};
+use flexloop_control::Reference;
 use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
-use flexloop_msgs::{MAX_COORDS, PLANT_RESUMING, PLANT_SAFE, PlantState, TorqueCommand};
+use flexloop_msgs::{
+    MAX_COORDS, PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED, PlantState, TorqueCommand,
+};
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
+use nalgebra::Vector3;
 use serde::Serialize;
 
 /// How the two processes run, shared by both (the launcher passes the
@@ -195,8 +201,8 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
 enum Mode {
     /// The controller (its last accepted torque is held over a miss).
     Normal,
-    /// The plant's own safe hold; the trajectory is stopped at `ref_t`.
-    Safe { hold: SafeHold, ref_t: f64 },
+    /// The plant's own safe hold.
+    Safe { hold: SafeHold },
     /// A controller took over: its torque is slewed in.
     Resuming,
 }
@@ -275,8 +281,9 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         delta_u: [0.0; 3],
     };
     let mut applied = [0.0; 3];
-    // Trajectory time = t - ref_offset outside safe mode.
-    let mut ref_offset = 0.0;
+    // Where the arm was stopped (after a safe-mode entry): from then on
+    // the controller holds it there.
+    let mut stopped: Option<[f64; 3]> = None;
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
     let mut allocs_before = flexloop_rt::allocations();
     let mut done = cfg.cycles;
@@ -308,14 +315,15 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         }
         sleep_ns(fault.stall_ns);
         let m = plant.measurement();
-        let ref_t = match mode {
-            Mode::Safe { ref_t, .. } => ref_t,
-            _ => t - ref_offset,
-        };
         state.seq = k as u64;
         state.t = t;
-        state.ref_t = ref_t;
-        state.flags = mode.flags();
+        state.flags = mode.flags() | if stopped.is_some() { PLANT_STOPPED } else { 0 };
+        // In safe mode: where the arm is now, which a controller taking
+        // over is to hold; once one has, that point, latched.
+        state.hold_q = match mode {
+            Mode::Safe { .. } => [m.q[0], m.q[1], m.q[2]],
+            _ => stopped.unwrap_or([0.0; 3]),
+        };
         state.release_ns = release;
         state.q[..D].copy_from_slice(&m.q);
         state.qd[..D].copy_from_slice(&m.qd);
@@ -401,11 +409,10 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
                     Stage::Tracking
                 };
                 commanded.flags = StepFlags(c.flags);
-                if let Mode::Safe { ref_t, .. } = mode {
-                    // The controller answered a state that said "stopped
-                    // at ref_t": from the next period the trajectory runs
-                    // on from there.
-                    ref_offset = t - ref_t;
+                if let Mode::Safe { .. } = mode {
+                    // The controller answered a state that said where the
+                    // arm is: it holds it there from now on; slew it in.
+                    stopped = Some(state.hold_q);
                     mode = Mode::Resuming;
                     n.resumes += 1;
                     push_event(
@@ -422,10 +429,9 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             None => {
                 misses_in_a_row = misses_in_a_row.saturating_add(1);
                 if misses_in_a_row >= safety.watchdog_misses && !matches!(mode, Mode::Safe { .. }) {
-                    mode = Mode::Safe {
-                        hold: SafeHold::at(arm, plant.q(), safety.hold_omega),
-                        ref_t,
-                    };
+                    let hold = SafeHold::at(arm, plant.q(), safety.hold_omega);
+                    stopped = Some(hold.q_hold());
+                    mode = Mode::Safe { hold };
                     n.safe_mode_entries += 1;
                     push_event(
                         &mut events,
@@ -470,7 +476,10 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             // The fresh torque, or the last one held over a miss.
             Mode::Normal => applied = commanded.torque,
         }
-        let r = helix.at(ref_t).context("reference")?;
+        let r = match stopped {
+            Some(q) => Reference::stationary(helix.arm(), &Vector3::from(q)),
+            None => helix.at(t).context("reference")?,
+        };
         let record = Command {
             torque: applied,
             ..commanded
@@ -483,6 +492,12 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         hist[2].record(monotonic_ns() - t0);
         if handshake {
+            // Before the periodic loop starts: a line for people (and
+            // tests) to know both sides are up.
+            eprintln!(
+                "flexloop-plant: the controller answered on instance `{}`; running {} periods",
+                set.instance, cfg.cycles
+            );
             // Count from the end of the handshake: iceoryx2 sets up the
             // connection (~100 allocations) on the first samples.
             allocs_before = flexloop_rt::allocations();
@@ -517,7 +532,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
 fn state_is_plausible<const D: usize>(st: &PlantState) -> bool {
     let ok = |v: &[f64], lim: f64| v.iter().all(|x| x.is_finite() && x.abs() <= lim);
     st.t.is_finite()
-        && st.ref_t.is_finite()
+        && ok(&st.hold_q, 1e3)
         && ok(&st.q[..D], 1e3)
         && ok(&st.qd[..D], 1e6)
         && ok(&st.tip, 1e3)
@@ -616,9 +631,13 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         m.qd.copy_from_slice(&st.qd[..D]);
         m.tip = st.tip;
         m.tip_vel = st.tip_vel;
-        // The plant says where on the trajectory the arm is (ref_t = t
-        // unless it held the arm in safe mode).
-        let cmd = ctrl.step(st.ref_t, &m);
+        // After a safe-mode stop the plant says where the arm was
+        // stopped: hold it there instead of running on along the path.
+        let cmd = if st.flags & PLANT_STOPPED != 0 {
+            ctrl.hold(&st.hold_q, &m)
+        } else {
+            ctrl.step(st.t, &m)
+        };
         let computed = monotonic_ns();
         let mut out = TorqueCommand {
             seq: st.seq,

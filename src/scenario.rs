@@ -76,7 +76,8 @@ pub struct ControllerSection {
     pub stiffness_scale: f64,
     /// Switch to stage II at this time, s (default: the trajectory's end).
     pub switch_time_s: Option<f64>,
-    /// Actuator limits, N m (default: none).
+    /// The controller's torque limits, N m (default: the plant's
+    /// `plant.torque_limit`).
     pub torque_limit: Option<[f64; 3]>,
     /// Stage II's damped velocity: "rigid-jacobian" (default: J_r q_r',
     /// collocated) or "measured" (eq. 5 as written, which destabilises
@@ -294,12 +295,21 @@ impl Scenario {
     /// Parses TOML; `origin` names the source in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-            match line {
-                Some(l) => anyhow!("{origin}, line {l}: {}", e.message().trim()),
-                None => anyhow!("{origin}: {}", e.message().trim()),
+            let at = e.span().map(|s| s.start.min(text.len()));
+            let message = e.message().trim();
+            match at {
+                Some(at) => {
+                    let line = text[..at].matches('\n').count() + 1;
+                    match key_at(text, at) {
+                        // toml names the key of an unknown field, not of a
+                        // wrong value: say which key holds it.
+                        Some(key) if !message.contains(&key) => {
+                            anyhow!("{origin}, line {line}: `{key}`: {message}")
+                        }
+                        _ => anyhow!("{origin}, line {line}: {message}"),
+                    }
+                }
+                None => anyhow!("{origin}: {message}"),
             }
         })
     }
@@ -400,7 +410,10 @@ impl Scenario {
             robust,
             switch_time: c.switch_time_s,
             period,
-            torque_limit: c.torque_limit.unwrap_or([f64::INFINITY; 3]),
+            // A controller knows its actuators: by default it limits its
+            // torque to the plant's (whose check then rejects only what
+            // is corrupt, never a saturated command).
+            torque_limit: c.torque_limit.unwrap_or(self.plant.torque_limit),
             tip_velocity: match c.tip_velocity.as_str() {
                 "measured" => TipVelocity::Measured,
                 "rigid-jacobian" => TipVelocity::RigidJacobian,
@@ -438,6 +451,23 @@ impl Scenario {
         cfg.check()?;
         Ok(cfg)
     }
+}
+
+/// The dotted key (`table.key`) whose line holds byte `at` of a TOML
+/// text, if that line is a `key = value` line.
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?;
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim();
+    let table = text[..start]
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix('[')?.strip_suffix(']').map(str::trim));
+    Some(match table {
+        Some(t) => format!("{t}.{key}"),
+        None => key.to_owned(),
+    })
 }
 
 impl RunConfig {

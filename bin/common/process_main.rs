@@ -48,6 +48,17 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
     }
+    for e in &out.events {
+        let what = match e.kind {
+            "safe_mode" => "no acceptable torque for too long: safe mode (the plant holds the arm)",
+            "resume" => "a controller answered: taking over from safe mode",
+            _ => "the controller's torque is fully slewed in: normal control",
+        };
+        eprintln!(
+            "flexloop-plant: period {} (t = {:.3} s): {what}",
+            e.cycle, e.t
+        );
+    }
     if out.stopped_early {
         eprintln!(
             "flexloop-plant: stopped by a signal after {} periods; writing what was recorded",

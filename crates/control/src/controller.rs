@@ -330,6 +330,34 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
                 Some(r) => self.inversion(m, &r, &mut cmd),
             },
         };
+        self.finish(torque, cmd)
+    }
+
+    /// One control step that holds the joints at `q_hold` (rad) instead of
+    /// following the trajectory: stage I's inversion law (eq. 7, and eq. 12
+    /// if the compensator is configured) on a stationary reference. What a
+    /// controller runs when it takes over an arm that was stopped (the
+    /// plant's safe mode in flexloop; docs/reliability.md). The same
+    /// guarantees as [`Self::step`]; the command reports stage I.
+    pub fn hold(&mut self, q_hold: &[f64; 3], m: &Measurement<D>) -> Command {
+        let mut cmd = Command {
+            torque: self.last_torque,
+            stage: Stage::Tracking,
+            flags: StepFlags::default(),
+            phi: 0.0,
+            delta_u: [0.0; 3],
+        };
+        if !q_hold.iter().all(|v| v.is_finite()) || !m.is_finite() {
+            cmd.flags.0 |= StepFlags::NON_FINITE_INPUT;
+            return cmd;
+        }
+        let r = Reference::stationary(self.helix.arm(), &Vector3::from(*q_hold));
+        let torque = self.inversion(m, &r, &mut cmd);
+        self.finish(torque, cmd)
+    }
+
+    /// Checks and limits a computed torque into `cmd`.
+    fn finish(&mut self, torque: Option<Vector3<f64>>, mut cmd: Command) -> Command {
         let Some(torque) = torque.filter(|g| g.iter().all(|v| v.is_finite())) else {
             cmd.flags.0 |= StepFlags::MODEL_FAILED;
             return cmd;

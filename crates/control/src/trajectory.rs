@@ -108,6 +108,20 @@ pub struct Reference {
     pub tip_vel: Vector3<f64>,
 }
 
+impl Reference {
+    /// Standing still at joint angles `q`: zero rates and accelerations,
+    /// the tip where the rigid arm puts it.
+    pub fn stationary(arm: &RigidArm, q: &Vector3<f64>) -> Self {
+        Self {
+            q: *q,
+            qd: Vector3::zeros(),
+            qdd: Vector3::zeros(),
+            tip: arm.tip_position(q),
+            tip_vel: Vector3::zeros(),
+        }
+    }
+}
+
 /// A validated helix trajectory.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Helix {
@@ -205,6 +219,11 @@ impl Helix {
     /// The reference at the end of the path (where it stays after T).
     pub fn end(&self) -> &Reference {
         &self.end
+    }
+
+    /// The rigid arm the path is solved for.
+    pub fn arm(&self) -> &RigidArm {
+        &self.arm
     }
 
     /// Tip position, velocity and acceleration at time t (held after T,

@@ -164,3 +164,35 @@ fn the_papers_phi_is_huge_as_reported() {
     // Phi/epsilon > 1e9; the sampled layer widens it to ~Phi |P22| T/kappa.
     assert!(c.layer_width(phi) > 10.0);
 }
+
+#[test]
+fn hold_at_rest_where_the_arm_stands_is_gravity_and_pulls_back_from_elsewhere() {
+    // At rest at the hold point (links at their static deflection), the
+    // hold law is the static torque c_r, exactly as stage I at rest.
+    let ctrl_cfg = ControllerConfig::paper(ArmParams::table1(), Some(RobustConfig::paper()));
+    let mut ctrl = Ctrl::new(ctrl_cfg).unwrap();
+    let arm = ArmNe2::new(ArmParams::table1()).unwrap();
+    let qr = Vector3::new(0.36, 1.11, -2.41);
+    let qf = arm.static_deflection(&qr).unwrap();
+    let mut q = SVector::<f64, 19>::zeros();
+    q.fixed_rows_mut::<3>(0).copy_from(&qr);
+    q.fixed_rows_mut::<16>(3).copy_from(&qf);
+    let m = arm.measure(&q, &SVector::zeros());
+    let held = ctrl.hold(&[0.36, 1.11, -2.41], &m);
+    assert!(held.flags.is_clear());
+    let c = arm.gravity_vector(&q);
+    for i in 0..3 {
+        assert!(
+            (held.torque[i] - c[i]).abs() < 1e-9,
+            "{:?} vs {c}",
+            held.torque
+        );
+    }
+    // Hold a point 0.1 rad further on joint 1: the torque pushes toward it.
+    let pushed = ctrl.hold(&[0.46, 1.11, -2.41], &m);
+    assert!(pushed.torque[0] > c[0] + 1.0, "{:?}", pushed.torque);
+    // A non-finite hold point holds the last torque with a flag.
+    let bad = ctrl.hold(&[f64::NAN, 1.11, -2.41], &m);
+    assert!(!bad.flags.is_clear());
+    assert_eq!(bad.torque, pushed.torque);
+}

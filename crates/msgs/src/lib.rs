@@ -25,6 +25,9 @@ pub const PLANT_SAFE: u32 = 1;
 /// [`PlantState::flags`]: a controller took over from safe mode; its
 /// torque is being slewed in.
 pub const PLANT_RESUMING: u32 = 2;
+/// [`PlantState::flags`]: the trajectory was abandoned at a safe-mode
+/// stop (set from then on): the controller holds [`PlantState::hold_q`].
+pub const PLANT_STOPPED: u32 = 4;
 
 /// What the plant publishes at the release of period k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
@@ -44,14 +47,13 @@ pub struct PlantState {
     pub t: f64,
     /// Coordinates in use (3 + 8 NE).
     pub n_coords: u32,
-    /// Plant status bits: [`PLANT_SAFE`], [`PLANT_RESUMING`] (0: normal).
+    /// Plant status bits: [`PLANT_SAFE`], [`PLANT_RESUMING`],
+    /// [`PLANT_STOPPED`] (0: normal).
     pub flags: u32,
-    /// The trajectory time the controller is to use for this state, s:
-    /// equal to `t` until a safe-mode stop, frozen while the plant holds
-    /// the arm, then advancing again from where it stopped, so that a
-    /// controller that takes over continues from where the arm is
-    /// (docs/reliability.md).
-    pub ref_t: f64,
+    /// With [`PLANT_STOPPED`]: the joint angles, rad, a controller taking
+    /// over is to hold (in safe mode where the arm is now; after a
+    /// takeover, where it was then). docs/reliability.md.
+    pub hold_q: [f64; 3],
     /// Generalized coordinates; the first `n_coords` are valid.
     pub q: [f64; MAX_COORDS],
     /// Their rates.
@@ -97,7 +99,7 @@ impl Default for PlantState {
             t: 0.0,
             n_coords: 0,
             flags: 0,
-            ref_t: 0.0,
+            hold_q: [0.0; 3],
             q: [0.0; MAX_COORDS],
             qd: [0.0; MAX_COORDS],
             tip: [0.0; 3],
@@ -124,7 +126,7 @@ impl Default for TorqueCommand {
 
 // The wire layout: any change must bump the type names' version.
 const _: () =
-    assert!(core::mem::size_of::<PlantState>() == 8 * 6 + 4 * 2 + 8 * (2 * MAX_COORDS + 6));
+    assert!(core::mem::size_of::<PlantState>() == 8 * 5 + 4 * 2 + 8 * (2 * MAX_COORDS + 9));
 const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
 
