@@ -5,20 +5,15 @@
 //!
 //! Run: `cargo run --release --example drive_side`
 
-use flexloop_control::{Controller, ControllerConfig, RobustConfig, TipVelocity};
-use flexloop_model::{ArmParams, Hub3};
+use flexloop_control::{Controller, PaperCase};
 use flexloop_plant::{Plant, PlantConfig};
 
 fn main() {
     // The arm as the scenarios model it, and a controller whose model is
-    // off by the paper's case 3 errors, with the robust compensator.
-    let arm = ArmParams {
-        hub3: Hub3::JointRate,
-        ..ArmParams::table1()
-    };
-    let mut cfg = ControllerConfig::paper(arm.scaled(0.75, 1.25), Some(RobustConfig::paper()));
-    cfg.tip_velocity = TipVelocity::RigidJacobian;
-    cfg.gains.gv_tip = [300.0, 300.0, 600.0];
+    // off by the paper's case 3 errors, with the robust compensator (the
+    // same configuration as scenarios/paper-case3.toml).
+    let arm = PaperCase::arm();
+    let cfg = PaperCase::MassLowStiffHighRobust.config();
     let mut ctrl = match Controller::<2, 19, 16>::new(cfg) {
         Ok(c) => c,
         Err(e) => {

@@ -444,6 +444,19 @@ mod tests {
     }
 
     #[test]
+    fn presets_equal_the_control_crates_paper_cases() {
+        // Embedders (examples/drive_side.rs, the C ABI) take the cases from
+        // flexloop_control::PaperCase, not from these files: they must agree.
+        for case in flexloop_control::PaperCase::ALL {
+            let name = format!("paper-case{}", case.number());
+            let rc = Scenario::preset(&name).unwrap().to_config().unwrap();
+            assert_eq!(rc.controller, case.config(), "{name}");
+            assert_eq!(rc.plant, flexloop_control::PaperCase::arm(), "{name}");
+            assert_eq!(rc.period, 1e-3, "{name}");
+        }
+    }
+
+    #[test]
     fn wrong_keys_and_values_are_named() {
         let err = Scenario::from_toml("name = \"x\"\nrate = 5\n", "t.toml").unwrap_err();
         let msg = format!("{err:#}");

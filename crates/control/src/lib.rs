@@ -9,6 +9,7 @@
 
 mod controller;
 pub mod lyapunov;
+mod paper;
 pub mod robust;
 pub mod trajectory;
 
@@ -16,5 +17,6 @@ pub use controller::{
     Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags, TipVelocity,
 };
 pub use flexloop_model::Measurement;
+pub use paper::PaperCase;
 pub use robust::{BoundaryLayer, Compensator, RobustConfig};
 pub use trajectory::{Helix, HelixConfig, Reference, TrajectoryError};
