@@ -62,6 +62,12 @@ use flexloop_plant::{Plant, PlantConfig, PlantError};
 use std::alloc::{Layout, alloc, dealloc};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+// docs/embedding.md's Rust examples run as this crate's doctests, so they
+// keep matching the API.
+#[cfg(doctest)]
+#[doc = include_str!("../../../docs/embedding.md")]
+mod embedding_md {}
+
 /// Elements per flexible link of the exposed controller and plant.
 pub const FLEXLOOP_NE: usize = 2;
 /// Generalized coordinates: 3 joint angles, then 16 flexible coordinates.

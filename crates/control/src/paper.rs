@@ -22,7 +22,11 @@ pub enum PaperCase {
 
 impl PaperCase {
     /// The three cases in the paper's order.
-    pub const ALL: [Self; 3] = [Self::ExactModel, Self::MassLow, Self::MassLowStiffHighRobust];
+    pub const ALL: [Self; 3] = [
+        Self::ExactModel,
+        Self::MassLow,
+        Self::MassLowStiffHighRobust,
+    ];
 
     /// The paper's case number, 1 to 3.
     pub const fn number(self) -> u32 {
