@@ -247,8 +247,13 @@ fn stage_code(s: Stage) -> u32 {
     }
 }
 
-/// Validates `p` and builds the controller it describes.
-fn build(p: &FlexloopControllerParams) -> Result<Ctrl, FlexloopStatus> {
+/// Validates `*params` and builds the controller it describes.
+///
+/// # Safety
+/// `params` must be null (refused) or point to a parameter block.
+unsafe fn build(params: *const FlexloopControllerParams) -> Result<Ctrl, FlexloopStatus> {
+    // SAFETY: null or a parameter block (contract).
+    let p = unsafe { params.as_ref() }.ok_or(FLEXLOOP_ERR_NULL_POINTER)?;
     let case = PaperCase::from_number(p.paper_case).ok_or(FLEXLOOP_ERR_PAPER_CASE)?;
     let mut cfg = case.config();
     cfg.period = p.period;
@@ -257,17 +262,38 @@ fn build(p: &FlexloopControllerParams) -> Result<Ctrl, FlexloopStatus> {
     Ctrl::new(cfg).map_err(config_status)
 }
 
-/// Moves `value` to a fresh heap block; null if the allocation failed
-/// (instead of aborting, as `Box::new` would).
-fn allocate<T>(value: T) -> *mut T {
-    let layout = Layout::new::<T>();
-    // SAFETY: T is a non-zero-sized struct here, so the layout is not empty.
-    let p = unsafe { alloc(layout) }.cast::<T>();
-    if !p.is_null() {
-        // SAFETY: p is non-null, aligned and sized for T by `alloc`.
-        unsafe { p.write(value) };
+/// Nulls the handle slot `out`, so that it is null on every error path;
+/// false if `out` itself is null.
+///
+/// # Safety
+/// `out` must be null or writable.
+unsafe fn clear<T>(out: *mut *mut T) -> bool {
+    if out.is_null() {
+        return false;
     }
-    p
+    // SAFETY: non-null and writable (contract).
+    unsafe { out.write(ptr::null_mut()) };
+    true
+}
+
+/// Moves `value` to a fresh heap block and stores its handle in `*out`;
+/// an allocation failure is a code, not an abort as in `Box::new`.
+///
+/// # Safety
+/// `out` must be non-null and writable.
+unsafe fn hand_out<T>(value: T, out: *mut *mut T) -> FlexloopStatus {
+    // SAFETY: T is a non-zero-sized struct here, so the layout is not empty.
+    let p = unsafe { alloc(Layout::new::<T>()) }.cast::<T>();
+    if p.is_null() {
+        return FLEXLOOP_ERR_OUT_OF_MEMORY;
+    }
+    // SAFETY: p is non-null, aligned and sized for T by `alloc`; out is
+    // writable (contract).
+    unsafe {
+        p.write(value);
+        out.write(p);
+    }
+    FLEXLOOP_OK
 }
 
 /// The parameters of paper case 3 at 1 kHz with no torque limits and the
@@ -311,15 +337,10 @@ pub unsafe extern "C" fn flexloop_controller_init(
     out: *mut *mut FlexloopController,
 ) -> FlexloopStatus {
     guarded(|| {
-        if out.is_null() {
+        // SAFETY: out is null or writable (contract).
+        if !unsafe { clear(out) } {
             return FLEXLOOP_ERR_NULL_POINTER;
         }
-        // SAFETY: out is non-null and writable (contract).
-        unsafe { out.write(ptr::null_mut()) };
-        // SAFETY: params is null or points to a parameter block (contract).
-        let Some(params) = (unsafe { params.as_ref() }) else {
-            return FLEXLOOP_ERR_NULL_POINTER;
-        };
         let slot = mem.cast::<FlexloopController>();
         if slot.is_null() {
             return FLEXLOOP_ERR_NULL_POINTER;
@@ -330,7 +351,8 @@ pub unsafe extern "C" fn flexloop_controller_init(
         if !slot.is_aligned() {
             return FLEXLOOP_ERR_MISALIGNED;
         }
-        let ctrl = match build(params) {
+        // SAFETY: params is null or a parameter block (contract).
+        let ctrl = match unsafe { build(params) } {
             Ok(c) => c,
             Err(code) => return code,
         };
@@ -356,26 +378,17 @@ pub unsafe extern "C" fn flexloop_controller_create(
     out: *mut *mut FlexloopController,
 ) -> FlexloopStatus {
     guarded(|| {
-        if out.is_null() {
+        // SAFETY: out is null or writable (contract).
+        if !unsafe { clear(out) } {
             return FLEXLOOP_ERR_NULL_POINTER;
         }
-        // SAFETY: out is non-null and writable (contract).
-        unsafe { out.write(ptr::null_mut()) };
-        // SAFETY: params is null or points to a parameter block (contract).
-        let Some(params) = (unsafe { params.as_ref() }) else {
-            return FLEXLOOP_ERR_NULL_POINTER;
-        };
-        let ctrl = match build(params) {
+        // SAFETY: params is null or a parameter block (contract).
+        let ctrl = match unsafe { build(params) } {
             Ok(c) => c,
             Err(code) => return code,
         };
-        let p = allocate(FlexloopController { ctrl, owned: true });
-        if p.is_null() {
-            return FLEXLOOP_ERR_OUT_OF_MEMORY;
-        }
-        // SAFETY: out is non-null and writable (contract).
-        unsafe { out.write(p) };
-        FLEXLOOP_OK
+        // SAFETY: out is non-null (cleared above) and writable (contract).
+        unsafe { hand_out(FlexloopController { ctrl, owned: true }, out) }
     })
 }
 
@@ -396,7 +409,7 @@ pub unsafe extern "C" fn flexloop_controller_destroy(ctrl: *mut FlexloopControll
     // SAFETY: as above; it is not used again (contract).
     unsafe { ptr::drop_in_place(ctrl) };
     if owned {
-        // SAFETY: owned handles come from `allocate` with this layout.
+        // SAFETY: owned handles come from `hand_out` with this layout.
         unsafe { dealloc(ctrl.cast(), Layout::new::<FlexloopController>()) };
     }
 }
@@ -526,11 +539,10 @@ pub unsafe extern "C" fn flexloop_plant_create(
     out: *mut *mut FlexloopPlant,
 ) -> FlexloopStatus {
     guarded(|| {
-        if out.is_null() {
+        // SAFETY: out is null or writable (contract).
+        if !unsafe { clear(out) } {
             return FLEXLOOP_ERR_NULL_POINTER;
         }
-        // SAFETY: out is non-null and writable (contract).
-        unsafe { out.write(ptr::null_mut()) };
         let cfg = PlantConfig {
             period,
             substeps: None,
@@ -539,13 +551,8 @@ pub unsafe extern "C" fn flexloop_plant_create(
             Ok(p) => p,
             Err(e) => return plant_status(e),
         };
-        let p = allocate(FlexloopPlant { plant });
-        if p.is_null() {
-            return FLEXLOOP_ERR_OUT_OF_MEMORY;
-        }
-        // SAFETY: out is non-null and writable (contract).
-        unsafe { out.write(p) };
-        FLEXLOOP_OK
+        // SAFETY: out is non-null (cleared above) and writable (contract).
+        unsafe { hand_out(FlexloopPlant { plant }, out) }
     })
 }
 
@@ -558,7 +565,7 @@ pub unsafe extern "C" fn flexloop_plant_destroy(plant: *mut FlexloopPlant) {
     if plant.is_null() {
         return;
     }
-    // SAFETY: a live handle from `allocate` with this layout (contract).
+    // SAFETY: a live handle from `hand_out` with this layout (contract).
     unsafe {
         ptr::drop_in_place(plant);
         dealloc(plant.cast(), Layout::new::<FlexloopPlant>());
