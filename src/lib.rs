@@ -2,6 +2,7 @@
 //! records, result files and plots. The binaries in `bin/` parse arguments
 //! and print; everything they run lives here.
 
+pub mod bench;
 pub mod plots;
 pub mod process;
 pub mod record;

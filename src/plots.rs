@@ -53,6 +53,9 @@ use plotters_backend::{
 
 use crate::record::Sample;
 
+mod scaling;
+pub use scaling::{SCALING_FIGURE_NAME, ScalingPoint, scaling_figure};
+
 /// Size of every figure in pixels (PNG) or user units (SVG).
 pub const FIGURE_SIZE: (u32, u32) = (1600, 1000);
 

@@ -29,6 +29,10 @@ pub struct LoopSettings {
     pub liveness_ns: u64,
     /// Real-time setup of the loop thread.
     pub rt: RtRequest,
+    /// The controller answers every state with zero torque instead of
+    /// running the control law (`flexloop bench`: the loop's cost without
+    /// the law's).
+    pub null_law: bool,
 }
 
 /// What the plant process measured and recorded.
@@ -286,7 +290,17 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         m.qd.copy_from_slice(&st.qd[..D]);
         m.tip = st.tip;
         m.tip_vel = st.tip_vel;
-        let cmd = ctrl.step(st.t, &m);
+        let cmd = if set.null_law {
+            Command {
+                torque: [0.0; 3],
+                stage: Stage::Tracking,
+                flags: StepFlags::default(),
+                phi: 0.0,
+                delta_u: [0.0; 3],
+            }
+        } else {
+            ctrl.step(st.t, &m)
+        };
         let computed = monotonic_ns();
         let out = TorqueCommand {
             seq: st.seq,

@@ -47,6 +47,10 @@ pub struct LoopArgs {
     /// Output directory.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
+    /// The controller sends zero torque instead of running its law
+    /// (`flexloop bench` measures the loop without the law's cost).
+    #[arg(long, hide = true)]
+    pub null_law: bool,
 }
 
 impl LoopArgs {
@@ -104,6 +108,7 @@ impl LoopArgs {
                 cpu: self.cpus.as_ref().and_then(|c| c.get(role).copied()),
                 fifo_priority: self.priority,
             },
+            null_law: self.null_law,
         })
     }
 
@@ -139,6 +144,9 @@ impl LoopArgs {
             a.extend(["--priority".into(), p.to_string()]);
         }
         a.extend(["--out".into(), self.out.display().to_string()]);
+        if self.null_law {
+            a.push("--null-law".into());
+        }
         a
     }
 }

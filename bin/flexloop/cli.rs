@@ -25,6 +25,13 @@ pub enum Command {
     /// The controller process (also the `flexloop-controller` binary).
     #[command(hide = true)]
     Controller(crate::process_main::ProcessArgs),
+    /// Latency benchmark: flexloop's loop against the OS timer, a raw
+    /// iceoryx2 ping-pong and a Unix socket ping-pong, on the same CPUs in
+    /// one run; or, with --scaling, cost and highest rate by element count.
+    Bench(crate::cmd_bench::BenchArgs),
+    /// One loop of `flexloop bench` (started by it).
+    #[command(hide = true)]
+    BenchPeer(crate::cmd_bench::PeerArgs),
     /// Evaluate the arm model at one state: M, h, c, K, tip, Jacobian,
     /// natural frequencies.
     Model(ModelArgs),

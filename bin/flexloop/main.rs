@@ -3,6 +3,7 @@
 
 mod cli;
 mod cmd_analyze;
+mod cmd_bench;
 mod cmd_model;
 mod cmd_modes;
 mod cmd_run;
@@ -27,6 +28,8 @@ fn main() -> ExitCode {
         cli::Command::Run(args) => cmd_run::run(&args),
         cli::Command::Plant(args) => process_main::plant(&args),
         cli::Command::Controller(args) => process_main::controller(&args),
+        cli::Command::Bench(args) => cmd_bench::run(&args),
+        cli::Command::BenchPeer(args) => cmd_bench::peer(&args),
         cli::Command::Model(args) => cmd_model::run(&args),
         cli::Command::Modes(args) => cmd_modes::run(&args),
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),

@@ -15,7 +15,20 @@ use iceoryx2::prelude::{
 };
 
 pub use error::{IpcError, Role};
-pub use ports::{ControllerPorts, MAX_INSTANCE_LEN, PlantPorts, TorqueWait};
+pub use ports::{
+    ControllerPorts, MAX_INSTANCE_LEN, PlantPorts, TorqueWait, wait_on_fd, wait_on_listener,
+};
+
+/// The quality of service every flexloop service is built with (latest
+/// value: history 0, a buffer of 1 with safe overflow), for tools that
+/// build services of their own to compare against, such as the raw
+/// ping-pong of `flexloop bench`.
+pub mod qos {
+    pub use crate::ports::{
+        EVENT_ID_MAX, HISTORY, MAX_LISTENERS, MAX_NODES, MAX_NOTIFIERS, MAX_PUBLISHERS,
+        MAX_SUBSCRIBERS, PUBLISHER_LOANS, SUBSCRIBER_BORROWED, SUBSCRIBER_BUFFER,
+    };
+}
 pub use wake::{ParseWakeStrategyError, WakeStrategy};
 
 /// CLOCK_MONOTONIC now, in nanoseconds (`clock_gettime`, no allocation).

@@ -41,26 +41,27 @@ const _: () = assert!(
 // the opener's.
 /// One publisher per sample service: a second plant (or controller) on the
 /// same instance is refused.
-const MAX_PUBLISHERS: usize = 1;
+pub const MAX_PUBLISHERS: usize = 1;
 /// One subscriber per sample service: the peer.
-const MAX_SUBSCRIBERS: usize = 1;
+pub const MAX_SUBSCRIBERS: usize = 1;
 /// A late subscriber gets nothing old.
-const HISTORY: usize = 0;
+pub const HISTORY: usize = 0;
 /// With safe overflow, a new sample replaces an unread one: latest wins.
-const SUBSCRIBER_BUFFER: usize = 1;
+pub const SUBSCRIBER_BUFFER: usize = 1;
 /// Each sample is copied out and released at once.
-const SUBSCRIBER_BORROWED: usize = 1;
+pub const SUBSCRIBER_BORROWED: usize = 1;
 /// The publisher loans one sample at a time.
-const PUBLISHER_LOANS: usize = 1;
+pub const PUBLISHER_LOANS: usize = 1;
 /// Processes that may have a service open at once (the two peers, plus a
 /// refused second plant or controller while it fails, plus slack).
-const MAX_NODES: usize = 8;
+pub const MAX_NODES: usize = 8;
 /// One notifier (the publisher's process) and one listener per event
 /// service.
-const MAX_NOTIFIERS: usize = 1;
-const MAX_LISTENERS: usize = 1;
+pub const MAX_NOTIFIERS: usize = 1;
+/// One listener per event service (the subscriber's process).
+pub const MAX_LISTENERS: usize = 1;
 /// Only the default event id 0 is used.
-const EVENT_ID_MAX: usize = 1;
+pub const EVENT_ID_MAX: usize = 1;
 
 /// The four service names of an instance, built once in `create`.
 struct Names {
@@ -441,17 +442,34 @@ fn drain(listener: &Listener<Svc>) -> Result<(), IpcError> {
 }
 
 /// Calls `poll` until it yields a value or `deadline_ns` passes, waking as
-/// `wake` says. `poll` is always called at least once, also when the
-/// deadline has already passed.
+/// `wake` says, sleeping (event, or hybrid after its spin) on `listener`.
+///
+/// This is the wait every port of this crate makes; it is public so that
+/// benchmarks of the bare transport wait exactly the same way. `poll` is
+/// always called at least once, also when the deadline has already passed.
 ///
 /// No lost wake-up: the publisher sends the sample before it notifies, and
 /// a notification stays pending in the listener's socket until drained, so
 /// a sample that lands between `poll` and `ppoll` makes `ppoll` return at
-/// once; `poll` runs again after every drain.
-fn wait_for<T>(
-    mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
+/// once; `poll` runs again after every drain. No allocation.
+pub fn wait_on_listener<T>(
     listener: &Listener<Svc>,
-    listener_fd: i32,
+    poll: impl FnMut() -> Result<Option<T>, IpcError>,
+    deadline_ns: Option<u64>,
+    wake: WakeStrategy,
+) -> Result<Option<T>, IpcError> {
+    let fd = sys::raw_fd(listener);
+    wait_on_fd(fd, || drain(listener), poll, deadline_ns, wake)
+}
+
+/// [`wait_on_listener`]'s strategy on any pollable file descriptor `fd`
+/// (a socket, say): spin on `poll`, or sleep in `ppoll` on `fd` until it is
+/// readable or the deadline passes, calling `drain` after each readable
+/// wake-up and `poll` after every wake-up. No allocation.
+pub fn wait_on_fd<T>(
+    fd: i32,
+    mut drain: impl FnMut() -> Result<(), IpcError>,
+    mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
     deadline_ns: Option<u64>,
     wake: WakeStrategy,
 ) -> Result<Option<T>, IpcError> {
@@ -484,8 +502,8 @@ fn wait_for<T>(
             }
             None => None,
         };
-        match sys::wait_readable(listener_fd, timeout) {
-            Ok(Poll::Readable) => drain(listener)?,
+        match sys::wait_readable(fd, timeout) {
+            Ok(Poll::Readable) => drain()?,
             Ok(Poll::TimedOutOrInterrupted) => {}
             Err(reason) => return Err(IpcError::Wait(reason)),
         }
@@ -624,10 +642,10 @@ impl PlantPorts {
                 Err(e) => return Err(IpcError::Receive(receive_err(e))),
             }
         };
-        let torque = wait_for(
-            poll,
-            &self.torque_ready,
+        let torque = wait_on_fd(
             self.torque_ready_fd,
+            || drain(&self.torque_ready),
+            poll,
             deadline_ns,
             wake,
         )?;
@@ -724,10 +742,10 @@ impl ControllerPorts {
                 }
             }
         };
-        wait_for(
-            poll,
-            &self.state_ready,
+        wait_on_fd(
             self.state_ready_fd,
+            || drain(&self.state_ready),
+            poll,
             deadline_ns,
             wake,
         )

@@ -1,0 +1,384 @@
+//! What `flexloop bench` reports: every measured loop as a [`Section`],
+//! the ratios of flexloop's figures to their floors, and the performance
+//! targets of docs/performance.md checked against them. Plain data with
+//! serde, so the terminal tables and `--json` say the same.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Percentiles of one histogram, µs (the keys of `percentiles_json`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pct {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    #[serde(rename = "p99.9")]
+    pub p999: f64,
+    /// 99.99th percentile.
+    #[serde(rename = "p99.99")]
+    pub p9999: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Values recorded.
+    pub count: u64,
+}
+
+/// Column names of [`Pct::values`].
+pub const PCT_NAMES: [&str; 6] = ["p50", "p90", "p99", "p99.9", "p99.99", "max"];
+
+impl Pct {
+    /// p50, p90, p99, p99.9, p99.99, max.
+    pub fn values(&self) -> [f64; 6] {
+        [
+            self.p50, self.p90, self.p99, self.p999, self.p9999, self.max,
+        ]
+    }
+}
+
+/// What was measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// The bare periodic timer thread.
+    TimerFloor,
+    /// Raw iceoryx2 ping-pong between two processes.
+    Iceoryx2,
+    /// The same ping-pong over a Unix datagram socket.
+    Uds,
+    /// flexloop's plant and controller processes, real control law.
+    Flexloop,
+    /// flexloop with the controller answering zero torque.
+    FlexloopNullLaw,
+}
+
+impl Kind {
+    /// Its name in the tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Kind::TimerFloor => "OS timer floor",
+            Kind::Iceoryx2 => "iceoryx2 ping-pong",
+            Kind::Uds => "Unix socket ping-pong",
+            Kind::Flexloop => "flexloop",
+            Kind::FlexloopNullLaw => "flexloop, null law",
+        }
+    }
+}
+
+/// One measured loop.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Section {
+    /// What it is.
+    pub kind: Kind,
+    /// Wake-up strategy (none for the timer floor).
+    pub wake: Option<String>,
+    /// Periods run (the handshake included, except for the timer floor,
+    /// which has none).
+    pub cycles: u64,
+    /// Replies later than release + deadline; for the timer floor,
+    /// wake-ups later than the deadline.
+    pub deadline_misses: u64,
+    /// Periods the timer skipped after overruns.
+    pub skipped_periods: u64,
+    /// Replies to older periods, discarded.
+    pub stale: u64,
+    /// Histograms by name, µs: `wakeup` or `plant_wakeup`, `round_trip`,
+    /// and flexloop's others.
+    pub latency_us: BTreeMap<String, Pct>,
+    /// What the real-time setup got.
+    pub rt: serde_json::Value,
+    /// Where its .hgrm files are (relative to the output directory).
+    pub dir: String,
+}
+
+impl Section {
+    /// The wake-up histogram (the ping's, the plant's or the timer's).
+    pub fn wakeup(&self) -> Option<&Pct> {
+        self.latency_us
+            .get("wakeup")
+            .or_else(|| self.latency_us.get("plant_wakeup"))
+    }
+
+    /// The round trip histogram.
+    pub fn round_trip(&self) -> Option<&Pct> {
+        self.latency_us.get("round_trip")
+    }
+
+    /// The name of the wake-up histogram's file stem.
+    pub fn wakeup_name(&self) -> &'static str {
+        if self.latency_us.contains_key("plant_wakeup") {
+            "plant_wakeup"
+        } else {
+            "wakeup"
+        }
+    }
+
+    /// Its name and wake-up strategy, for a table row.
+    pub fn title(&self) -> String {
+        match &self.wake {
+            Some(w) => format!("{} [{w}]", self.kind.label()),
+            None => self.kind.label().to_string(),
+        }
+    }
+}
+
+/// A figure divided by its floor's, percentile by percentile.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Ratio {
+    /// What over what.
+    pub what: String,
+    /// Wake-up strategy of both.
+    pub wake: Option<String>,
+    /// p50, p90, p99, p99.9, p99.99 and max ratios.
+    pub ratios: BTreeMap<String, f64>,
+}
+
+/// One performance target of issue 5, checked.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Target {
+    /// The target in words.
+    pub target: String,
+    /// Wake-up strategy.
+    pub wake: String,
+    /// The measured ratio (or count).
+    pub value: f64,
+    /// Its limit.
+    pub limit: f64,
+    /// Whether it was met.
+    pub met: bool,
+}
+
+fn ratio_of(what: String, wake: &Option<String>, a: &Pct, b: &Pct) -> Ratio {
+    let ratios = PCT_NAMES
+        .iter()
+        .zip(a.values().iter().zip(b.values()))
+        .map(|(n, (x, y))| (n.to_string(), if y > 0.0 { x / y } else { f64::NAN }))
+        .collect();
+    Ratio {
+        what,
+        wake: wake.clone(),
+        ratios,
+    }
+}
+
+/// The ratios of every wake-up strategy's figures to their floors.
+pub fn ratios(timer: &Section, sections: &[Section]) -> Vec<Ratio> {
+    let mut out = Vec::new();
+    let find = |k: Kind, w: &Option<String>| sections.iter().find(|s| s.kind == k && &s.wake == w);
+    let mut wakes: Vec<&Option<String>> = Vec::new();
+    for s in sections {
+        if !wakes.contains(&&s.wake) {
+            wakes.push(&s.wake);
+        }
+    }
+    for w in wakes {
+        let Some(iox) = find(Kind::Iceoryx2, w).and_then(Section::round_trip) else {
+            continue;
+        };
+        for k in [Kind::Flexloop, Kind::FlexloopNullLaw, Kind::Uds] {
+            if let Some(rt) = find(k, w).and_then(Section::round_trip) {
+                let what = format!("{} round trip / iceoryx2's", k.label());
+                out.push(ratio_of(what, w, rt, iox));
+            }
+        }
+        if let (Some(f), Some(t)) = (
+            find(Kind::Flexloop, w).and_then(Section::wakeup),
+            timer.wakeup(),
+        ) {
+            out.push(ratio_of(
+                "flexloop plant wake-up / timer floor's".into(),
+                w,
+                f,
+                t,
+            ));
+        }
+    }
+    out
+}
+
+/// Issue 5's targets: round trip p50 and p99 within 1.3x the raw
+/// iceoryx2 ping-pong's, plant wake-up p99 within 1.2x the bare timer's,
+/// and no more deadline misses than the timer has wake-ups later than the
+/// deadline; for each wake-up strategy measured.
+pub fn targets(timer: &Section, sections: &[Section]) -> Vec<Target> {
+    let mut out = Vec::new();
+    for f in sections.iter().filter(|s| s.kind == Kind::Flexloop) {
+        let wake = f.wake.clone().unwrap_or_default();
+        let iox = sections
+            .iter()
+            .find(|s| s.kind == Kind::Iceoryx2 && s.wake == f.wake)
+            .and_then(Section::round_trip);
+        if let (Some(a), Some(b)) = (f.round_trip(), iox) {
+            for (name, x, y) in [("p50", a.p50, b.p50), ("p99", a.p99, b.p99)] {
+                let value = x / y;
+                out.push(Target {
+                    target: format!("round trip {name} <= 1.3x raw iceoryx2 ping-pong"),
+                    wake: wake.clone(),
+                    value,
+                    limit: 1.3,
+                    met: value <= 1.3,
+                });
+            }
+        }
+        if let (Some(a), Some(b)) = (f.wakeup(), timer.wakeup()) {
+            let value = a.p99 / b.p99;
+            out.push(Target {
+                target: "plant wake-up p99 <= 1.2x bare timer".into(),
+                wake: wake.clone(),
+                value,
+                limit: 1.2,
+                met: value <= 1.2,
+            });
+        }
+        let misses = f.deadline_misses as f64;
+        let late = timer.deadline_misses as f64;
+        out.push(Target {
+            target: "deadline misses <= timer wake-ups later than the deadline".into(),
+            wake,
+            value: misses,
+            limit: late,
+            met: misses <= late,
+        });
+    }
+    out
+}
+
+fn row(out: &mut String, name: &str, values: [f64; 6], tail: &str) {
+    let _ = write!(out, "{name:<56}");
+    for v in values {
+        let _ = write!(out, " {v:>8.1}");
+    }
+    let _ = writeln!(out, " {tail}");
+}
+
+/// The latency table: one row per histogram of interest.
+pub fn latency_table(timer: &Section, sections: &[Section]) -> String {
+    let mut s = String::new();
+    let _ = write!(s, "{:<56}", "latency (µs)");
+    for n in PCT_NAMES {
+        let _ = write!(s, " {n:>8}");
+    }
+    let _ = writeln!(s, " {:>7} {:>7}", "count", "misses");
+    let mut emit = |sec: &Section, key: &str, label: &str, misses: bool| {
+        if let Some(p) = sec.latency_us.get(key) {
+            let m = if misses {
+                format!("{:>7}", sec.deadline_misses)
+            } else {
+                format!("{:>7}", "")
+            };
+            row(
+                &mut s,
+                &format!("{} {label}", sec.title()),
+                p.values(),
+                &format!("{:>7} {m}", p.count),
+            );
+        }
+    };
+    emit(timer, "wakeup", "wake-up", true);
+    for sec in sections {
+        emit(sec, "round_trip", "round trip", true);
+        emit(sec, sec.wakeup_name(), "wake-up", false);
+        if sec.kind == Kind::Flexloop {
+            emit(sec, "control_law", "control law", false);
+        }
+    }
+    s
+}
+
+/// The ratio table.
+pub fn ratio_table(ratios: &[Ratio]) -> String {
+    let mut s = String::new();
+    let _ = write!(s, "{:<56}", "ratio to the floor");
+    for n in PCT_NAMES {
+        let _ = write!(s, " {n:>8}");
+    }
+    let _ = writeln!(s);
+    for r in ratios {
+        let name = match &r.wake {
+            Some(w) => format!("{} [{w}]", r.what),
+            None => r.what.clone(),
+        };
+        let _ = write!(s, "{name:<56}");
+        for n in PCT_NAMES {
+            let _ = write!(s, " {:>7.2}x", r.ratios.get(n).copied().unwrap_or(f64::NAN));
+        }
+        let _ = writeln!(s);
+    }
+    s
+}
+
+/// The targets, met or missed.
+pub fn target_table(targets: &[Target]) -> String {
+    let mut s = String::new();
+    for t in targets {
+        let verdict = if t.met { "met" } else { "MISSED" };
+        let _ = writeln!(
+            s,
+            "{verdict:<7} [{}] {}: {:.2} (limit {:.2})",
+            t.wake, t.target, t.value, t.limit
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pct(v: f64) -> Pct {
+        Pct {
+            p50: v,
+            p90: v,
+            p99: 2.0 * v,
+            p999: 2.0 * v,
+            p9999: 2.0 * v,
+            max: 3.0 * v,
+            count: 10,
+        }
+    }
+
+    fn section(kind: Kind, key: &str, v: f64, misses: u64) -> Section {
+        let mut latency_us = BTreeMap::new();
+        latency_us.insert(key.to_string(), pct(v));
+        if kind != Kind::TimerFloor {
+            latency_us.insert("round_trip".into(), pct(v));
+        }
+        Section {
+            kind,
+            wake: (kind != Kind::TimerFloor).then(|| "event".to_string()),
+            cycles: 10,
+            deadline_misses: misses,
+            skipped_periods: 0,
+            stale: 0,
+            latency_us,
+            rt: serde_json::Value::Null,
+            dir: String::new(),
+        }
+    }
+
+    #[test]
+    fn ratios_and_targets_compare_like_with_like() {
+        let timer = section(Kind::TimerFloor, "wakeup", 10.0, 2);
+        let secs = vec![
+            section(Kind::Iceoryx2, "wakeup", 50.0, 0),
+            section(Kind::Flexloop, "plant_wakeup", 60.0, 3),
+        ];
+        let r = ratios(&timer, &secs);
+        assert_eq!(r.len(), 2);
+        assert!((r[0].ratios["p50"] - 1.2).abs() < 1e-12);
+        assert!((r[1].ratios["p99"] - 6.0).abs() < 1e-12);
+        let t = targets(&timer, &secs);
+        assert_eq!(t.len(), 4);
+        assert!(t[0].met && t[1].met, "{t:?}");
+        assert!(!t[2].met && !t[3].met, "{t:?}");
+        let table = latency_table(&timer, &secs);
+        assert!(table.contains("flexloop [event] round trip"), "{table}");
+        let json = serde_json::to_value(&secs[1]).unwrap();
+        assert_eq!(json["kind"], "flexloop");
+        assert!(json["latency_us"]["round_trip"]["p99.9"].is_number());
+    }
+}
