@@ -811,6 +811,37 @@ fn missed(s: &Section) -> u64 {
     s.deadline_misses + s.skipped_periods
 }
 
+/// The scaling rule: whether loop run `l` missed deadlines no more often
+/// than the timer `floor` woke up late; with the periods and both ratios.
+fn passes(l: &Section, floor: &Section) -> (bool, u64, f64, f64) {
+    let periods = (l.cycles + l.skipped_periods).max(1);
+    let loop_ratio = missed(l) as f64 / periods as f64;
+    let floor_ratio = missed(floor) as f64 / floor.cycles.max(1) as f64;
+    // One miss of grace: a short run cannot resolve ratios finer than one
+    // period in `periods`.
+    let pass = loop_ratio <= floor_ratio + 1.0 / periods as f64;
+    (pass, periods, loop_ratio, floor_ratio)
+}
+
+/// [`flexloop::bench::measure_costs`] on a thread pinned to `cpu`.
+fn pinned_costs(
+    cpu: usize,
+    cfg: &flexloop::scenario::RunConfig,
+    budget: Duration,
+) -> Result<flexloop::bench::StepCosts> {
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            let _ = flexloop_rt::apply(&RtRequest {
+                cpu: Some(cpu),
+                ..RtRequest::default()
+            });
+            flexloop::bench::measure_costs(cfg, budget)
+        })
+        .join()
+        .map_err(|_| anyhow!("the cost measurement panicked"))?
+    })
+}
+
 fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     let wake = plan.wakes.first().copied().unwrap_or(WakeStrategy::Event);
     let wake = if plan.wakes.len() > 1 {
@@ -827,18 +858,7 @@ fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         sc.duration_s = plan.duration;
         let cfg = sc.to_config()?;
         runner.say(&format!("costs at NE = {ne}"));
-        let cpu = plan.cpus[0];
-        let costs = std::thread::scope(|s| {
-            s.spawn(|| {
-                let _ = flexloop_rt::apply(&RtRequest {
-                    cpu: Some(cpu),
-                    ..RtRequest::default()
-                });
-                flexloop::bench::measure_costs(&cfg, Duration::from_millis(400))
-            })
-            .join()
-            .map_err(|_| anyhow!("the cost measurement panicked"))?
-        })?;
+        let costs = pinned_costs(plan.cpus[0], &cfg, Duration::from_millis(400))?;
         let mut tried = Vec::new();
         let mut best: Option<f64> = None;
         for rate in SCALING_RATES {
@@ -850,24 +870,28 @@ fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
             let floor = &floors[&key];
             let mut s = sc.clone();
             s.rate_hz = rate;
+            // A rate whose control step and plant period alone take longer
+            // than the period cannot pass: not run.
+            let c = pinned_costs(plan.cpus[0], &s.to_config()?, Duration::from_millis(50))?;
+            let busy_us = c.control_step.p50 + c.plant_period.p50;
+            if busy_us > 1e6 / rate {
+                tried.push(json!({"rate_hz": rate, "pass": false,
+                    "error": format!("not run: control step + plant period take {busy_us:.0} µs, more than the period")}));
+                break;
+            }
             let path = runner.root.join(format!("scaling/ne{ne}-{key}.toml"));
             std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))?;
             std::fs::write(&path, toml::to_string(&s).context("scenario to TOML")?)?;
-            let result = runner.flexloop(
-                &p,
-                wake,
-                false,
-                Some(&path),
-                &format!("scaling/ne{ne}-{key}"),
-            );
+            let sub = format!("scaling/ne{ne}-{key}");
+            let mut result = runner.flexloop(&p, wake, false, Some(&path), &sub);
+            // A failure is confirmed by a second run: one stall of the VM
+            // should not decide the rate.
+            if result.as_ref().is_ok_and(|l| !passes(l, floor).0) {
+                result = runner.flexloop(&p, wake, false, Some(&path), &sub);
+            }
             let (pass, entry) = match result {
                 Ok(l) => {
-                    let periods = (l.cycles + l.skipped_periods).max(1);
-                    let loop_ratio = missed(&l) as f64 / periods as f64;
-                    let floor_ratio = missed(floor) as f64 / floor.cycles.max(1) as f64;
-                    // One miss of grace: a short run cannot resolve ratios
-                    // finer than one period in `periods`.
-                    let pass = loop_ratio <= floor_ratio + 1.0 / periods as f64;
+                    let (pass, periods, loop_ratio, floor_ratio) = passes(&l, floor);
                     (
                         pass,
                         json!({"rate_hz": rate, "deadline_us": p.deadline_ns as f64 / 1e3,
@@ -901,7 +925,7 @@ fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         "wake": wake.to_string(),
         "cost_rate_hz": plan.rate,
         "rates_hz": SCALING_RATES,
-        "rule": "a rate passes when (deadline misses + skipped periods) / periods <= the bare timer's (wake-ups later than the deadline) / wake-ups at the same rate and deadline (half the period), plus one miss of grace; rates are tried upwards until one fails",
+        "rule": "a rate passes when (deadline misses + skipped periods) / periods <= the bare timer's (wake-ups later than the deadline) / wake-ups at the same rate and deadline (half the period), plus one miss of grace; a failing run is repeated once; rates are tried upwards until one fails; a rate whose control step + plant period exceed the period is not run",
         "rows": rows,
     }))
 }
@@ -931,11 +955,11 @@ fn print_scaling(report: &Value) {
         let g = |a: &str, b: &str| r[a][b].as_f64().unwrap_or(f64::NAN);
         let rate = r["max_rate_hz"]
             .as_f64()
-            .map_or("none tried".to_string(), |v| format!("{v}"));
+            .map_or("none passed".to_string(), |v| format!("{v}"));
         println!(
             "{:>3} {:>9} {:>16.1} {:>16.1} {:>16.1} {:>16.1} {:>14}",
-            r["elements"],
-            r["plant_substeps"],
+            r["elements"].to_string(),
+            r["plant_substeps"].to_string(),
             g("control_step_us", "p50"),
             g("control_step_us", "p99"),
             g("plant_period_us", "p50"),
