@@ -30,11 +30,6 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
     let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     let cycles = v["settings"]["cycles"].as_u64().unwrap();
     assert_eq!(cycles, 300);
-    let timer = &v["timer_floor"];
-    assert_eq!(timer["kind"], "timer-floor");
-    // The timer has no handshake period; corrected records can only add.
-    assert_eq!(timer["cycles"].as_u64(), Some(cycles - 1));
-    assert!(timer["latency_us"]["wakeup"]["count"].as_u64().unwrap() >= cycles - 1);
     let sections = v["sections"].as_array().unwrap();
     let kinds: Vec<&str> = sections
         .iter()
@@ -42,10 +37,20 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
         .collect();
     assert_eq!(
         kinds,
-        ["iceoryx2", "uds", "flexloop", "flexloop-null-law"],
+        [
+            "timer-floor",
+            "iceoryx2",
+            "uds",
+            "flexloop",
+            "flexloop-null-law"
+        ],
         "{v}"
     );
-    for s in sections {
+    let timer = &sections[0];
+    // The timer has no handshake period; corrected records can only add.
+    assert_eq!(timer["cycles"].as_u64(), Some(cycles - 1));
+    assert!(timer["latency_us"]["wakeup"]["count"].as_u64().unwrap() >= cycles - 1);
+    for s in &sections[1..] {
         assert_eq!(s["wake"], "event");
         assert_eq!(s["cycles"].as_u64(), Some(cycles), "{s}");
         // Every period is answered in time (a round trip) or missed.
@@ -62,7 +67,7 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
             .join("round_trip.hgrm");
         assert!(hgrm.exists(), "{}", hgrm.display());
     }
-    assert!(sections[2]["latency_us"]["control_law"].is_object());
+    assert!(sections[3]["latency_us"]["control_law"].is_object());
     // Ratios: flexloop, null law and Unix socket against iceoryx2, plant
     // wake-up against the timer; four targets.
     assert_eq!(v["ratios"].as_array().unwrap().len(), 4, "{}", v["ratios"]);

@@ -31,9 +31,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// Seconds each loop runs by default: 13 loops with `--wake all` (about
+/// Seconds each loop runs by default: 15 loops with `--wake all` (about
 /// 45 s with start-up), within the minute the issue asks for.
-const DEFAULT_DURATION_S: f64 = 3.0;
+const DEFAULT_DURATION_S: f64 = 2.5;
 /// Rates the scaling study tries, Hz, lowest first.
 const SCALING_RATES: [f64; 6] = [250.0, 500.0, 1000.0, 2000.0, 5000.0, 10_000.0];
 /// Seconds a peer waits for its partner.
@@ -709,31 +709,40 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let timer = runner.timer(&plan, "timer-floor")?;
+    // Each strategy's loops right after a timer floor of their own: on a
+    // shared machine the background changes within a minute, and each
+    // loop is compared with the floor measured closest to it.
     let mut sections = Vec::new();
     for &w in &plan.wakes {
+        let tag = w.to_string().replace(':', "-");
+        let mut timer = runner.timer(&plan, &format!("timer-floor-{tag}"))?;
+        timer.wake = Some(w.to_string());
+        sections.push(timer);
         sections.push(runner.pingpong(&plan, Kind::Iceoryx2, w)?);
         sections.push(runner.pingpong(&plan, Kind::Uds, w)?);
-        let sub = format!("flexloop-{w}").replace(':', "-");
-        sections.push(runner.flexloop(&plan, w, false, None, &sub)?);
-        let sub = format!("flexloop-null-law-{w}").replace(':', "-");
-        sections.push(runner.flexloop(&plan, w, true, None, &sub)?);
+        sections.push(runner.flexloop(&plan, w, false, None, &format!("flexloop-{tag}"))?);
+        sections.push(runner.flexloop(
+            &plan,
+            w,
+            true,
+            None,
+            &format!("flexloop-null-law-{tag}"),
+        )?);
     }
     drop(load);
-    let ratios = report::ratios(&timer, &sections);
-    let targets = report::targets(&timer, &sections);
+    let ratios = report::ratios(&sections);
+    let targets = report::targets(&sections);
     let out = json!({
         "command": format!("flexloop {}", command.join(" ")),
         "machine": machine(),
         "settings": plan.settings_json(a.load),
-        "timer_floor": timer,
         "sections": sections,
         "ratios": ratios,
         "targets": targets,
     });
     if a.out.is_some() {
         write_json(&work.path.join("bench.json"), &out)?;
-        percentile_plot(&timer, &sections, &plan, a.load, &work.path)?;
+        percentile_plot(&sections, &plan, a.load, &work.path)?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -753,12 +762,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             .map_or("normal scheduling".into(), |p| format!("SCHED_FIFO {p}")),
         if a.load { ", with load" } else { "" },
     );
-    if let Some(s) = timer.rt.get("scheduler").and_then(Value::as_str)
+    if let Some(s) = sections[0].rt.get("scheduler").and_then(Value::as_str)
         && s.starts_with("REFUSED")
     {
         println!("real-time setup: {s}");
     }
-    println!("\n{}", report::latency_table(&timer, &sections));
+    println!("\n{}", report::latency_table(&sections));
     println!("{}", report::ratio_table(&ratios));
     println!("targets\n{}", report::target_table(&targets));
     if let Some(dir) = &a.out {
@@ -767,13 +776,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-fn percentile_plot(
-    timer: &Section,
-    sections: &[Section],
-    plan: &Plan,
-    load: bool,
-    root: &Path,
-) -> Result<()> {
+fn percentile_plot(sections: &[Section], plan: &Plan, load: bool, root: &Path) -> Result<()> {
     let mut curves = Vec::new();
     let mut add = |sec: &Section, stem: &str, what: &str| -> Result<()> {
         let path = root.join(&sec.dir).join(format!("{stem}.hgrm"));
@@ -787,9 +790,12 @@ fn percentile_plot(
         }
         Ok(())
     };
-    add(timer, "wakeup", "wake-up")?;
     for sec in sections {
-        add(sec, "round_trip", "round trip")?;
+        if sec.kind == Kind::TimerFloor {
+            add(sec, "wakeup", "wake-up")?;
+        } else {
+            add(sec, "round_trip", "round trip")?;
+        }
     }
     for sec in sections.iter().filter(|s| s.kind == Kind::Flexloop) {
         add(sec, "plant_wakeup", "plant wake-up")?;

@@ -74,7 +74,8 @@ impl Kind {
 pub struct Section {
     /// What it is.
     pub kind: Kind,
-    /// Wake-up strategy (none for the timer floor).
+    /// Wake-up strategy; for a timer floor, that of the loops measured
+    /// right after it (the floor they are compared with).
     pub wake: Option<String>,
     /// Periods run (the handshake included, except for the timer floor,
     /// which has none).
@@ -166,7 +167,7 @@ fn ratio_of(what: String, wake: &Option<String>, a: &Pct, b: &Pct) -> Ratio {
 }
 
 /// The ratios of every wake-up strategy's figures to their floors.
-pub fn ratios(timer: &Section, sections: &[Section]) -> Vec<Ratio> {
+pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
     let mut out = Vec::new();
     let find = |k: Kind, w: &Option<String>| sections.iter().find(|s| s.kind == k && &s.wake == w);
     let mut wakes: Vec<&Option<String>> = Vec::new();
@@ -176,6 +177,7 @@ pub fn ratios(timer: &Section, sections: &[Section]) -> Vec<Ratio> {
         }
     }
     for w in wakes {
+        let timer = find(Kind::TimerFloor, w);
         let Some(iox) = find(Kind::Iceoryx2, w).and_then(Section::round_trip) else {
             continue;
         };
@@ -187,7 +189,7 @@ pub fn ratios(timer: &Section, sections: &[Section]) -> Vec<Ratio> {
         }
         if let (Some(f), Some(t)) = (
             find(Kind::Flexloop, w).and_then(Section::wakeup),
-            timer.wakeup(),
+            timer.and_then(Section::wakeup),
         ) {
             out.push(ratio_of(
                 "flexloop plant wake-up / timer floor's".into(),
@@ -204,10 +206,16 @@ pub fn ratios(timer: &Section, sections: &[Section]) -> Vec<Ratio> {
 /// iceoryx2 ping-pong's, plant wake-up p99 within 1.2x the bare timer's,
 /// and no more deadline misses than the timer has wake-ups later than the
 /// deadline; for each wake-up strategy measured.
-pub fn targets(timer: &Section, sections: &[Section]) -> Vec<Target> {
+pub fn targets(sections: &[Section]) -> Vec<Target> {
     let mut out = Vec::new();
     for f in sections.iter().filter(|s| s.kind == Kind::Flexloop) {
         let wake = f.wake.clone().unwrap_or_default();
+        let Some(timer) = sections
+            .iter()
+            .find(|s| s.kind == Kind::TimerFloor && s.wake == f.wake)
+        else {
+            continue;
+        };
         let iox = sections
             .iter()
             .find(|s| s.kind == Kind::Iceoryx2 && s.wake == f.wake)
@@ -256,7 +264,7 @@ fn row(out: &mut String, name: &str, values: [f64; 6], tail: &str) {
 }
 
 /// The latency table: one row per histogram of interest.
-pub fn latency_table(timer: &Section, sections: &[Section]) -> String {
+pub fn latency_table(sections: &[Section]) -> String {
     let mut s = String::new();
     let _ = write!(s, "{:<56}", "latency (µs)");
     for n in PCT_NAMES {
@@ -278,8 +286,11 @@ pub fn latency_table(timer: &Section, sections: &[Section]) -> String {
             );
         }
     };
-    emit(timer, "wakeup", "wake-up", true);
     for sec in sections {
+        if sec.kind == Kind::TimerFloor {
+            emit(sec, "wakeup", "wake-up", true);
+            continue;
+        }
         emit(sec, "round_trip", "round trip", true);
         emit(sec, sec.wakeup_name(), "wake-up", false);
         if sec.kind == Kind::Flexloop {
@@ -349,7 +360,7 @@ mod tests {
         }
         Section {
             kind,
-            wake: (kind != Kind::TimerFloor).then(|| "event".to_string()),
+            wake: Some("event".to_string()),
             cycles: 10,
             deadline_misses: misses,
             skipped_periods: 0,
@@ -364,20 +375,22 @@ mod tests {
     fn ratios_and_targets_compare_like_with_like() {
         let timer = section(Kind::TimerFloor, "wakeup", 10.0, 2);
         let secs = vec![
+            timer,
             section(Kind::Iceoryx2, "wakeup", 50.0, 0),
             section(Kind::Flexloop, "plant_wakeup", 60.0, 3),
         ];
-        let r = ratios(&timer, &secs);
+        let r = ratios(&secs);
         assert_eq!(r.len(), 2);
         assert!((r[0].ratios["p50"] - 1.2).abs() < 1e-12);
         assert!((r[1].ratios["p99"] - 6.0).abs() < 1e-12);
-        let t = targets(&timer, &secs);
+        let t = targets(&secs);
         assert_eq!(t.len(), 4);
         assert!(t[0].met && t[1].met, "{t:?}");
         assert!(!t[2].met && !t[3].met, "{t:?}");
-        let table = latency_table(&timer, &secs);
+        let table = latency_table(&secs);
         assert!(table.contains("flexloop [event] round trip"), "{table}");
-        let json = serde_json::to_value(&secs[1]).unwrap();
+        assert!(table.contains("OS timer floor [event] wake-up"), "{table}");
+        let json = serde_json::to_value(&secs[2]).unwrap();
         assert_eq!(json["kind"], "flexloop");
         assert!(json["latency_us"]["round_trip"]["p99.9"].is_number());
     }
