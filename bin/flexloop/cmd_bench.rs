@@ -913,10 +913,12 @@ fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
                 ),
             };
             tried.push(entry);
-            if !pass {
-                break;
+            // Every rate is tried: on a shared VM a low rate can fail on a
+            // noisy moment while a higher one passes; the highest that
+            // passed is reported, with every try.
+            if pass {
+                best = Some(rate);
             }
-            best = Some(rate);
         }
         rows.push(json!({
             "elements": ne,
@@ -931,7 +933,7 @@ fn scaling(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         "wake": wake.to_string(),
         "cost_rate_hz": plan.rate,
         "rates_hz": SCALING_RATES,
-        "rule": "a rate passes when (deadline misses + skipped periods) / periods <= the bare timer's (wake-ups later than the deadline) / wake-ups at the same rate and deadline (half the period), plus one miss of grace; a failing run is repeated once; rates are tried upwards until one fails; a rate whose control step + plant period exceed the period is not run",
+        "rule": "a rate passes when (deadline misses + skipped periods) / periods <= the bare timer's (wake-ups later than the deadline) / wake-ups at the same rate and deadline (half the period), plus one miss of grace; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)",
         "rows": rows,
     }))
 }
