@@ -53,6 +53,10 @@ pub struct LoopSettings {
     /// Controller: when the plant is gone, wait for a new one instead of
     /// exiting.
     pub wait_for_plant: bool,
+    /// The controller answers every state with zero torque instead of
+    /// running the control law (`flexloop bench`: the loop's cost without
+    /// the law's).
+    pub null_law: bool,
 }
 
 /// Something that happened to the loop, at period `cycle`.
@@ -633,7 +637,15 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         m.tip_vel = st.tip_vel;
         // After a safe-mode stop the plant says where the arm was
         // stopped: hold it there instead of running on along the path.
-        let cmd = if st.flags & PLANT_STOPPED != 0 {
+        let cmd = if set.null_law {
+            Command {
+                torque: [0.0; 3],
+                stage: Stage::Tracking,
+                flags: StepFlags::default(),
+                phi: 0.0,
+                delta_u: [0.0; 3],
+            }
+        } else if st.flags & PLANT_STOPPED != 0 {
             ctrl.hold(&st.hold_q, &m)
         } else {
             ctrl.step(st.t, &m)

@@ -62,6 +62,10 @@ pub struct LoopArgs {
     /// Output directory.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
+    /// The controller sends zero torque instead of running its law
+    /// (`flexloop bench` measures the loop without the law's cost).
+    #[arg(long, hide = true)]
+    pub null_law: bool,
 }
 
 impl LoopArgs {
@@ -137,6 +141,7 @@ impl LoopArgs {
                 cpu: self.cpus.as_ref().and_then(|c| c.get(role).copied()),
                 fifo_priority: self.priority,
             },
+            null_law: self.null_law,
         })
     }
 
@@ -179,6 +184,9 @@ impl LoopArgs {
             a.push("--wait-for-plant".into());
         }
         a.extend(["--out".into(), self.out.display().to_string()]);
+        if self.null_law {
+            a.push("--null-law".into());
+        }
         a
     }
 }
