@@ -562,7 +562,13 @@ mod tests {
         for case in flexloop_control::PaperCase::ALL {
             let name = format!("paper-case{}", case.number());
             let rc = Scenario::preset(&name).unwrap().to_config().unwrap();
-            assert_eq!(rc.controller, case.config(), "{name}");
+            // The scenarios add the actuator limits (the plant's, far above
+            // what the cases ask for); the embedder chooses its own.
+            let limited = ControllerConfig {
+                torque_limit: rc.safety.torque_limit,
+                ..case.config()
+            };
+            assert_eq!(rc.controller, limited, "{name}");
             assert_eq!(rc.plant, flexloop_control::PaperCase::arm(), "{name}");
             assert_eq!(rc.period, 1e-3, "{name}");
         }
