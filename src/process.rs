@@ -21,7 +21,6 @@ use crate::safety::{Checked, SafeHold};
 use crate::scenario::RunConfig;
 use crate::sim::{build, fill_sample};
 use anyhow::{Context, Result, anyhow, bail};
-use flexloop_control::Reference;
 use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
@@ -29,7 +28,6 @@ use flexloop_msgs::{
     MAX_COORDS, PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED, PlantState, TorqueCommand,
 };
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
-use nalgebra::Vector3;
 use serde::Serialize;
 
 /// How the two processes run, shared by both (the launcher passes the
@@ -480,10 +478,9 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             // The fresh torque, or the last one held over a miss.
             Mode::Normal => applied = commanded.torque,
         }
-        let r = match stopped {
-            Some(q) => Reference::stationary(helix.arm(), &Vector3::from(q)),
-            None => helix.at(t).context("reference")?,
-        };
+        // The record keeps the task's reference even after a stop: its
+        // errors then show what abandoning the path cost.
+        let r = helix.at(t).context("reference")?;
         let record = Command {
             torque: applied,
             ..commanded

@@ -221,10 +221,26 @@ pub fn run(args: &RunArgs) -> Result<()> {
     print_summary(&summary);
     println!("results in {}", dir.display());
     if !plant_status.success() || !controller_status.success() {
-        let accepted = &plant_json["counters"]["last_accepted_cycle"];
+        let first = |kind: &str| {
+            summary["events"]
+                .as_array()
+                .and_then(|e| e.iter().find(|e| e["kind"] == kind))
+                .map(|e| format!("period {} (t = {} s)", e["cycle"], e["t"]))
+        };
+        let seen = match (first("safe_mode"), first("resume")) {
+            (Some(stop), Some(back)) => {
+                format!("the plant went to safe mode at {stop} and a controller took over at {back}")
+            }
+            (Some(stop), None) => {
+                format!("the plant went to safe mode at {stop} and held the arm to the end")
+            }
+            _ => format!(
+                "the plant last accepted a torque for period {}",
+                plant_json["counters"]["last_accepted_cycle"]
+            ),
+        };
         bail!(
-            "the run had a failure: plant {plant_status}, controller {controller_status}; the plant last accepted a torque for period {accepted} and entered safe mode {} time(s) (messages above; results written)",
-            plant_json["safe_mode_entries"]
+            "the run had a failure: plant {plant_status}, controller {controller_status}; {seen} (messages above; results written)"
         );
     }
     Ok(())
@@ -258,7 +274,16 @@ fn print_summary(s: &Value) {
         pc["out_of_order_samples"],
         pc["repeated_samples"]
     );
-    println!("\ntracking (Table 2 quantities)");
+    let stop = s["events"]
+        .as_array()
+        .and_then(|e| e.iter().find(|e| e["kind"] == "safe_mode"));
+    match stop {
+        Some(e) => println!(
+            "\ntracking (Table 2 quantities; the path was abandoned at t = {:.3} s, safe mode, and the arm held from there)",
+            e["t"].as_f64().unwrap_or(f64::NAN)
+        ),
+        None => println!("\ntracking (Table 2 quantities)"),
+    }
     match serde_json::from_value::<flexloop::results::TrackingErrors>(s["errors"].clone()) {
         Ok(e) => crate::cmd_sim::print_errors(&e),
         Err(e) => println!("(no tracking errors in the summary: {e})"),
