@@ -6,6 +6,7 @@
 mod common;
 
 use common::{TempDir, bin, flexloop};
+use iceoryx2::prelude::ZeroCopySend;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -583,4 +584,47 @@ fn bad_configuration_is_refused_before_anything_starts() {
     check(&["--rate", "1e7"], "rate", "rate_hz");
     check(&["--inject-plant", "boom=1"], "inject", "boom");
     check(&["--watchdog-misses", "0"], "watchdog", "watchdog");
+}
+
+/// A state sample of an older layout, as a plant built from an older
+/// flexloop-msgs would publish.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("flexloop::PlantState::v1")]
+struct OldPlantState {
+    seq: u64,
+    q: [f64; 8],
+}
+
+#[test]
+fn a_peer_with_another_layout_version_is_refused_naming_both() {
+    let _one = serial();
+    let inst = instance("layout");
+    let dir = TempDir::new("layout");
+    // The "old plant" holds the state service with its own type.
+    let node = iceoryx2::prelude::NodeBuilder::new()
+        .config(flexloop_ipc::iceoryx2_config())
+        .create::<flexloop_ipc::PooledIpc>()
+        .unwrap();
+    let name = format!("flexloop/{inst}/state");
+    let _old = node
+        .service_builder(&name.as_str().try_into().unwrap())
+        .publish_subscribe::<OldPlantState>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .history_size(0)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .create()
+        .unwrap();
+    let out = controller_cmd(&["--instance", &inst, "--out", &dir.path("c")])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("flexloop::PlantState::v1") && err.contains("flexloop::PlantState::v2"),
+        "{err}"
+    );
 }

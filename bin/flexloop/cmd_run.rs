@@ -229,7 +229,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
         };
         let seen = match (first("safe_mode"), first("resume")) {
             (Some(stop), Some(back)) => {
-                format!("the plant went to safe mode at {stop} and a controller took over at {back}")
+                format!(
+                    "the plant went to safe mode at {stop} and a controller took over at {back}"
+                )
             }
             (Some(stop), None) => {
                 format!("the plant went to safe mode at {stop} and held the arm to the end")
