@@ -415,6 +415,21 @@ fn spawn(words: &[String]) -> Result<Child> {
         .with_context(|| format!("cannot start `flexloop {}`", words[..2].join(" ")))
 }
 
+/// As [`spawn`], with stderr (the run's own progress and safe-mode
+/// messages) into `log`, so that the bench's output stays its tables.
+fn spawn_logged(words: &[String], log: &Path) -> Result<Child> {
+    let exe = std::env::current_exe().context("cannot locate this executable")?;
+    let file = std::fs::File::create(log)
+        .with_context(|| format!("cannot create {}", log.display()))?;
+    Command::new(exe)
+        .args(words)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(file)
+        .spawn()
+        .with_context(|| format!("cannot start `flexloop {}`", words[..2].join(" ")))
+}
+
 /// Waits for `child` up to `limit`, then kills it.
 fn wait_for(child: &mut Child, limit: Duration, what: &str) -> Result<ExitStatus> {
     let until = Instant::now() + limit;
@@ -585,11 +600,14 @@ impl Runner {
         if null_law {
             words.push("--null-law".into());
         }
-        let mut kid = Children(vec![spawn(&words)?]);
+        let log = dir.join("stderr.log");
+        let mut kid = Children(vec![spawn_logged(&words, &log)?]);
         let status = wait_for(&mut kid.0[0], Self::limit(plan), "flexloop run")?;
         kid.0.clear();
         if !status.success() {
-            bail!("{} failed ({status}; its message is above)", kind.label());
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            let last = text.lines().rev().find(|l| l.contains("error")).unwrap_or("");
+            bail!("{} failed ({status}): {last} (all in {})", kind.label(), log.display());
         }
         section_from(
             kind,
