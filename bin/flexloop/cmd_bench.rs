@@ -419,8 +419,8 @@ fn spawn(words: &[String]) -> Result<Child> {
 /// messages) into `log`, so that the bench's output stays its tables.
 fn spawn_logged(words: &[String], log: &Path) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot locate this executable")?;
-    let file = std::fs::File::create(log)
-        .with_context(|| format!("cannot create {}", log.display()))?;
+    let file =
+        std::fs::File::create(log).with_context(|| format!("cannot create {}", log.display()))?;
     Command::new(exe)
         .args(words)
         .stdin(Stdio::null())
@@ -606,8 +606,16 @@ impl Runner {
         kid.0.clear();
         if !status.success() {
             let text = std::fs::read_to_string(&log).unwrap_or_default();
-            let last = text.lines().rev().find(|l| l.contains("error")).unwrap_or("");
-            bail!("{} failed ({status}): {last} (all in {})", kind.label(), log.display());
+            let last = text
+                .lines()
+                .rev()
+                .find(|l| l.contains("error"))
+                .unwrap_or("");
+            bail!(
+                "{} failed ({status}): {last} (all in {})",
+                kind.label(),
+                log.display()
+            );
         }
         section_from(
             kind,
