@@ -484,15 +484,7 @@ impl PongSide for IoxPong {
             inp,
             ..
         } = &mut self.end;
-        let poll = || {
-            let mut newest = None;
-            while let Some(s) = IoxEnd::receive(subscriber, inp)? {
-                if after.is_none_or(|a| s > a) {
-                    newest = Some(s);
-                }
-            }
-            Ok(newest)
-        };
+        let poll = || newest_after(after, || IoxEnd::receive(subscriber, inp));
         wait_on_listener(listener, poll, Some(deadline_ns), wake)
     }
 
@@ -618,19 +610,26 @@ impl PongSide for UdsPong {
     ) -> Result<Option<u64>, IpcError> {
         let UdsEnd { sock, inp, .. } = &mut self.0;
         let fd = sock.as_raw_fd();
-        let poll = || {
-            let mut newest = None;
-            while let Some(s) = UdsEnd::receive(sock, inp)? {
-                if after.is_none_or(|a| s > a) {
-                    newest = Some(s);
-                }
-            }
-            Ok(newest)
-        };
+        let poll = || newest_after(after, || UdsEnd::receive(sock, inp));
         wait_on_fd(fd, || Ok(()), poll, Some(deadline_ns), wake)
     }
 
     fn reply(&mut self, seq: u64) -> Result<(), IpcError> {
         self.0.send(seq)
     }
+}
+
+/// Drains `receive` and keeps the newest sequence number above `after`
+/// (the latest-value semantics of both transports' pongs).
+fn newest_after(
+    after: Option<u64>,
+    mut receive: impl FnMut() -> Result<Option<u64>, IpcError>,
+) -> Result<Option<u64>, IpcError> {
+    let mut newest = None;
+    while let Some(s) = receive()? {
+        if after.is_none_or(|a| s > a) {
+            newest = Some(s);
+        }
+    }
+    Ok(newest)
 }
