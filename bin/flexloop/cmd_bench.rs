@@ -600,6 +600,8 @@ impl Runner {
         if null_law {
             words.push("--null-law".into());
         }
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
         let log = dir.join("stderr.log");
         let mut kid = Children(vec![spawn_logged(&words, &log)?]);
         let status = wait_for(&mut kid.0[0], Self::limit(plan), "flexloop run")?;
