@@ -25,7 +25,7 @@ use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
 use flexloop_msgs::{
-    MAX_COORDS, PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED, PlantState, TorqueCommand,
+    MAX_COORDS, PLANT_DONE, PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED, PlantState, TorqueCommand,
 };
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
 use serde::Serialize;
@@ -512,6 +512,13 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         }
     }
     let allocations_in_loop = flexloop_rt::allocations() - allocs_before;
+    // Goodbye: the controller ends now instead of waiting for its liveness
+    // time (also when the last states were dropped or a signal ended the
+    // run). Best effort: the run is over either way.
+    state.seq = done as u64;
+    state.flags |= PLANT_DONE;
+    state.publish_ns = monotonic_ns();
+    let _ = ports.publish_state(&state);
     n.injected = inj.counts;
     // Stopped early by a signal: keep what was recorded.
     samples.truncate(done);
@@ -598,6 +605,9 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         let received = monotonic_ns();
         last_seen = received;
         gone = false;
+        if st.flags & PLANT_DONE != 0 && last.is_none_or(|(e, _)| e == st.epoch) {
+            break ControllerEnd::Finished;
+        }
         match last {
             Some((epoch, seq)) if epoch == st.epoch => n.gaps += st.seq.saturating_sub(seq + 1),
             _ => {

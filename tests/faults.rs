@@ -492,8 +492,8 @@ fn sigterm_to_one_process_stops_it_cleanly_and_the_other_carries_on() {
     let c = json(dir.0.join("run/controller.json"));
     assert_eq!(c["ended"], "stopped");
 
-    // SIGTERM to the plant alone: it stops at a period boundary and writes
-    // what it recorded; the controller finds it gone and writes its own.
+    // SIGTERM to the plant alone: it stops at a period boundary, writes
+    // what it recorded and says goodbye; the controller ends with it.
     let inst2 = instance("term2");
     let mut run = Watched::spawn(&mut run_cmd(&[
         "--duration",
@@ -512,19 +512,16 @@ fn sigterm_to_one_process_stops_it_cleanly_and_the_other_carries_on() {
     );
     sigterm(pid_of(&format!("plant .*--instance {inst2}")));
     let (code, err) = run.finish();
-    assert_eq!(
-        code,
-        Some(1),
-        "the controller reports the plant gone: {err}"
-    );
+    assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("stopped by a signal after"), "{err}");
+    assert!(!err.contains("the plant is gone"), "{err}");
     let s = json(dir.0.join("run2/summary.json"));
     assert_eq!(s["stopped_early"], true);
     let cycles = s["cycles"].as_u64().unwrap();
     let (_, rows) = csv(dir.0.join("run2/trajectory.csv"));
     assert_eq!(rows.len() as u64, cycles);
     let c = json(dir.0.join("run2/controller.json"));
-    assert_eq!(c["ended"], "plant_gone");
+    assert_eq!(c["ended"], "finished");
 }
 
 #[test]

@@ -28,6 +28,9 @@ pub const PLANT_RESUMING: u32 = 2;
 /// [`PlantState::flags`]: the trajectory was abandoned at a safe-mode
 /// stop (set from then on): the controller holds [`PlantState::hold_q`].
 pub const PLANT_STOPPED: u32 = 4;
+/// [`PlantState::flags`]: the plant's run is over (its last sample, sent
+/// after the loop, also when a signal ended it): the controller ends.
+pub const PLANT_DONE: u32 = 8;
 
 /// What the plant publishes at the release of period k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
@@ -48,7 +51,7 @@ pub struct PlantState {
     /// Coordinates in use (3 + 8 NE).
     pub n_coords: u32,
     /// Plant status bits: [`PLANT_SAFE`], [`PLANT_RESUMING`],
-    /// [`PLANT_STOPPED`] (0: normal).
+    /// [`PLANT_STOPPED`], [`PLANT_DONE`] (0: normal).
     pub flags: u32,
     /// With [`PLANT_STOPPED`]: the joint angles, rad, a controller taking
     /// over is to hold (in safe mode where the arm is now; after a
