@@ -17,16 +17,14 @@
 
 use crate::inject::{Fault, FaultSpec, Injector};
 use crate::record::Sample;
-use crate::safety::{Checked, SafeHold};
+use crate::safety::{GuardCounts, PlantGuard};
 use crate::scenario::RunConfig;
 use crate::sim::{build, fill_sample};
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
-use flexloop_msgs::{
-    MAX_COORDS, PLANT_DONE, PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED, PlantState, TorqueCommand,
-};
+use flexloop_msgs::{MAX_COORDS, PLANT_DONE, PLANT_STOPPED, PlantState, TorqueCommand};
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
 use serde::Serialize;
 
@@ -84,16 +82,9 @@ pub struct PlantCounters {
     pub repeated_samples: u64,
     /// Torques for future periods or another plant run, discarded.
     pub out_of_order_samples: u64,
-    /// Non-finite or implausible torques, replaced by the safe torque.
-    pub rejected_torques: u64,
-    /// Torques clamped to the actuator limits.
-    pub limited_torques: u64,
-    /// Times the watchdog put the plant in safe mode.
-    pub safe_mode_entries: u64,
-    /// Periods spent in safe mode.
-    pub safe_mode_cycles: u64,
-    /// Times a controller took over from safe mode.
-    pub resumes: u64,
+    /// Rejected and limited torques, safe mode and takeovers.
+    #[serde(flatten)]
+    pub guard: GuardCounts,
     /// The last period a torque was accepted for.
     pub last_accepted_cycle: Option<u64>,
     /// Faults injected here: dropped, delayed, corrupted states, stalls.
@@ -198,34 +189,6 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
     }
 }
 
-/// Who sets the plant's torque.
-#[derive(Debug, Clone, Copy)]
-enum Mode {
-    /// The controller (its last accepted torque is held over a miss).
-    Normal,
-    /// The plant's own safe hold.
-    Safe { hold: SafeHold },
-    /// A controller took over: its torque is slewed in.
-    Resuming,
-}
-
-impl Mode {
-    fn flags(&self) -> u32 {
-        match self {
-            Mode::Normal => 0,
-            Mode::Safe { .. } => PLANT_SAFE,
-            Mode::Resuming => PLANT_RESUMING,
-        }
-    }
-    fn code(&self) -> u8 {
-        match self {
-            Mode::Normal => 0,
-            Mode::Safe { .. } => 1,
-            Mode::Resuming => 2,
-        }
-    }
-}
-
 /// Sleeps for a fault's stall or delay (fault injection only).
 fn sleep_ns(ns: u64) {
     if ns > 0 {
@@ -250,7 +213,6 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
     // The controller built here only supplies the reference for the record.
     let (ctrl, mut plant) = build::<NE, D, N>(cfg)?;
     let helix = *ctrl.trajectory();
-    let safety = cfg.safety;
     let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
     // After the ports: iceoryx2 installs signal handlers of its own while
     // creating them, which would swallow SIGINT/SIGTERM.
@@ -272,9 +234,8 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         ..PlantState::default()
     };
     let mut n = PlantCounters::default();
-    let mut mode = Mode::Normal;
-    let mut misses_in_a_row = 0u32;
-    // The controller's last accepted (clamped) torque, and what is applied.
+    let mut guard = PlantGuard::new(cfg.safety);
+    // The stage and flags of the last accepted torque, for the record.
     let mut commanded = Command {
         torque: [0.0; 3],
         stage: Stage::Tracking,
@@ -282,10 +243,6 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         phi: 0.0,
         delta_u: [0.0; 3],
     };
-    let mut applied = [0.0; 3];
-    // Where the arm was stopped (after a safe-mode entry): from then on
-    // the controller holds it there.
-    let mut stopped: Option<[f64; 3]> = None;
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
     let mut allocs_before = flexloop_rt::allocations();
     let mut done = cfg.cycles;
@@ -319,13 +276,8 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         let m = plant.measurement();
         state.seq = k as u64;
         state.t = t;
-        state.flags = mode.flags() | if stopped.is_some() { PLANT_STOPPED } else { 0 };
-        // In safe mode: where the arm is now, which a controller taking
-        // over is to hold; once one has, that point, latched.
-        state.hold_q = match mode {
-            Mode::Safe { .. } => [m.q[0], m.q[1], m.q[2]],
-            _ => stopped.unwrap_or([0.0; 3]),
-        };
+        state.flags = guard.flags();
+        state.hold_q = guard.hold_q(&m.q);
         state.release_ns = release;
         state.q[..D].copy_from_slice(&m.q);
         state.qd[..D].copy_from_slice(&m.qd);
@@ -375,109 +327,44 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         if answer.is_some() {
             hist[1].record(monotonic_ns().saturating_sub(state.publish_ns));
         }
-        let fresh = match answer {
-            Some(c) => match safety.check(&c.torque) {
-                Checked::Accepted(torque) => Some((torque, c)),
-                Checked::Limited(torque) => {
-                    n.limited_torques += 1;
-                    Some((torque, c))
-                }
-                Checked::Rejected => {
-                    n.rejected_torques += 1;
-                    None
-                }
-            },
-            None if set.lockstep => {
+        if answer.is_none() {
+            if set.lockstep {
                 bail!(
                     "the controller did not answer state {k} within {:.1} s",
                     set.liveness_ns as f64 / 1e9
                 )
             }
-            None => {
-                n.deadline_misses += 1;
-                None
-            }
-        };
-        let rejected = answer.is_some() && fresh.is_none();
-        let arm = plant.arm();
-        match fresh {
-            Some((torque, c)) => {
-                misses_in_a_row = 0;
-                n.last_accepted_cycle = Some(k as u64);
-                commanded.torque = torque;
-                commanded.stage = if c.stage == 2 {
-                    Stage::Impedance
-                } else {
-                    Stage::Tracking
-                };
-                commanded.flags = StepFlags(c.flags);
-                if let Mode::Safe { .. } = mode {
-                    // The controller answered a state that said where the
-                    // arm is: it holds it there from now on; slew it in.
-                    stopped = Some(state.hold_q);
-                    mode = Mode::Resuming;
-                    n.resumes += 1;
-                    push_event(
-                        &mut events,
-                        &mut n.events_dropped,
-                        Event {
-                            cycle: k as u64,
-                            t,
-                            kind: "resume",
-                        },
-                    );
-                }
-            }
-            None => {
-                misses_in_a_row = misses_in_a_row.saturating_add(1);
-                if misses_in_a_row >= safety.watchdog_misses && !matches!(mode, Mode::Safe { .. }) {
-                    let hold = SafeHold::at(arm, plant.q(), safety.hold_omega);
-                    stopped = Some(hold.q_hold());
-                    mode = Mode::Safe { hold };
-                    n.safe_mode_entries += 1;
-                    push_event(
-                        &mut events,
-                        &mut n.events_dropped,
-                        Event {
-                            cycle: k as u64,
-                            t,
-                            kind: "safe_mode",
-                        },
-                    );
-                }
-            }
+            n.deadline_misses += 1;
         }
-        match mode {
-            Mode::Safe { hold, .. } => {
-                n.safe_mode_cycles += 1;
-                applied = hold.torque(arm, plant.q(), plant.qd(), &safety.torque_limit);
-            }
-            Mode::Resuming => {
-                if safety.slew(&mut applied, &commanded.torque, cfg.period) {
-                    mode = Mode::Normal;
-                    push_event(
-                        &mut events,
-                        &mut n.events_dropped,
-                        Event {
-                            cycle: k as u64,
-                            t,
-                            kind: "resumed",
-                        },
-                    );
-                }
-            }
-            // A rejected torque: hold the arm where it is for this period.
-            Mode::Normal if rejected => {
-                applied = SafeHold::at(arm, plant.q(), safety.hold_omega).torque(
-                    arm,
-                    plant.q(),
-                    plant.qd(),
-                    &safety.torque_limit,
-                );
-            }
-            // The fresh torque, or the last one held over a miss.
-            Mode::Normal => applied = commanded.torque,
+        let p = guard.period(
+            answer.as_ref().map(|c| &c.torque),
+            state.hold_q,
+            plant.arm(),
+            plant.q(),
+            plant.qd(),
+            cfg.period,
+        );
+        if let (true, Some(c)) = (p.accepted, answer) {
+            n.last_accepted_cycle = Some(k as u64);
+            commanded.stage = if c.stage == 2 {
+                Stage::Impedance
+            } else {
+                Stage::Tracking
+            };
+            commanded.flags = StepFlags(c.flags);
         }
+        for kind in p.transitions.into_iter().flatten() {
+            push_event(
+                &mut events,
+                &mut n.events_dropped,
+                Event {
+                    cycle: k as u64,
+                    t,
+                    kind: kind.name(),
+                },
+            );
+        }
+        let applied = p.torque;
         // The record keeps the task's reference even after a stop: its
         // errors then show what abandoning the path cost.
         let r = helix.at(t).context("reference")?;
@@ -486,7 +373,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             ..commanded
         };
         fill_sample::<NE, D, N>(t, &m, &r, &record, &mut samples[k]);
-        samples[k].plant_mode = mode.code();
+        samples[k].plant_mode = guard.mode_code();
         let t0 = monotonic_ns();
         plant
             .step(&applied)
@@ -520,6 +407,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
     state.publish_ns = monotonic_ns();
     let _ = ports.publish_state(&state);
     n.injected = inj.counts;
+    n.guard = guard.counts;
     // Stopped early by a signal: keep what was recorded.
     samples.truncate(done);
     Ok(PlantOutput {

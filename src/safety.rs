@@ -12,9 +12,14 @@
 //! - A fresh torque in safe mode starts the resume: the applied torque
 //!   moves from the safe one to the controller's at no more than
 //!   [`SafetyConfig::resume_rate`], then control is the controller's again.
+//!
+//! [`PlantGuard`] is that state machine, one call per period; the plant
+//! process (`crate::process`) only feeds it the answers.
 
 use flexloop_model::FlexArm;
+use flexloop_msgs::{PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED};
 use nalgebra::SVector;
+use serde::Serialize;
 
 /// The plant's protection settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -192,6 +197,211 @@ impl SafeHold {
     }
 }
 
+/// Who sets the plant's torque.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    /// The controller (its last accepted torque is held over a miss).
+    Normal,
+    /// The plant's own safe hold.
+    Safe(SafeHold),
+    /// A controller took over: its torque is being slewed in.
+    Resuming,
+}
+
+/// What the guard counted (part of plant.json's counters).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct GuardCounts {
+    /// Non-finite or implausible torques, replaced by the safe torque.
+    pub rejected_torques: u64,
+    /// Torques clamped to the actuator limits.
+    pub limited_torques: u64,
+    /// Times the watchdog put the plant in safe mode.
+    pub safe_mode_entries: u64,
+    /// Periods spent in safe mode.
+    pub safe_mode_cycles: u64,
+    /// Times a controller took over from safe mode.
+    pub resumes: u64,
+}
+
+/// A change of who sets the torque.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transition {
+    /// The watchdog tripped: safe mode.
+    SafeMode,
+    /// A controller answered in safe mode: it takes over.
+    Resume,
+    /// Its torque is fully slewed in: normal control.
+    Resumed,
+}
+
+impl Transition {
+    /// The name in plant.json's events.
+    pub fn name(self) -> &'static str {
+        match self {
+            Transition::SafeMode => "safe_mode",
+            Transition::Resume => "resume",
+            Transition::Resumed => "resumed",
+        }
+    }
+}
+
+/// What one period came to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Period {
+    /// The torque to apply over it, N m.
+    pub torque: [f64; 3],
+    /// The answer was accepted (possibly clamped).
+    pub accepted: bool,
+    /// Changes in this period, in order (a resume can complete in the
+    /// period it starts).
+    pub transitions: [Option<Transition>; 2],
+}
+
+/// The plant side's protection, period by period: checks the answer,
+/// holds the last torque over a miss, runs the watchdog and safe mode,
+/// and the takeover handshake with its torque slew. No allocation.
+#[derive(Debug, Clone)]
+pub struct PlantGuard {
+    cfg: SafetyConfig,
+    mode: Mode,
+    misses_in_a_row: u32,
+    /// The last accepted (clamped) torque.
+    commanded: [f64; 3],
+    applied: [f64; 3],
+    /// Where the arm was stopped; from then on the controller holds it.
+    stopped: Option<[f64; 3]>,
+    /// What it counted.
+    pub counts: GuardCounts,
+}
+
+impl PlantGuard {
+    /// A guard in normal mode with no torque yet (zero).
+    pub fn new(cfg: SafetyConfig) -> Self {
+        Self {
+            cfg,
+            mode: Mode::Normal,
+            misses_in_a_row: 0,
+            commanded: [0.0; 3],
+            applied: [0.0; 3],
+            stopped: None,
+            counts: GuardCounts::default(),
+        }
+    }
+
+    /// The status bits for the next state (`flexloop_msgs::PLANT_*`).
+    pub fn flags(&self) -> u32 {
+        let mode = match self.mode {
+            Mode::Normal => 0,
+            Mode::Safe(_) => PLANT_SAFE,
+            Mode::Resuming => PLANT_RESUMING,
+        };
+        mode | if self.stopped.is_some() {
+            PLANT_STOPPED
+        } else {
+            0
+        }
+    }
+
+    /// The hold point for the next state: in safe mode where the arm is
+    /// (`q`), which a controller taking over is to hold; once one has,
+    /// that point, latched.
+    pub fn hold_q(&self, q: &[f64]) -> [f64; 3] {
+        match self.mode {
+            Mode::Safe(_) => [q[0], q[1], q[2]],
+            _ => self.stopped.unwrap_or([0.0; 3]),
+        }
+    }
+
+    /// For the record: 0 the controller, 1 safe mode, 2 resuming.
+    pub fn mode_code(&self) -> u8 {
+        match self.mode {
+            Mode::Normal => 0,
+            Mode::Safe(_) => 1,
+            Mode::Resuming => 2,
+        }
+    }
+
+    /// One period. `answer` is the torque received for it (`None`: none
+    /// in time), `hold_q` what the state of this period published
+    /// ([`Self::hold_q`]), the arm and its state the plant's.
+    pub fn period<const NE: usize, const D: usize, const N: usize>(
+        &mut self,
+        answer: Option<&[f64; 3]>,
+        hold_q: [f64; 3],
+        arm: &FlexArm<NE, D, N>,
+        q: &SVector<f64, D>,
+        qd: &SVector<f64, D>,
+        period_s: f64,
+    ) -> Period {
+        let mut out = Period {
+            torque: self.applied,
+            accepted: false,
+            transitions: [None; 2],
+        };
+        let fresh = match answer.map(|t| self.cfg.check(t)) {
+            Some(Checked::Accepted(t)) => Some(t),
+            Some(Checked::Limited(t)) => {
+                self.counts.limited_torques += 1;
+                Some(t)
+            }
+            Some(Checked::Rejected) => {
+                self.counts.rejected_torques += 1;
+                None
+            }
+            None => None,
+        };
+        let rejected = answer.is_some() && fresh.is_none();
+        match fresh {
+            Some(t) => {
+                out.accepted = true;
+                self.misses_in_a_row = 0;
+                self.commanded = t;
+                if let Mode::Safe(_) = self.mode {
+                    // The controller answered a state that said where the
+                    // arm is: it holds it there from now on; slew it in.
+                    self.stopped = Some(hold_q);
+                    self.mode = Mode::Resuming;
+                    self.counts.resumes += 1;
+                    out.transitions[0] = Some(Transition::Resume);
+                }
+            }
+            None => {
+                self.misses_in_a_row = self.misses_in_a_row.saturating_add(1);
+                if self.misses_in_a_row >= self.cfg.watchdog_misses
+                    && !matches!(self.mode, Mode::Safe(_))
+                {
+                    let hold = SafeHold::at(arm, q, self.cfg.hold_omega);
+                    self.stopped = Some(hold.q_hold());
+                    self.mode = Mode::Safe(hold);
+                    self.counts.safe_mode_entries += 1;
+                    out.transitions[0] = Some(Transition::SafeMode);
+                }
+            }
+        }
+        let limit = &self.cfg.torque_limit;
+        match self.mode {
+            Mode::Safe(hold) => {
+                self.counts.safe_mode_cycles += 1;
+                self.applied = hold.torque(arm, q, qd, limit);
+            }
+            Mode::Resuming => {
+                if self.cfg.slew(&mut self.applied, &self.commanded, period_s) {
+                    self.mode = Mode::Normal;
+                    out.transitions[1] = Some(Transition::Resumed);
+                }
+            }
+            // A rejected torque: hold the arm where it is for this period.
+            Mode::Normal if rejected => {
+                self.applied = SafeHold::at(arm, q, self.cfg.hold_omega).torque(arm, q, qd, limit);
+            }
+            // The fresh torque, or the last one held over a miss.
+            Mode::Normal => self.applied = self.commanded,
+        }
+        out.torque = self.applied;
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -273,5 +483,89 @@ mod tests {
             );
             assert!(plant.qd()[i].abs() < 1e-3, "joint {i} still moves");
         }
+    }
+
+    fn arm_at_rest() -> (ArmNe2, Plant<2, 19, 16>) {
+        let params = ArmParams {
+            hub3: flexloop_model::Hub3::JointRate,
+            ..ArmParams::table1()
+        };
+        let mut plant = Plant::<2, 19, 16>::new(
+            params,
+            PlantConfig {
+                period: 1e-3,
+                substeps: None,
+            },
+        )
+        .unwrap();
+        plant.rest_at(&Vector3::new(0.3, 0.4, -1.0)).unwrap();
+        (ArmNe2::new(params).unwrap(), plant)
+    }
+
+    #[test]
+    fn the_guard_holds_over_misses_trips_the_watchdog_and_slews_a_takeover_in() {
+        let (arm, plant) = arm_at_rest();
+        let cfg = SafetyConfig {
+            watchdog_misses: 3,
+            resume_rate: 1000.0,
+            ..SafetyConfig::default()
+        };
+        let mut g = PlantGuard::new(cfg);
+        let (q, qd) = (*plant.q(), *plant.qd());
+        let step = |g: &mut PlantGuard, answer: Option<[f64; 3]>| {
+            let hold = g.hold_q(q.as_slice());
+            g.period(answer.as_ref(), hold, &arm, &q, &qd, 1e-3)
+        };
+        let p = step(&mut g, Some([10.0, 20.0, 30.0]));
+        assert!(p.accepted && p.torque == [10.0, 20.0, 30.0]);
+        // Two misses: the last torque is held.
+        for _ in 0..2 {
+            let p = step(&mut g, None);
+            assert_eq!((p.torque, p.transitions), ([10.0, 20.0, 30.0], [None; 2]));
+        }
+        assert_eq!(g.flags(), 0);
+        // The third: safe mode, the plant's own torque (gravity at rest).
+        let p = step(&mut g, None);
+        assert_eq!(p.transitions, [Some(Transition::SafeMode), None]);
+        let c = arm.gravity_vector(&q);
+        for i in 0..3 {
+            assert!((p.torque[i] - c[i]).abs() < 1e-9);
+        }
+        assert_eq!(g.flags(), PLANT_SAFE | PLANT_STOPPED);
+        assert_eq!(g.mode_code(), 1);
+        // A takeover: the torque moves by at most 1 N m per period.
+        let target = [c[0] + 2.5, c[1], c[2]];
+        let p = step(&mut g, Some(target));
+        assert_eq!(p.transitions, [Some(Transition::Resume), None]);
+        assert!((p.torque[0] - (c[0] + 1.0)).abs() < 1e-9);
+        assert_eq!(g.flags(), PLANT_RESUMING | PLANT_STOPPED);
+        step(&mut g, Some(target));
+        let p = step(&mut g, Some(target));
+        assert_eq!(p.transitions, [None, Some(Transition::Resumed)]);
+        assert_eq!(p.torque, target);
+        assert_eq!(g.flags(), PLANT_STOPPED, "the path stays abandoned");
+        let n = g.counts;
+        assert_eq!(
+            (n.safe_mode_entries, n.resumes, n.safe_mode_cycles),
+            (1, 1, 1)
+        );
+    }
+
+    #[test]
+    fn a_rejected_torque_is_replaced_by_the_safe_one_and_counts_as_a_miss() {
+        let (arm, plant) = arm_at_rest();
+        let mut g = PlantGuard::new(SafetyConfig {
+            watchdog_misses: 2,
+            ..SafetyConfig::default()
+        });
+        let (q, qd) = (*plant.q(), *plant.qd());
+        let p = g.period(Some(&[f64::NAN, 0.0, 0.0]), [0.0; 3], &arm, &q, &qd, 1e-3);
+        assert!(!p.accepted && p.torque.iter().all(|v| v.is_finite()));
+        assert_eq!(g.counts.rejected_torques, 1);
+        let p = g.period(Some(&[1e9, 0.0, 0.0]), [0.0; 3], &arm, &q, &qd, 1e-3);
+        assert_eq!(p.transitions[0], Some(Transition::SafeMode));
+        let p = g.period(Some(&[1500.0, 0.0, 0.0]), [0.0; 3], &arm, &q, &qd, 1e-3);
+        assert!(p.accepted, "clamped, not rejected");
+        assert_eq!(g.counts.limited_torques, 1);
     }
 }

@@ -82,7 +82,7 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
         "deadline_misses": out.counters.deadline_misses,
         "stale_samples": out.counters.stale_samples,
         "skipped_periods": out.skipped_periods,
-        "safe_mode_entries": out.counters.safe_mode_entries,
+        "safe_mode_entries": out.counters.guard.safe_mode_entries,
         "counters": out.counters,
         "events": out.events,
         "errors": TrackingErrors::of(&out.samples),
