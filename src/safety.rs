@@ -447,21 +447,7 @@ mod tests {
     #[test]
     fn the_safe_hold_keeps_the_arm_where_it_was() {
         // Hold a moving arm: it stops near where safe mode began and stays.
-        // The runs' hub-3 form (scenario default).
-        let params = ArmParams {
-            hub3: flexloop_model::Hub3::JointRate,
-            ..ArmParams::table1()
-        };
-        let arm = ArmNe2::new(params).unwrap();
-        let mut plant = Plant::<2, 19, 16>::new(
-            params,
-            PlantConfig {
-                period: 1e-3,
-                substeps: None,
-            },
-        )
-        .unwrap();
-        plant.rest_at(&Vector3::new(0.3, 0.4, -1.0)).unwrap();
+        let (arm, mut plant) = arm_at_rest();
         let mut qd = *plant.qd();
         qd[0] = 0.5;
         qd[1] = -0.3;
@@ -485,6 +471,8 @@ mod tests {
         }
     }
 
+    /// The arm at rest at (0.3, 0.4, -1.0) rad, in the runs' hub-3 form
+    /// (the scenarios' default).
     fn arm_at_rest() -> (ArmNe2, Plant<2, 19, 16>) {
         let params = ArmParams {
             hub3: flexloop_model::Hub3::JointRate,
