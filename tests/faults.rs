@@ -168,6 +168,10 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
         "{:?}",
         run.seen
     );
+    // Let the safe hold bring the coasting arm to rest first (20 periods
+    // to trip, ~0.3 s to settle at 10 rad/s), so that the hold point the
+    // new controller takes is a point of rest.
+    std::thread::sleep(Duration::from_millis(1500));
     // A new controller on the same instance: it cleans up after the dead
     // one and takes over.
     let new = controller_cmd(&[
@@ -252,7 +256,7 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
             let moved = (rows[k][c] - rows[resume][c]).abs();
             assert!(
                 moved < 0.15,
-                "period {k}: a joint moved {moved} rad from the hold"
+                "period {k}: a joint moved {moved} rad from the hold (taken at {resume})"
             );
         }
     }
@@ -596,6 +600,7 @@ struct OldPlantState {
 #[test]
 fn a_peer_with_another_layout_version_is_refused_naming_both() {
     let _one = serial();
+    flexloop_ipc::quiet_iceoryx2_logs();
     let inst = instance("layout");
     let dir = TempDir::new("layout");
     // The "old plant" holds the state service with its own type.
