@@ -138,15 +138,6 @@ impl Injector {
         }
     }
 
-    /// True if it injects anything at all.
-    pub fn active(&self) -> bool {
-        self.spec
-            != FaultSpec {
-                seed: self.spec.seed,
-                ..FaultSpec::default()
-            }
-    }
-
     /// The faults of period `k` at simulated time `t`.
     pub fn next(&mut self, k: u64, t: f64) -> Fault {
         let mut f = Fault {
@@ -203,8 +194,6 @@ mod tests {
             let e = bad.parse::<FaultSpec>().unwrap_err().to_string();
             assert!(e.contains(word), "{bad}: {e}");
         }
-        assert!(!Injector::new(FaultSpec::default()).active());
-        assert!(Injector::new(s).active());
     }
 
     #[test]

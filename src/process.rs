@@ -17,7 +17,7 @@
 
 use crate::inject::{Fault, FaultSpec, Injector};
 use crate::record::Sample;
-use crate::safety::{GuardCounts, PlantGuard};
+use crate::safety::{GuardCounts, PlantGuard, Transition};
 use crate::scenario::RunConfig;
 use crate::sim::{build, fill_sample};
 use anyhow::{Context, Result, anyhow, bail};
@@ -62,9 +62,8 @@ pub struct Event {
     pub cycle: u64,
     /// Its simulated time, s.
     pub t: f64,
-    /// What: "safe_mode" (entered), "resume" (a controller took over),
-    /// "resumed" (its torque fully slewed in).
-    pub kind: &'static str,
+    /// What happened.
+    pub kind: Transition,
 }
 
 /// Events kept per run; later ones are counted, not kept (the buffer is
@@ -360,7 +359,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
                 Event {
                     cycle: k as u64,
                     t,
-                    kind: kind.name(),
+                    kind,
                 },
             );
         }

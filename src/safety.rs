@@ -223,8 +223,10 @@ pub struct GuardCounts {
     pub resumes: u64,
 }
 
-/// A change of who sets the torque.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A change of who sets the torque (in plant.json: "safe_mode",
+/// "resume", "resumed").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Transition {
     /// The watchdog tripped: safe mode.
     SafeMode,
@@ -232,17 +234,6 @@ pub enum Transition {
     Resume,
     /// Its torque is fully slewed in: normal control.
     Resumed,
-}
-
-impl Transition {
-    /// The name in plant.json's events.
-    pub fn name(self) -> &'static str {
-        match self {
-            Transition::SafeMode => "safe_mode",
-            Transition::Resume => "resume",
-            Transition::Resumed => "resumed",
-        }
-    }
 }
 
 /// What one period came to.

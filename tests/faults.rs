@@ -5,17 +5,13 @@
 
 mod common;
 
-use common::{TempDir, bin, flexloop};
+use common::{TempDir, bin, flexloop, instance};
 use iceoryx2::prelude::ZeroCopySend;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
-
-fn instance(tag: &str) -> String {
-    format!("fault-{tag}-{}", std::process::id())
-}
 
 /// A child whose stderr lines are collected as they come.
 struct Watched {

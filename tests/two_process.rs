@@ -5,14 +5,10 @@
 
 mod common;
 
-use common::{TempDir, bin, flexloop};
+use common::{TempDir, bin, flexloop, instance};
 use serde_json::Value;
 use std::process::{Command, Stdio};
 use std::time::Duration;
-
-fn instance(tag: &str) -> String {
-    format!("test-{tag}-{}", std::process::id())
-}
 
 #[test]
 fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {

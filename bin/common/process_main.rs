@@ -10,6 +10,7 @@ use flexloop::process::ControllerEnd;
 use flexloop::results::{
     TrackingErrors, latency_map, rt_json, write_hgrms, write_json, write_trajectory_csv,
 };
+use flexloop::safety::Transition;
 
 /// What either process takes.
 #[derive(Debug, Clone, Args)]
@@ -23,15 +24,15 @@ pub struct ProcessArgs {
 }
 
 /// Removes what processes killed on this machine left in iceoryx2's
-/// shared memory and /tmp, and says so; a failure here (another process
-/// may be cleaning the same node) is only a warning.
-fn clean_stale(role: &str) {
+/// shared memory and /tmp, and says so as `who`; a failure here (another
+/// process may be cleaning the same node) is only a warning.
+pub fn clean_stale(who: &str) {
     match flexloop_ipc::cleanup_stale_nodes() {
         Ok(0) => {}
         Ok(n) => eprintln!(
-            "flexloop-{role}: cleaned up the resources of {n} dead process(es) left by an earlier run"
+            "{who}: cleaned up the resources of {n} dead process(es) left by an earlier run"
         ),
-        Err(e) => eprintln!("flexloop-{role}: warning: {e}"),
+        Err(e) => eprintln!("{who}: warning: {e}"),
     }
 }
 
@@ -43,16 +44,18 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
     let settings = cli.run.settings(cfg.period, 0)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
-    clean_stale("plant");
+    clean_stale("flexloop-plant");
     let out = flexloop::process::run_plant(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
     }
     for e in &out.events {
         let what = match e.kind {
-            "safe_mode" => "no acceptable torque for too long: safe mode (the plant holds the arm)",
-            "resume" => "a controller answered: taking over from safe mode",
-            _ => "the controller's torque is fully slewed in: normal control",
+            Transition::SafeMode => {
+                "no acceptable torque for too long: safe mode (the plant holds the arm)"
+            }
+            Transition::Resume => "a controller answered: taking over from safe mode",
+            Transition::Resumed => "the controller's torque is fully slewed in: normal control",
         };
         eprintln!(
             "flexloop-plant: period {} (t = {:.3} s): {what}",
@@ -108,7 +111,7 @@ pub fn controller(cli: &ProcessArgs) -> Result<()> {
     let settings = cli.run.settings(cfg.period, 1)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
-    clean_stale("controller");
+    clean_stale("flexloop-controller");
     let out = flexloop::process::run_controller(&cfg, &settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-controller: warning: {w}");

@@ -54,15 +54,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     check_inject("--inject-plant", &args.inject_plant)?;
     check_inject("--inject-controller", &args.inject_controller)?;
     flexloop_ipc::quiet_iceoryx2_logs();
-    // Leftovers of a killed run: clean them, but a failure here (another
-    // process may be cleaning the same node) must not stop this run.
-    match flexloop_ipc::cleanup_stale_nodes() {
-        Ok(0) => {}
-        Ok(n) => eprintln!(
-            "flexloop: cleaned up the resources of {n} dead process(es) left by an earlier run"
-        ),
-        Err(e) => eprintln!("flexloop: warning: {e}"),
-    }
+    // Leftovers of a killed run.
+    crate::process_main::clean_stale("flexloop");
     let dir = &args.run.out;
     // A report left by an earlier run must not pass for this run's.
     for name in ["plant.json", "controller.json", "summary.json"] {

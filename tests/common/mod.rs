@@ -12,6 +12,12 @@ pub fn flexloop(args: &[&str]) -> Output {
         .expect("run flexloop")
 }
 
+/// An iceoryx2 instance name no other test process uses (tests in one
+/// process give distinct tags).
+pub fn instance(tag: &str) -> String {
+    format!("test-{tag}-{}", std::process::id())
+}
+
 /// Another binary of the package (`flexloop-plant`, `flexloop-controller`).
 pub fn bin(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_flexloop")).with_file_name(name)
