@@ -25,7 +25,9 @@ use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
 use flexloop_model::Measurement;
 use flexloop_msgs::{MAX_COORDS, PLANT_DONE, PLANT_STOPPED, PlantState, TorqueCommand};
-use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
+use flexloop_rt::{
+    AllocProbe, LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest,
+};
 use serde::Serialize;
 
 /// How the two processes run, shared by both (the launcher passes the
@@ -92,6 +94,41 @@ pub struct PlantCounters {
     pub events_dropped: u64,
 }
 
+/// The allocations a loop made after its handshake period (0 expected),
+/// charged to the section of the loop body where they happened.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LoopAllocations {
+    /// All of them.
+    pub total: u64,
+    /// Per section of the loop body, in the body's order.
+    pub by_section: Vec<(&'static str, u64)>,
+    /// The cycle and section of the first one, if any.
+    pub first: Option<(u64, &'static str)>,
+}
+
+impl LoopAllocations {
+    fn of<const S: usize>(probe: &AllocProbe<S>) -> Self {
+        Self {
+            total: probe.total(),
+            by_section: probe.by_section().collect(),
+            first: probe.first(),
+        }
+    }
+}
+
+/// Sections of the plant's loop body, for [`LoopAllocations`].
+const PLANT_SECTIONS: [&str; 6] = [
+    "timer",
+    "publish_state",
+    "wait_torque",
+    "guard",
+    "record",
+    "plant_step",
+];
+
+/// Sections of the controller's loop body, for [`LoopAllocations`].
+const CONTROLLER_SECTIONS: [&str; 3] = ["wait_state", "control_law", "publish_torque"];
+
 /// What the plant process measured and recorded.
 #[derive(Debug)]
 pub struct PlantOutput {
@@ -108,7 +145,7 @@ pub struct PlantOutput {
     /// Periods the timer skipped after overruns.
     pub skipped_periods: u64,
     /// Allocations made inside the loop (counting allocator; 0 expected).
-    pub allocations_in_loop: u64,
+    pub allocations: LoopAllocations,
     /// What the real-time setup got.
     pub rt: RtReport,
     /// A SIGINT or SIGTERM ended the run before its last period.
@@ -159,8 +196,8 @@ pub struct ControllerOutput {
     pub counters: ControllerCounters,
     /// Why the loop ended.
     pub ended: ControllerEnd,
-    /// Allocations made inside the loop.
-    pub allocations_in_loop: u64,
+    /// Allocations made inside the loop (0 expected).
+    pub allocations: LoopAllocations,
     /// What the real-time setup got.
     pub rt: RtReport,
 }
@@ -243,7 +280,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         delta_u: [0.0; 3],
     };
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
-    let mut allocs_before = flexloop_rt::allocations();
+    let mut probe = AllocProbe::new(PLANT_SECTIONS);
     let mut done = cfg.cycles;
     for k in 0..cfg.cycles {
         if flexloop_rt::stop_requested() {
@@ -272,6 +309,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             flexloop_rt::kill_self();
         }
         sleep_ns(fault.stall_ns);
+        probe.mark(k as u64, 0);
         let m = plant.measurement();
         state.seq = k as u64;
         state.t = t;
@@ -296,6 +334,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             if !fault.drop {
                 ports.publish_state(&state).map_err(|e| anyhow!("{e}"))?;
             }
+            probe.mark(k as u64, 1);
             let deadline = if handshake {
                 state.publish_ns + 10_000_000
             } else if set.lockstep {
@@ -306,6 +345,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             let w = ports
                 .wait_torque(want, Some(deadline), set.wake)
                 .map_err(|e| anyhow!("{e}"))?;
+            probe.mark(k as u64, 2);
             n.stale_samples += u64::from(w.stale);
             n.repeated_samples += u64::from(w.repeated);
             n.out_of_order_samples += u64::from(w.out_of_order);
@@ -364,6 +404,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             );
         }
         let applied = p.torque;
+        probe.mark(k as u64, 3);
         // The record keeps the task's reference even after a stop: its
         // errors then show what abandoning the path cost.
         let r = helix.at(t).context("reference")?;
@@ -373,11 +414,13 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         };
         fill_sample::<NE, D, N>(t, &m, &r, &record, &mut samples[k]);
         samples[k].plant_mode = guard.mode_code();
+        probe.mark(k as u64, 4);
         let t0 = monotonic_ns();
         plant
             .step(&applied)
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         hist[2].record(monotonic_ns() - t0);
+        probe.mark(k as u64, 5);
         if handshake {
             // Before the periodic loop starts: a line for people (and
             // tests) to know both sides are up.
@@ -385,9 +428,13 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
                 "flexloop-plant: the controller answered on instance `{}`; running {} periods",
                 set.instance, cfg.cycles
             );
-            // Count from the end of the handshake: iceoryx2 sets up the
-            // connection (~100 allocations) on the first samples.
-            allocs_before = flexloop_rt::allocations();
+            // The controller answered, so all its ports exist: connect to
+            // them now. iceoryx2 would do it lazily (~90 allocations) on
+            // the first publish that sees one; its listener, created after
+            // its subscriber, can appear after state 0 was published.
+            ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+            // Count from the end of the handshake.
+            probe.restart();
         }
         if handshake && !set.lockstep {
             timer = Some(PeriodicTimer::new(
@@ -397,7 +444,8 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
             ));
         }
     }
-    let allocations_in_loop = flexloop_rt::allocations() - allocs_before;
+    probe.mark(done as u64, PLANT_SECTIONS.len() - 1);
+    let allocations = LoopAllocations::of(&probe);
     // Goodbye: the controller ends now instead of waiting for its liveness
     // time (also when the last states were dropped or a signal ended the
     // run). Best effort: the run is over either way.
@@ -416,7 +464,7 @@ fn plant_sized<const NE: usize, const D: usize, const N: usize>(
         events,
         skipped_periods: timer.as_ref().map_or(0, |t| t.skipped_total()),
         histograms: hist,
-        allocations_in_loop,
+        allocations,
         rt,
     })
 }
@@ -454,7 +502,7 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
     let mut last: Option<(u64, u64)> = None;
     let mut last_seen = monotonic_ns();
     let mut gone = false;
-    let mut allocs_before = flexloop_rt::allocations();
+    let mut probe = AllocProbe::new(CONTROLLER_SECTIONS);
     let last_seq = cfg.cycles as u64 - 1;
     let ended = 'run: loop {
         // Wait in slices of at most 100 ms so that a stop request is seen.
@@ -490,6 +538,7 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
             }
         };
         let received = monotonic_ns();
+        probe.mark(last.map_or(0, |(_, s)| s), 0);
         last_seen = received;
         gone = false;
         if st.flags & PLANT_DONE != 0 && last.is_none_or(|(e, _)| e == st.epoch) {
@@ -545,6 +594,7 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
             ctrl.step(st.t, &m)
         };
         let computed = monotonic_ns();
+        probe.mark(st.seq, 1);
         let mut out = TorqueCommand {
             seq: st.seq,
             plant_epoch: st.epoch,
@@ -567,21 +617,25 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
         hist[0].record(received.saturating_sub(st.publish_ns));
         hist[1].record(computed - received);
         hist[2].record(out.publish_ns - received);
+        probe.mark(st.seq, 2);
         if n.answered == 0 {
-            // As the plant: count from the end of the handshake period.
-            allocs_before = flexloop_rt::allocations();
+            // As the plant: connect to every port of the plant now (it
+            // made them all before publishing) and count from here.
+            ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+            probe.restart();
         }
         n.answered += 1;
         if st.seq >= last_seq {
             break ControllerEnd::Finished;
         }
     };
+    probe.mark(last.map_or(0, |(_, s)| s), CONTROLLER_SECTIONS.len() - 1);
     n.injected = inj.counts;
     Ok(ControllerOutput {
         histograms: hist,
         counters: n,
         ended,
-        allocations_in_loop: flexloop_rt::allocations() - allocs_before,
+        allocations: LoopAllocations::of(&probe),
         rt,
     })
 }

@@ -90,7 +90,8 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
         "events": out.events,
         "errors": TrackingErrors::of(&out.samples),
         "latency_us": latency,
-        "allocations_in_loop": out.allocations_in_loop,
+        "allocations_in_loop": out.allocations.total,
+        "allocations": out.allocations,
         "rt": rt_json(&out.rt),
     });
     write_json(&dir.join("plant.json"), &report)?;
@@ -125,7 +126,8 @@ pub fn controller(cli: &ProcessArgs) -> Result<()> {
         "ended": out.ended,
         "counters": out.counters,
         "latency_us": latency,
-        "allocations_in_loop": out.allocations_in_loop,
+        "allocations_in_loop": out.allocations.total,
+        "allocations": out.allocations,
         "rt": rt_json(&out.rt),
     });
     write_json(&dir.join("controller.json"), &report)?;

@@ -196,6 +196,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "plant": plant_json["allocations_in_loop"],
             "controller": controller_json["allocations_in_loop"],
         },
+        "allocations": {
+            "plant": plant_json["allocations"],
+            "controller": controller_json["allocations"],
+        },
         "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
     });
     flexloop::results::write_json(&dir.join("summary.json"), &summary)?;
@@ -259,6 +263,15 @@ fn print_summary(s: &Value) {
         s["allocations_in_loop"]["plant"],
         s["allocations_in_loop"]["controller"]
     );
+    for who in ["plant", "controller"] {
+        // Where a loop allocated, so that it can be found (0 expected).
+        if let Some([cycle, section]) = s["allocations"][who]["first"]
+            .as_array()
+            .map(|v| [&v[0], &v[1]])
+        {
+            println!("  {who}: first allocation in loop at cycle {cycle}, in {section}");
+        }
+    }
     let pc = &s["counters"]["plant"];
     println!(
         "safe mode entries {}, resumes {}, torques rejected {}, limited {}, out of order {}, repeated {}",

@@ -104,6 +104,8 @@ pub enum IpcError {
     Notify(&'static str),
     /// Waiting for the wake-up notification failed.
     Wait(&'static str),
+    /// Connecting to the peer's ports failed.
+    Connect(&'static str),
 }
 
 impl fmt::Display for IpcError {
@@ -153,6 +155,7 @@ impl fmt::Display for IpcError {
             }
             IpcError::Publish(reason) => write!(f, "cannot publish a sample: {reason}"),
             IpcError::Receive(reason) => write!(f, "cannot receive a sample: {reason}"),
+            IpcError::Connect(reason) => write!(f, "cannot connect to the peer: {reason}"),
             IpcError::Notify(reason) => {
                 write!(
                     f,

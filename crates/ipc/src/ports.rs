@@ -9,7 +9,7 @@ use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError}
 use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
-use iceoryx2::port::update_connections::ConnectionFailure;
+use iceoryx2::port::update_connections::{ConnectionFailure, UpdateConnections};
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::{
     MessagingPattern, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ZeroCopySend,
@@ -396,6 +396,18 @@ fn send_err(e: SendError) -> &'static str {
     }
 }
 
+/// Connects every port to the peer ports that exist now. iceoryx2 does it
+/// lazily on a port's next publish, notify or receive after a peer
+/// appears, and allocates there; a process that calls this once its peer
+/// is known to be up keeps that work out of its loop.
+fn connect_all(ports: [&dyn UpdateConnections; 3]) -> Result<(), IpcError> {
+    for p in ports {
+        p.update_connections()
+            .map_err(|e| IpcError::Connect(connection_err(e)))?;
+    }
+    Ok(())
+}
+
 fn receive_err(e: ReceiveError) -> &'static str {
     match e {
         ReceiveError::ExceedsMaxBorrows => "too many samples are borrowed",
@@ -633,6 +645,15 @@ impl PlantPorts {
         publish(&self.state_pub, &self.state_ready, s)
     }
 
+    /// Connects to the controller's ports that exist now (its subscriber,
+    /// listener and publisher), which iceoryx2 would otherwise do, and
+    /// allocate for, on the next publish or receive. Call it once the
+    /// controller has answered: all its ports exist then, and the loop
+    /// after it does not allocate.
+    pub fn connect_peers(&self) -> Result<(), IpcError> {
+        connect_all([&self.state_pub, &self.state_ready, &self.torque_sub])
+    }
+
     /// Waits for the torque answering `want` (state `want.seq` of plant
     /// epoch `want.epoch`) until CLOCK_MONOTONIC `deadline_ns` (or forever
     /// if `None`); `torque` is `None` at the deadline. Every other torque
@@ -796,6 +817,13 @@ impl ControllerPorts {
     /// guarantees as [`PlantPorts::publish_state`].
     pub fn publish_torque(&self, t: &TorqueCommand) -> Result<(), IpcError> {
         publish(&self.torque_pub, &self.torque_ready, t)
+    }
+
+    /// Connects to the plant's ports that exist now, as
+    /// [`PlantPorts::connect_peers`]. Call it after the first answer to a
+    /// plant: a plant creates all its ports before it publishes.
+    pub fn connect_peers(&self) -> Result<(), IpcError> {
+        connect_all([&self.torque_pub, &self.torque_ready, &self.state_sub])
     }
 }
 

@@ -149,3 +149,47 @@ fn neither_waits_nor_publishes_allocate() {
         "{in_publish} allocations in {publishes} publishes"
     );
 }
+
+/// The handshake case that once cost the plant ~90 allocations in its
+/// first real-time period: a peer's ports appear after this side has
+/// already published. iceoryx2 connects to them lazily, on the next
+/// publish or receive, unless `connect_peers` did it first.
+#[test]
+fn connect_peers_takes_the_late_connection_out_of_the_next_exchange() {
+    for connect in [false, true] {
+        let instance = unique_instance("late");
+        let plant = PlantPorts::create(&instance).unwrap();
+        // Nobody listens yet (it also warms this thread's sample pool).
+        plant.publish_state(&state(0)).unwrap();
+        let controller = ControllerPorts::create(&instance).unwrap();
+        controller.connect_peers().unwrap();
+        if connect {
+            plant.connect_peers().unwrap();
+        }
+        let in_publish = allocations_in(|| plant.publish_state(&state(1)).unwrap());
+        let s = controller
+            .wait_state(None, guard(), WakeStrategy::Event)
+            .unwrap()
+            .state
+            .unwrap();
+        assert_eq!(s.seq, 1);
+        controller.publish_torque(&torque(&s)).unwrap();
+        let mut answer = None;
+        let in_wait = allocations_in(|| {
+            answer = plant
+                .wait_torque(want(1), guard(), WakeStrategy::Event)
+                .unwrap()
+                .torque
+        });
+        assert_eq!(answer.map(|t| t.seq), Some(1));
+        if connect {
+            assert_eq!((in_publish, in_wait), (0, 0), "after connect_peers");
+        } else {
+            // Without it the connection work lands in the exchange.
+            assert!(
+                in_publish > 0 && in_wait > 0,
+                "lazy connection: {in_publish} in publish, {in_wait} in wait"
+            );
+        }
+    }
+}

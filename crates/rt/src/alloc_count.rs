@@ -41,3 +41,66 @@ unsafe impl GlobalAlloc for CountingAllocator {
         unsafe { System.dealloc(ptr, layout) }
     }
 }
+
+/// Where in a loop body allocations happened: the loop calls
+/// [`AllocProbe::mark`] after each of its sections, and the probe charges
+/// whatever the counting allocator counted since the previous mark to that
+/// section. One relaxed atomic load per mark; the probe itself never
+/// allocates. A loop that allocates then says where and when it first did.
+#[derive(Debug, Clone, Copy)]
+pub struct AllocProbe<const S: usize> {
+    names: [&'static str; S],
+    counts: [u64; S],
+    last: u64,
+    first: Option<(u64, usize)>,
+}
+
+impl<const S: usize> AllocProbe<S> {
+    /// A probe over sections `names`, counting from now.
+    pub fn new(names: [&'static str; S]) -> Self {
+        Self {
+            names,
+            counts: [0; S],
+            last: allocations(),
+            first: None,
+        }
+    }
+
+    /// Forgets everything counted so far (the end of a set-up period).
+    pub fn restart(&mut self) {
+        *self = Self::new(self.names);
+    }
+
+    /// Charges the allocations since the previous mark to `section` of
+    /// `cycle`. An index past the sections is charged to the last one.
+    pub fn mark(&mut self, cycle: u64, section: usize) {
+        let now = allocations();
+        let d = now.wrapping_sub(self.last);
+        self.last = now;
+        if d > 0 {
+            let i = section.min(S.saturating_sub(1));
+            if let Some(c) = self.counts.get_mut(i) {
+                *c += d;
+            }
+            if self.first.is_none() {
+                self.first = Some((cycle, i));
+            }
+        }
+    }
+
+    /// Allocations charged to the sections so far.
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// (section name, allocations) for each section.
+    pub fn by_section(&self) -> impl Iterator<Item = (&'static str, u64)> + '_ {
+        self.names.iter().copied().zip(self.counts.iter().copied())
+    }
+
+    /// The cycle and section name of the first allocation charged.
+    pub fn first(&self) -> Option<(u64, &'static str)> {
+        self.first
+            .and_then(|(c, i)| self.names.get(i).map(|n| (c, *n)))
+    }
+}

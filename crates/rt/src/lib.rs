@@ -34,7 +34,7 @@ pub use setup::{Outcome, RtReport, RtRequest, apply};
 pub use timer::{PeriodicTimer, Wakeup};
 
 mod alloc_count;
-pub use alloc_count::{CountingAllocator, allocations};
+pub use alloc_count::{AllocProbe, CountingAllocator, allocations};
 
 mod stop;
 pub use stop::{install_stop_handler, kill_self, request_stop, stop_requested};
