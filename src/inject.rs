@@ -10,7 +10,9 @@
 //! - `delay=P:D`: a fraction P is published D late (`us`, `ms` or `s`);
 //! - `nan=P`: a fraction P carries NaN in place of its values;
 //! - `stall=T:D`: at simulated time T the process stops for D, once;
-//! - `exit=K`: the process kills itself with SIGKILL at period K;
+//! - `exit=K`: the process kills itself with SIGKILL at period K (or at
+//!   the first period after K that it sees: a controller that fell behind
+//!   reads only the newest state and may never see K itself);
 //! - `seed=N`: the random choices' seed (default 1), so runs repeat.
 
 use anyhow::{Result, bail};
@@ -141,7 +143,7 @@ impl Injector {
     /// The faults of period `k` at simulated time `t`.
     pub fn next(&mut self, k: u64, t: f64) -> Fault {
         let mut f = Fault {
-            exit: self.spec.exit_at == Some(k),
+            exit: self.spec.exit_at.is_some_and(|at| k >= at),
             ..Fault::default()
         };
         if let Some((at, d)) = self.spec.stall
@@ -211,5 +213,20 @@ mod tests {
         assert!((650..950).contains(&counts[2]), "{counts:?}");
         assert_eq!(counts[3], 1);
         assert_eq!(a.iter().position(|f| f.stall_ns > 0), Some(500));
+    }
+
+    #[test]
+    fn exit_fires_at_its_period_or_the_first_one_seen_after_it() {
+        let spec: FaultSpec = "exit=300".parse().unwrap();
+        let exits = |periods: &[u64]| {
+            let mut inj = Injector::new(spec);
+            periods
+                .iter()
+                .map(|&k| inj.next(k, k as f64 * 1e-3).exit)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(exits(&[298, 299, 300]), [false, false, true]);
+        // A controller that fell behind skips 300: it exits at 302.
+        assert_eq!(exits(&[298, 299, 302]), [false, false, true]);
     }
 }

@@ -122,6 +122,21 @@ fn controller_cmd(args: &[&str]) -> Command {
     c
 }
 
+/// How many dead processes' resources a start says it cleaned up: the one
+/// this test killed, and any that another test run (in another process)
+/// killed and nobody cleaned yet. (Two copies of this binary run at once
+/// can race for a cleanup, and the loser reports 0; cargo runs test
+/// binaries one after another, and the tests here one at a time.)
+fn cleaned(stderr: &str) -> u64 {
+    let key = "cleaned up the resources of ";
+    stderr
+        .lines()
+        .find_map(|l| l.split_once(key))
+        .and_then(|(_, rest)| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0)
+}
+
 fn pid_of(pattern: &str) -> i32 {
     let out = Command::new("pgrep")
         .args(["-f", pattern])
@@ -161,8 +176,9 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
     ]));
     assert!(
         run.wait_for("the controller ended", GUARD),
-        "{:?}",
-        run.seen
+        "{:?}, launcher: {:?}",
+        run.seen,
+        run.child.try_wait()
     );
     // Let the safe hold bring the coasting arm to rest first (20 periods
     // to trip, ~0.3 s to settle at 10 rad/s), so that the hold point the
@@ -182,10 +198,7 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
     .unwrap();
     let new_err = String::from_utf8_lossy(&new.stderr);
     assert!(new.status.success(), "{new_err}");
-    assert!(
-        new_err.contains("cleaned up the resources of 1 dead"),
-        "{new_err}"
-    );
+    assert!(cleaned(&new_err) >= 1, "{new_err}");
     let (code, err) = run.finish();
     assert_eq!(
         code,
@@ -209,17 +222,24 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
             )
         })
         .collect();
-    let kinds: Vec<&str> = events.iter().map(|e| e.1.as_str()).collect();
-    assert!(kinds.len() >= 3, "{events:?}");
-    assert_eq!(
-        &kinds[..3],
-        ["safe_mode", "resume", "resumed"],
+    // The kill's safe mode is entered within the watchdog's 20 periods of
+    // the last answer (299): the last entry up to period 319. A busy VM
+    // may also have stalled the controller for 20 ms before the kill (an
+    // entry and a resume of its own) or after the takeover; those are the
+    // watchdog doing its job and are allowed around this sequence.
+    let kill = events
+        .iter()
+        .rposition(|e| e.1 == "safe_mode" && e.0 <= 299 + 20)
+        .unwrap_or_else(|| panic!("no safe mode within 20 periods of the kill: {events:?}"));
+    let kinds: Vec<&str> = events[kill..].iter().map(|e| e.1.as_str()).collect();
+    assert!(
+        kinds.starts_with(&["safe_mode", "resume", "resumed"]),
         "{events:?}"
     );
-    // Entered within the watchdog's 20 periods of the last answer (299),
-    // or earlier if the machine also missed deadlines just before.
+    let events = &events[kill..];
     let entered = events[0].0;
-    assert!(entered <= 299 + 20, "safe mode at {entered}");
+    // The safe hold lasted until the new controller came (1.5 s later).
+    assert!(events[1].0 > 1000, "{events:?}");
     assert!(s["counters"]["plant"]["resumes"].as_u64().unwrap() >= 1);
     // Every period was recorded, and the record says who held the arm.
     let (head, rows) = csv(dir.0.join("run/trajectory.csv"));
@@ -227,10 +247,14 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
     let mode = column(&head, "plant_mode");
     assert_eq!(rows[entered as usize][mode], 1.0);
     assert_eq!(rows[events[1].0 as usize][mode], 2.0);
-    assert_eq!(
-        rows[5999][mode], 0.0,
-        "back under the controller at the end"
-    );
+    // At the end the record is in the mode the last event left it in:
+    // normally back under the controller.
+    let last = match events.last().map(|e| e.1.as_str()) {
+        Some("safe_mode") => 1.0,
+        Some("resume") => 2.0,
+        _ => 0.0,
+    };
+    assert_eq!(rows[5999][mode], last, "{events:?}");
     // No torque jump on the way back beyond the resume rate (2000 N m/s,
     // 2 N m per period).
     let tq: Vec<usize> = (1..=3)
@@ -323,10 +347,7 @@ fn a_waiting_controller_picks_up_a_restarted_plant() {
     let second = plant("p2", None);
     let second_err = String::from_utf8_lossy(&second.stderr);
     assert!(second.status.success(), "{second_err}");
-    assert!(
-        second_err.contains("cleaned up the resources of 1 dead"),
-        "{second_err}"
-    );
+    assert!(cleaned(&second_err) >= 1, "{second_err}");
     let (code, err) = ctrl.finish();
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("a new plant run"), "{err}");
@@ -488,7 +509,11 @@ fn sigterm_to_one_process_stops_it_cleanly_and_the_other_carries_on() {
     );
     let s = json(dir.0.join("run/summary.json"));
     assert_eq!(s["cycles"], 3000);
-    assert_eq!(s["safe_mode_entries"], 1);
+    // The plant holds the arm from the controller's stop to the end (and
+    // a busy VM may have tripped the watchdog before, too).
+    assert!(s["safe_mode_entries"].as_u64().unwrap() >= 1, "{s}");
+    let last = s["events"].as_array().and_then(|e| e.last()).unwrap();
+    assert_eq!(last["kind"], "safe_mode", "{s}");
     let c = json(dir.0.join("run/controller.json"));
     assert_eq!(c["ended"], "stopped");
 

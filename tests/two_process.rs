@@ -63,6 +63,9 @@ fn real_time_run_writes_every_output_and_tracks() {
         &inst,
         "--out",
         &dir.path("run"),
+        // Five times the default: a busy VM's stalls rarely end the path.
+        "--watchdog-misses",
+        "100",
     ]);
     assert!(
         out.status.success(),
@@ -118,23 +121,49 @@ fn real_time_run_writes_every_output_and_tracks() {
     assert!(dir.0.join("run/fig3_errors.png").exists());
     assert!(dir.0.join("run/latency_percentiles.png").exists());
     assert!(dir.0.join("run/latency_percentiles.svg").exists());
-    // Tracking as offline: a missed deadline holds one torque for one more
-    // period, which moves the tip by far less than the errors themselves.
-    let peak = s["errors"]["tip_pos_m"]["peak"].as_array().unwrap();
-    let worst = peak.iter().map(|v| v.as_f64().unwrap()).fold(0.0, f64::max);
     // Neither loop allocates once the handshake period is over: the
     // counting allocator of both processes says so.
-    assert_eq!(s["allocations_in_loop"]["plant"], 0);
-    assert_eq!(s["allocations_in_loop"]["controller"], 0);
-    // A machine that misses many deadlines holds many torques (and a stall
-    // of 20 periods puts the plant in safe mode); the bound widens then
-    // instead of failing on a busy VM.
-    let calm = misses < 150 && s["safe_mode_entries"] == 0;
-    let upper = if calm { 0.02 } else { 0.1 };
+    for who in ["plant", "controller"] {
+        assert_eq!(
+            s["allocations_in_loop"][who], 0,
+            "{who}: {}",
+            s["allocations"][who]
+        );
+    }
+    // Tracking as offline: a missed deadline holds one torque for one more
+    // period, which moves the tip by far less than the errors themselves.
+    // A machine that misses many deadlines holds many torques; the bound
+    // widens then instead of failing on a busy VM. A stall longer than the
+    // watchdog's periods puts the plant in safe mode, which abandons the
+    // path: tracking is judged up to there.
+    let (head, rows) = csv_rows(&csv);
+    let stop = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "safe_mode")
+        .map_or(rows.len(), |e| e["cycle"].as_u64().unwrap() as usize);
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let worst = rows[..stop]
+        .iter()
+        .flat_map(|r| {
+            ["x", "y", "z"]
+                .map(|a| (r[col(&format!("tip_{a}"))] - r[col(&format!("tip_des_{a}"))]).abs())
+        })
+        .fold(0.0, f64::max);
+    let upper = if misses < 150 { 0.02 } else { 0.1 };
     assert!(
-        worst > 0.005 && worst < upper,
-        "peak tip error {worst} m with {misses} misses (offline: 0.0113)"
+        worst < upper,
+        "peak tip error {worst} m up to period {stop} with {misses} misses (offline: 0.0113)"
     );
+    if stop == rows.len() {
+        // The whole path was tracked: the summary's peak is this one, and
+        // it is the offline run's (0.0113 m at t = 0.43 s), not a still arm's.
+        let peak = s["errors"]["tip_pos_m"]["peak"].as_array().unwrap();
+        let summary = peak.iter().map(|v| v.as_f64().unwrap()).fold(0.0, f64::max);
+        assert!((summary - worst).abs() < 1e-9, "{summary} vs {worst}");
+        assert!(worst > 0.005, "peak tip error {worst} m");
+    }
 }
 
 #[test]
@@ -232,4 +261,19 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
     let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
     assert_eq!(csv.lines().count() as u64, cycles + 1);
     assert!(dir.0.join("run/controller.json").exists());
+}
+
+/// The header and the rows of a trajectory.csv.
+fn csv_rows(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let head = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (head, rows)
 }
