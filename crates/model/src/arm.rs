@@ -22,7 +22,7 @@ use crate::rigid::{ElbowBranch, IkError, RigidArm};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
-use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
+use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -651,26 +651,64 @@ fn whitened<const N: usize>(
     Some((y + y.transpose()) * 0.5)
 }
 
-/// Largest flexible size whose eigenvalues [`generalized_frequencies`]
-/// computes (NE = 8).
+/// Largest number of flexible coordinates the tools handle (NE = 8): the
+/// size of the fixed arrays in records and samples.
 pub const MAX_FLEX: usize = 64;
 
-/// Eigenvalues (ascending) of a symmetric N x N matrix, N <= [`MAX_FLEX`].
+/// Eigenvalues (ascending) of a symmetric N x N matrix, by cyclic Jacobi
+/// rotations at size N.
 ///
-/// nalgebra's eigen-solver needs type-level arithmetic on the size
-/// (`DimSub<U1>`), which a const-generic caller cannot name without
-/// pushing that bound onto every user. So the matrix is embedded in a fixed
-/// 64 x 64 one, padded with a diagonal value below all its eigenvalues,
-/// and the N largest eigenvalues are kept. Not for real-time use.
-fn symmetric_eigenvalues<const N: usize>(a: &SMatrix<f64, N, N>) -> SVector<f64, N> {
-    const { assert!(N <= MAX_FLEX) };
-    // Gershgorin: every eigenvalue of `a` is >= -N max|a_ij|.
-    let pad = -(1.0 + 2.0 * N as f64 * a.amax());
-    let mut big = SMatrix::<f64, MAX_FLEX, MAX_FLEX>::from_diagonal_element(pad);
-    big.fixed_view_mut::<N, N>(0, 0).copy_from(a);
-    let mut w = SymmetricEigen::new(big).eigenvalues;
+/// Why not nalgebra's `SymmetricEigen`: it needs type-level arithmetic on
+/// the size (`DimSub<U1>`), which a const-generic caller cannot name
+/// without pushing that bound onto every user. Embedding the matrix in a
+/// fixed 64 x 64 one instead (as this crate once did) cost ~350 KB of
+/// stack at any N, too much for `Controller::new` on a drive. Jacobi needs
+/// one N x N copy, and its stopping rule (an off-diagonal entry is dropped
+/// once it is below eps times the geometric mean of its two diagonal
+/// entries) keeps the small eigenvalues of a positive definite matrix to
+/// full relative accuracy. The tests check it against nalgebra's solver.
+/// Not for real-time use: O(N^3) per sweep, a handful of sweeps.
+pub fn symmetric_eigenvalues<const N: usize>(a: &SMatrix<f64, N, N>) -> SVector<f64, N> {
+    let mut a = *a;
+    for _sweep in 0..100 {
+        let mut rotated = false;
+        for p in 0..N {
+            for q in p + 1..N {
+                let apq = a[(p, q)];
+                let (app, aqq) = (a[(p, p)], a[(q, q)]);
+                if apq.abs() <= f64::EPSILON * (app * aqq).abs().sqrt() {
+                    if apq != 0.0 {
+                        a[(p, q)] = 0.0;
+                        a[(q, p)] = 0.0;
+                    }
+                    continue;
+                }
+                rotated = true;
+                // The rotation that zeroes a_pq (Golub & Van Loan, 8.5.2),
+                // the smaller of the two angles for stability.
+                let theta = (aqq - app) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + theta.hypot(1.0));
+                let c = 1.0 / t.hypot(1.0);
+                let s = t * c;
+                for k in 0..N {
+                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * akp - s * akq;
+                    a[(k, q)] = s * akp + c * akq;
+                }
+                for k in 0..N {
+                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * apk - s * aqk;
+                    a[(q, k)] = s * apk + c * aqk;
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    let mut w = SVector::<f64, N>::from_fn(|i, _| a[(i, i)]);
     w.as_mut_slice().sort_unstable_by(f64::total_cmp);
-    SVector::from_fn(|i, _| w[MAX_FLEX - N + i])
+    w
 }
 
 /// Natural frequencies (rad/s, ascending) of one clamped-free uniform beam

@@ -11,7 +11,7 @@ pub mod rigid;
 
 pub use arm::{
     ArmNe1, ArmNe2, ArmNe4, ArmNe8, Dynamics, Energy, FlexArm, FlexLink, MAX_FLEX,
-    cantilever_frequencies, generalized_frequencies,
+    cantilever_frequencies, generalized_frequencies, symmetric_eigenvalues,
 };
 pub use measurement::Measurement;
 pub use params::{ArmParams, Hub3, ParamError};
