@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{TempDir, bin, flexloop, instance};
+use common::{TempDir, bin, column, csv, flexloop, instance};
 use iceoryx2::prelude::ZeroCopySend;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
@@ -77,26 +77,6 @@ impl Watched {
 fn json(path: std::path::PathBuf) -> Value {
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap()
-}
-
-/// Rows of trajectory.csv as (header, rows).
-fn csv(path: std::path::PathBuf) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let head: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (head, rows)
-}
-
-fn column(head: &[String], name: &str) -> usize {
-    head.iter().position(|h| h == name).unwrap()
 }
 
 const GUARD: Duration = Duration::from_secs(60);
@@ -246,7 +226,10 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
     assert_eq!(rows.len(), 6000);
     let mode = column(&head, "plant_mode");
     assert_eq!(rows[entered as usize][mode], 1.0);
-    assert_eq!(rows[events[1].0 as usize][mode], 2.0);
+    // Resuming from the takeover until the torques meet (in the same
+    // period if the new controller's first torque is within a slew step).
+    let resuming = if events[2].0 == events[1].0 { 0.0 } else { 2.0 };
+    assert_eq!(rows[events[1].0 as usize][mode], resuming, "{events:?}");
     // At the end the record is in the mode the last event left it in:
     // normally back under the controller.
     let last = match events.last().map(|e| e.1.as_str()) {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{TempDir, bin, flexloop, instance};
+use common::{TempDir, bin, column, csv, flexloop, instance};
 use serde_json::Value;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -116,8 +116,8 @@ fn real_time_run_writes_every_output_and_tracks() {
             "{h}.hgrm"
         );
     }
-    let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1501);
+    let (head, rows) = csv(dir.0.join("run/trajectory.csv"));
+    assert_eq!(rows.len(), 1500);
     assert!(dir.0.join("run/fig3_errors.png").exists());
     assert!(dir.0.join("run/latency_percentiles.png").exists());
     assert!(dir.0.join("run/latency_percentiles.svg").exists());
@@ -136,14 +136,13 @@ fn real_time_run_writes_every_output_and_tracks() {
     // widens then instead of failing on a busy VM. A stall longer than the
     // watchdog's periods puts the plant in safe mode, which abandons the
     // path: tracking is judged up to there.
-    let (head, rows) = csv_rows(&csv);
     let stop = s["events"]
         .as_array()
         .unwrap()
         .iter()
         .find(|e| e["kind"] == "safe_mode")
         .map_or(rows.len(), |e| e["cycle"].as_u64().unwrap() as usize);
-    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let col = |n: &str| column(&head, n);
     let worst = rows[..stop]
         .iter()
         .flat_map(|r| {
@@ -258,22 +257,7 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
     assert_eq!(s["stopped_early"], true);
     let cycles = s["cycles"].as_u64().unwrap();
     assert!(cycles > 0 && cycles < 20_000, "{cycles}");
-    let csv = std::fs::read_to_string(dir.0.join("run/trajectory.csv")).unwrap();
-    assert_eq!(csv.lines().count() as u64, cycles + 1);
+    let (_, rows) = csv(dir.0.join("run/trajectory.csv"));
+    assert_eq!(rows.len() as u64, cycles);
     assert!(dir.0.join("run/controller.json").exists());
-}
-
-/// The header and the rows of a trajectory.csv.
-fn csv_rows(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = text.lines();
-    let head = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (head, rows)
 }
