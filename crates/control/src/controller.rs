@@ -327,18 +327,27 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
                     cmd.flags.0 |= StepFlags::REFERENCE_FAILED;
                     return cmd;
                 }
-                Some(r) => self.inversion(m, &r, &mut cmd),
+                Some(r) => self.inversion(m, &r, true, &mut cmd),
             },
         };
         self.finish(torque, cmd)
     }
 
     /// One control step that holds the joints at `q_hold` (rad) instead of
-    /// following the trajectory: stage I's inversion law (eq. 7, and eq. 12
-    /// if the compensator is configured) on a stationary reference. What a
+    /// following the trajectory: stage I's inversion law (eq. 7) on a
+    /// stationary reference, without the robust compensator. What a
     /// controller runs when it takes over an arm that was stopped (the
     /// plant's safe mode in flexloop; docs/reliability.md). The same
     /// guarantees as [`Self::step`]; the command reports stage I.
+    ///
+    /// Why no compensator: at a stationary reference its high-gain
+    /// boundary layer keeps pumping the link modes. Measured on the
+    /// emulated arm after a stop 0.5 s into the path, NE = 2: with it, the
+    /// link coordinates' rates in case 3 grow until the plant's integration
+    /// fails within 5 s, and in case 1 they stay at 2-5 (SI units) for 8 s;
+    /// without it they stay below 1 in both, and the joints settle within
+    /// 0.005 rad of the hold point in case 3 (the model error's steady
+    /// offset, which the compensator would have removed).
     pub fn hold(&mut self, q_hold: &[f64; 3], m: &Measurement<D>) -> Command {
         let mut cmd = Command {
             torque: self.last_torque,
@@ -352,7 +361,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
             return cmd;
         }
         let r = Reference::stationary(self.helix.arm(), &Vector3::from(*q_hold));
-        let torque = self.inversion(m, &r, &mut cmd);
+        let torque = self.inversion(m, &r, false, &mut cmd);
         self.finish(torque, cmd)
     }
 
@@ -379,6 +388,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         &mut self,
         m: &Measurement<D>,
         r: &Reference,
+        robust: bool,
         cmd: &mut Command,
     ) -> Option<Vector3<f64>> {
         let q = SVector::<f64, D>::from(m.q);
@@ -404,7 +414,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         for i in 0..3 {
             u[i] -= g.gp[i] * e[i] + g.gv[i] * ed[i];
         }
-        if let Some(c) = &self.compensator {
+        if let (true, Some(c)) = (robust, &self.compensator) {
             let (du, phi) = c.delta_u(&e, &ed);
             u += du;
             cmd.phi = phi;

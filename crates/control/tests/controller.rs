@@ -191,8 +191,13 @@ fn hold_at_rest_where_the_arm_stands_is_gravity_and_pulls_back_from_elsewhere() 
     // Hold a point 0.1 rad further on joint 1: the torque pushes toward it.
     let pushed = ctrl.hold(&[0.46, 1.11, -2.41], &m);
     assert!(pushed.torque[0] > c[0] + 1.0, "{:?}", pushed.torque);
+    // Without the compensator, although it is configured (it pumps the
+    // link modes at a stationary reference: Controller::hold).
+    assert_eq!((pushed.phi, pushed.delta_u), (0.0, [0.0; 3]));
     // A non-finite hold point holds the last torque with a flag.
     let bad = ctrl.hold(&[f64::NAN, 1.11, -2.41], &m);
     assert!(!bad.flags.is_clear());
     assert_eq!(bad.torque, pushed.torque);
+    let stepped = ctrl.step(0.5, &m);
+    assert!(stepped.phi > 0.0, "the compensator is on in step");
 }
