@@ -138,6 +138,10 @@ void flexloop_controller_destroy(FlexloopController *ctrl);
 /* One control step at time t (s since the trajectory's start). */
 FlexloopStatus flexloop_controller_step(FlexloopController *ctrl, double t, const FlexloopMeasurement *m, FlexloopCommand *out);
 
+/* One step that holds the joints at q_hold (rad) instead of following the
+ * trajectory (after the drive stopped the arm); guarantees as step. */
+FlexloopStatus flexloop_controller_hold(FlexloopController *ctrl, const double q_hold[3], const FlexloopMeasurement *m, FlexloopCommand *out);
+
 /* Forgets the held torque. */
 FlexloopStatus flexloop_controller_reset(FlexloopController *ctrl);
 

@@ -438,22 +438,60 @@ pub unsafe extern "C" fn flexloop_controller_step(
         else {
             return FLEXLOOP_ERR_NULL_POINTER;
         };
-        let meas = Measurement {
-            q: m.q,
-            qd: m.qd,
-            tip: m.tip,
-            tip_vel: m.tip_vel,
-        };
-        let cmd: Command = c.ctrl.step(t, &meas);
-        *out = FlexloopCommand {
-            torque: cmd.torque,
-            delta_u: cmd.delta_u,
-            phi: cmd.phi,
-            stage: stage_code(cmd.stage),
-            flags: cmd.flags.0,
-        };
+        *out = command_out(c.ctrl.step(t, &measurement_in(m)));
         FLEXLOOP_OK
     })
+}
+
+/// One step that holds the joints at `q_hold` (rad) instead of following
+/// the trajectory: stage I's law on a stationary reference, what a drive
+/// runs after it stopped the arm (a fault, a safe mode) and wants to keep
+/// it there. The same guarantees as `flexloop_controller_step`; a
+/// non-finite `q_hold` is flagged like a non-finite measurement.
+///
+/// # Safety
+/// `ctrl` must be a live handle; `q_hold` must point to 3 doubles, `m` and
+/// `out` be valid for reading and writing one struct each (or null,
+/// refused).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn flexloop_controller_hold(
+    ctrl: *mut FlexloopController,
+    q_hold: *const [f64; 3],
+    m: *const FlexloopMeasurement,
+    out: *mut FlexloopCommand,
+) -> FlexloopStatus {
+    guarded(|| {
+        // SAFETY: each pointer is null or valid and unaliased (contract).
+        let (Some(c), Some(q_hold), Some(m), Some(out)) = (
+            unsafe { ctrl.as_mut() },
+            unsafe { q_hold.as_ref() },
+            unsafe { m.as_ref() },
+            unsafe { out.as_mut() },
+        ) else {
+            return FLEXLOOP_ERR_NULL_POINTER;
+        };
+        *out = command_out(c.ctrl.hold(q_hold, &measurement_in(m)));
+        FLEXLOOP_OK
+    })
+}
+
+fn measurement_in(m: &FlexloopMeasurement) -> Measurement<FLEXLOOP_D> {
+    Measurement {
+        q: m.q,
+        qd: m.qd,
+        tip: m.tip,
+        tip_vel: m.tip_vel,
+    }
+}
+
+fn command_out(cmd: Command) -> FlexloopCommand {
+    FlexloopCommand {
+        torque: cmd.torque,
+        delta_u: cmd.delta_u,
+        phi: cmd.phi,
+        stage: stage_code(cmd.stage),
+        flags: cmd.flags.0,
+    }
 }
 
 /// Forgets the held torque (the only state carried between steps).

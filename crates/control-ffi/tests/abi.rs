@@ -1,8 +1,8 @@
 //! The C ABI's contract, called from Rust: parameters are refused with the
 //! right codes, caller memory is checked, nothing allocates after create
 //! (and init allocates nothing at all), null pointers and non-finite input
-//! are answered, and a controller in caller memory steps exactly like one
-//! from create.
+//! are answered, a controller in caller memory steps exactly like one
+//! from create, and hold keeps a stopped arm where it is.
 
 // Calling a C ABI is unsafe code by nature (the workspace denies it).
 #![allow(unsafe_code)]
@@ -340,5 +340,79 @@ fn the_plant_refuses_bad_input_and_keeps_its_state() {
         assert_eq!(flexloop_plant_measure(plant, &mut after), FLEXLOOP_OK);
         assert_ne!(before.qd, after.qd);
         flexloop_plant_destroy(plant);
+    }
+}
+
+#[test]
+fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
+    let p = flexloop_controller_params_default();
+    let c = create(&p).unwrap();
+    let mut plant = ptr::null_mut();
+    let mut r = FlexloopReference::default();
+    let mut m = FlexloopMeasurement::default();
+    let mut cmd = FlexloopCommand::default();
+    // SAFETY (all calls): live handles, valid or null pointers.
+    unsafe {
+        assert_eq!(flexloop_plant_create(p.period, &mut plant), FLEXLOOP_OK);
+        assert_eq!(flexloop_controller_reference(c, 0.0, &mut r), FLEXLOOP_OK);
+        assert_eq!(flexloop_plant_rest_at(plant, &r.q), FLEXLOOP_OK);
+        // Half a second along the path: the arm moves.
+        for k in 0..500 {
+            let t = f64::from(k) * p.period;
+            assert_eq!(flexloop_plant_measure(plant, &mut m), FLEXLOOP_OK);
+            assert_eq!(flexloop_controller_step(c, t, &m, &mut cmd), FLEXLOOP_OK);
+            assert_eq!(flexloop_plant_step(plant, &cmd.torque), FLEXLOOP_OK);
+        }
+        assert!(m.qd[..3].iter().any(|v| v.abs() > 0.1), "{:?}", m.qd);
+        // The drive stops the arm here and holds it.
+        let mut q_hold = [0.0; 3];
+        q_hold.copy_from_slice(&m.q[..3]);
+        let n = allocations_in(|| {
+            for _ in 0..4000 {
+                assert_eq!(flexloop_plant_measure(plant, &mut m), FLEXLOOP_OK);
+                assert_eq!(
+                    flexloop_controller_hold(c, &q_hold, &m, &mut cmd),
+                    FLEXLOOP_OK
+                );
+                assert_eq!(cmd.stage, FLEXLOOP_STAGE_TRACKING);
+                assert_eq!(flexloop_plant_step(plant, &cmd.torque), FLEXLOOP_OK);
+            }
+        });
+        assert_eq!(n, 0, "allocations in hold");
+        // Four seconds later the joints are back at the hold point (it
+        // coasted some way first) and the links vibrate no more than the
+        // stop left them: hold does not damp them, but it must not pump
+        // them either (with the compensator in the hold law they grew
+        // past 30 within 2 s and the plant failed within 5 s).
+        for i in 0..3 {
+            assert!((m.q[i] - q_hold[i]).abs() < 0.01, "joint {i}: {m:?}");
+            assert!(m.qd[i].abs() < 0.1, "joint {i}: {m:?}");
+        }
+        let link_rate = m.qd[3..].iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(link_rate < 2.0, "link rates {link_rate}: {m:?}");
+
+        let good = cmd;
+        let nan = [f64::NAN, 0.0, 0.0];
+        assert_eq!(flexloop_controller_hold(c, &nan, &m, &mut cmd), FLEXLOOP_OK);
+        assert_eq!(cmd.flags, FLEXLOOP_FLAG_NON_FINITE_INPUT);
+        assert_eq!(cmd.torque, good.torque);
+        assert_eq!(
+            flexloop_controller_hold(ptr::null_mut(), &q_hold, &m, &mut cmd),
+            FLEXLOOP_ERR_NULL_POINTER
+        );
+        assert_eq!(
+            flexloop_controller_hold(c, ptr::null(), &m, &mut cmd),
+            FLEXLOOP_ERR_NULL_POINTER
+        );
+        assert_eq!(
+            flexloop_controller_hold(c, &q_hold, ptr::null(), &mut cmd),
+            FLEXLOOP_ERR_NULL_POINTER
+        );
+        assert_eq!(
+            flexloop_controller_hold(c, &q_hold, &m, ptr::null_mut()),
+            FLEXLOOP_ERR_NULL_POINTER
+        );
+        flexloop_plant_destroy(plant);
+        flexloop_controller_destroy(c);
     }
 }
