@@ -407,10 +407,14 @@ fn late_torques_are_counted_and_a_stall_trips_the_watchdog_and_recovers() {
     let s = json(dir.0.join("run/summary.json"));
     let pc = &s["counters"]["plant"];
     let cc = &s["counters"]["controller"];
-    // A torque 3 ms late misses its 0.5 ms deadline and arrives while the
-    // plant waits for a later one: a miss, then a stale sample.
+    // A torque 3 ms late misses its 0.5 ms deadline: at least one miss
+    // each. It then arrives while the plant waits for a later one and is
+    // discarded as stale, or, on a busy machine, is overwritten by the
+    // next torque before the plant looks (latest-value QoS), so the stale
+    // count depends on timing here; crates/ipc/tests/ports.rs checks the
+    // classification itself deterministically.
     assert!(pc["deadline_misses"].as_u64() >= cc["injected"][1].as_u64());
-    assert!(pc["stale_samples"].as_u64().unwrap() > 0, "{pc}");
+    assert!(cc["injected"][1].as_u64().unwrap() > 0, "{cc}");
     // The 200 ms stall: safe mode, then the same controller takes over.
     let kinds: Vec<&str> = s["events"]
         .as_array()
