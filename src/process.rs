@@ -538,7 +538,7 @@ fn controller_sized<const NE: usize, const D: usize, const N: usize>(
             }
         };
         let received = monotonic_ns();
-        probe.mark(last.map_or(0, |(_, s)| s), 0);
+        probe.mark(st.seq, 0);
         last_seen = received;
         gone = false;
         if st.flags & PLANT_DONE != 0 && last.is_none_or(|(e, _)| e == st.epoch) {

@@ -52,7 +52,7 @@ pub struct AllocProbe<const S: usize> {
     names: [&'static str; S],
     counts: [u64; S],
     last: u64,
-    first: Option<(u64, usize)>,
+    first: Option<(u64, &'static str)>,
 }
 
 impl<const S: usize> AllocProbe<S> {
@@ -77,14 +77,10 @@ impl<const S: usize> AllocProbe<S> {
         let now = allocations();
         let d = now.wrapping_sub(self.last);
         self.last = now;
-        if d > 0 {
-            let i = section.min(S.saturating_sub(1));
-            if let Some(c) = self.counts.get_mut(i) {
-                *c += d;
-            }
-            if self.first.is_none() {
-                self.first = Some((cycle, i));
-            }
+        let i = section.min(S.saturating_sub(1));
+        if let (true, Some(c), Some(name)) = (d > 0, self.counts.get_mut(i), self.names.get(i)) {
+            *c += d;
+            self.first.get_or_insert((cycle, *name));
         }
     }
 
@@ -101,6 +97,5 @@ impl<const S: usize> AllocProbe<S> {
     /// The cycle and section name of the first allocation charged.
     pub fn first(&self) -> Option<(u64, &'static str)> {
         self.first
-            .and_then(|(c, i)| self.names.get(i).map(|n| (c, *n)))
     }
 }
