@@ -1,14 +1,12 @@
 //! The `flexloop` application library: scenarios, the offline simulation,
-//! records, result files and plots. The binaries in `bin/` parse arguments
-//! and print; everything they run lives here.
+//! result files, reports and plots, the bench. The real-time loops live in
+//! `flexloop-node`; the binaries in `bin/` parse arguments and print;
+//! everything else they run lives here.
 
 pub mod bench;
-pub mod inject;
 pub mod plots;
 pub mod process;
-pub mod record;
 pub mod results;
-pub mod safety;
 pub mod scenario;
 pub mod sim;
 pub mod table2;

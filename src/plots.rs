@@ -51,7 +51,7 @@ use plotters_backend::{
     BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
 };
 
-use crate::record::Sample;
+use flexloop_node::Sample;
 
 mod scaling;
 pub use scaling::{SCALING_FIGURE_NAME, ScalingPoint, scaling_figure};

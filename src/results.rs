@@ -1,8 +1,8 @@
 //! What a run reports: the paper's Table 2 error measures, summary.json and
 //! trajectory.csv.
 
-use crate::record::Sample;
 use anyhow::{Context, Result};
+use flexloop_node::Sample;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;

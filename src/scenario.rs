@@ -2,13 +2,14 @@
 //! the built-in paper presets, and validated into the controller's and the
 //! plant's configurations before anything starts.
 
-use crate::safety::SafetyConfig;
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{
     BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
 };
 use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::{ArmParams, ElbowBranch, Hub3};
+use flexloop_node::safety::SafetyConfig;
+use flexloop_node::{RunConfig, build};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -250,28 +251,6 @@ impl Default for PlantSection {
     }
 }
 
-/// A scenario turned into the configurations the crates take.
-#[derive(Debug, Clone, Copy)]
-pub struct RunConfig {
-    /// Elements per link.
-    pub elements: usize,
-    /// Control period, s.
-    pub period: f64,
-    /// Number of control periods.
-    pub cycles: usize,
-    /// The plant's parameters (Table 1 plus damping).
-    pub plant: ArmParams,
-    /// Plant substeps override.
-    pub substeps: Option<usize>,
-    /// The controller.
-    pub controller: ControllerConfig,
-    /// Evaluate the control law at every integrator stage (continuous
-    /// time, as the paper simulated) instead of once per period.
-    pub continuous: bool,
-    /// The plant side's torque checks, limits and watchdog.
-    pub safety: SafetyConfig,
-}
-
 impl Scenario {
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Self> {
@@ -448,7 +427,7 @@ impl Scenario {
             controller,
             safety,
         };
-        cfg.check()?;
+        check(&cfg)?;
         Ok(cfg)
     }
 }
@@ -470,24 +449,22 @@ fn key_at(text: &str, at: usize) -> Option<String> {
     })
 }
 
-impl RunConfig {
-    /// Builds the controller and the plant once, so that everything they
-    /// refuse (gains, the compensator's constants, an unreachable or
-    /// singular trajectory, arm parameters) is refused here, before any
-    /// process starts, with the scenario key that holds it.
-    pub fn check(&self) -> Result<()> {
-        let built = match self.elements {
-            1 => crate::sim::build::<1, 11, 8>(self).map(drop),
-            2 => crate::sim::build::<2, 19, 16>(self).map(drop),
-            4 => crate::sim::build::<4, 35, 32>(self).map(drop),
-            8 => crate::sim::build::<8, 67, 64>(self).map(drop),
-            n => bail!("`elements` must be 1, 2, 4 or 8, got {n}"),
-        };
-        built.map_err(|e| match e.downcast_ref::<ConfigError>() {
-            Some(c) => anyhow!(scenario_key_message(c, &self.controller)),
-            None => e,
-        })
-    }
+/// Builds the controller and the plant of `cfg` once, so that everything
+/// they refuse (gains, the compensator's constants, an unreachable or
+/// singular trajectory, arm parameters) is refused here, before any
+/// process starts, with the scenario key that holds it.
+pub fn check(cfg: &RunConfig) -> Result<()> {
+    let built = match cfg.elements {
+        1 => build::<1, 11, 8>(cfg).map(drop),
+        2 => build::<2, 19, 16>(cfg).map(drop),
+        4 => build::<4, 35, 32>(cfg).map(drop),
+        8 => build::<8, 67, 64>(cfg).map(drop),
+        n => bail!("`elements` must be 1, 2, 4 or 8, got {n}"),
+    };
+    built.map_err(|e| match e.downcast_ref::<ConfigError>() {
+        Some(c) => anyhow!(scenario_key_message(c, &cfg.controller)),
+        None => e,
+    })
 }
 
 /// A controller configuration error in the scenario's own words: the

@@ -1,12 +1,9 @@
 //! The offline simulation: the same plant and controller code the two
 //! processes run, stepped in turn with no transport between them.
 
-use crate::record::Sample;
-use crate::scenario::RunConfig;
 use anyhow::{Context, Result, anyhow};
-use flexloop_control::{Command, Controller, Reference};
-use flexloop_model::{MAX_FLEX, Measurement};
-use flexloop_plant::{Plant, PlantConfig};
+use flexloop_control::Command;
+use flexloop_node::{RunConfig, Sample, build, fill_sample};
 
 /// What an offline run produced.
 #[derive(Debug, Clone)]
@@ -27,37 +24,6 @@ pub struct SimOutput {
     pub omega_max: f64,
 }
 
-/// Fills the record of one period from the measurement, reference and
-/// command. Shared by every loop that records (offline and the processes).
-pub fn fill_sample<const NE: usize, const D: usize, const N: usize>(
-    t: f64,
-    m: &Measurement<D>,
-    r: &Reference,
-    cmd: &Command,
-    s: &mut Sample,
-) {
-    s.t = t;
-    s.q.copy_from_slice(&m.q[..3]);
-    s.qd.copy_from_slice(&m.qd[..3]);
-    s.q_des = r.q.into();
-    s.qd_des = r.qd.into();
-    s.tip = m.tip;
-    s.tip_vel = m.tip_vel;
-    s.tip_des = r.tip.into();
-    s.tip_vel_des = r.tip_vel.into();
-    s.torque = cmd.torque;
-    s.stage = cmd.stage as u8;
-    let t2 = 3 + 4 * (NE - 1);
-    let t3 = 3 + 8 * NE - 4;
-    s.link2_tip_v = m.q[t2];
-    s.link2_tip_v_rate = m.qd[t2];
-    s.link3_tip_slope = m.q[t3 + 1];
-    s.link3_tip_slope_rate = m.qd[t3 + 1];
-    s.n_flex = N.min(MAX_FLEX);
-    s.qf[..N].copy_from_slice(&m.q[3..]);
-    s.qfd[..N].copy_from_slice(&m.qd[3..]);
-}
-
 /// Runs a scenario offline. `progress` is called with the fraction done
 /// (a few dozen times per run).
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
@@ -68,29 +34,6 @@ pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOut
         8 => simulate_sized::<8, 67, 64>(cfg, progress),
         n => Err(anyhow!("unsupported element count {n}")),
     }
-}
-
-/// The controller and plant of a run, built and placed at rest at the
-/// trajectory's start (links at their static deflection).
-pub fn build<const NE: usize, const D: usize, const N: usize>(
-    cfg: &RunConfig,
-) -> Result<(Controller<NE, D, N>, Plant<NE, D, N>)> {
-    // Kept typed: the scenario check names the key behind a ConfigError.
-    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(anyhow::Error::new)?;
-    let mut plant = Plant::<NE, D, N>::new(
-        cfg.plant,
-        PlantConfig {
-            period: cfg.period,
-            substeps: cfg.substeps,
-        },
-    )
-    .map_err(|e| anyhow!("{e}"))?;
-    let start = ctrl
-        .trajectory()
-        .at(0.0)
-        .context("the trajectory's start has no inverse kinematics")?;
-    plant.rest_at(&start.q).map_err(|e| anyhow!("{e}"))?;
-    Ok((ctrl, plant))
 }
 
 fn simulate_sized<const NE: usize, const D: usize, const N: usize>(

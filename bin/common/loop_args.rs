@@ -3,10 +3,11 @@
 use anyhow::{Result, bail};
 use clap::Args;
 use flexloop::BadInput;
-use flexloop::inject::FaultSpec;
-use flexloop::process::LoopSettings;
-use flexloop::scenario::{RunConfig, Scenario};
+use flexloop::scenario::Scenario;
 use flexloop_ipc::WakeStrategy;
+use flexloop_node::LoopSettings;
+use flexloop_node::RunConfig;
+use flexloop_node::inject::FaultSpec;
 use flexloop_rt::RtRequest;
 use std::path::PathBuf;
 

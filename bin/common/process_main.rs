@@ -4,13 +4,8 @@
 //! run` needs no other binary built).
 
 use crate::loop_args::LoopArgs;
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::Args;
-use flexloop::process::ControllerEnd;
-use flexloop::results::{
-    TrackingErrors, latency_map, rt_json, write_hgrms, write_json, write_trajectory_csv,
-};
-use flexloop::safety::Transition;
 
 /// What either process takes.
 #[derive(Debug, Clone, Args)]
@@ -23,132 +18,19 @@ pub struct ProcessArgs {
     pub no_plots: bool,
 }
 
-/// Removes what processes killed on this machine left in iceoryx2's
-/// shared memory and /tmp, and says so as `who`; a failure here (another
-/// process may be cleaning the same node) is only a warning.
-pub fn clean_stale(who: &str) {
-    match flexloop_ipc::cleanup_stale_nodes() {
-        Ok(0) => {}
-        Ok(n) => eprintln!(
-            "{who}: cleaned up the resources of {n} dead process(es) left by an earlier run"
-        ),
-        Err(e) => eprintln!("{who}: warning: {e}"),
-    }
-}
-
-/// The plant emulator process (`flexloop-plant`, or `flexloop plant`).
+/// The plant emulator process.
 // Each process binary uses one of the two functions.
 #[allow(dead_code)]
 pub fn plant(cli: &ProcessArgs) -> Result<()> {
     let (scenario, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 0)?;
-    flexloop_ipc::quiet_iceoryx2_logs();
-    flexloop_rt::install_stop_handler();
-    clean_stale("flexloop-plant");
-    let out = flexloop::process::run_plant(&cfg, &settings)?;
-    for w in out.rt.warnings() {
-        eprintln!("flexloop-plant: warning: {w}");
-    }
-    for e in &out.events {
-        let what = match e.kind {
-            Transition::SafeMode => {
-                "no acceptable torque for too long: safe mode (the plant holds the arm)"
-            }
-            Transition::Resume => "a controller answered: taking over from safe mode",
-            Transition::Resumed => "the controller's torque is fully slewed in: normal control",
-        };
-        eprintln!(
-            "flexloop-plant: period {} (t = {:.3} s): {what}",
-            e.cycle, e.t
-        );
-    }
-    if out.stopped_early {
-        eprintln!(
-            "flexloop-plant: stopped by a signal after {} periods; writing what was recorded",
-            out.samples.len()
-        );
-    }
-    let dir = &cli.run.out;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
-    write_hgrms(dir, &out.histograms)?;
-    let latency = latency_map(&out.histograms);
-    let report = serde_json::json!({
-        "case": scenario.name,
-        "rate_hz": scenario.rate_hz,
-        "duration_s": scenario.duration_s,
-        "cycles": out.samples.len(),
-        "lockstep": settings.lockstep,
-        "deadline_us": settings.deadline_ns as f64 / 1e3,
-        "wake": settings.wake.to_string(),
-        "stopped_early": out.stopped_early,
-        "deadline_misses": out.counters.deadline_misses,
-        "stale_samples": out.counters.stale_samples,
-        "skipped_periods": out.skipped_periods,
-        "safe_mode_entries": out.counters.guard.safe_mode_entries,
-        "counters": out.counters,
-        "events": out.events,
-        "errors": TrackingErrors::of(&out.samples),
-        "latency_us": latency,
-        "allocations_in_loop": out.allocations.total,
-        "allocations": out.allocations,
-        "rt": rt_json(&out.rt),
-    });
-    write_json(&dir.join("plant.json"), &report)?;
-    if !cli.no_plots {
-        let title = format!(
-            "{} ({}, two processes)",
-            scenario.name, scenario.description
-        );
-        flexloop::plots::tracking_figures(&out.samples, &title, dir)?;
-    }
-    Ok(())
+    flexloop::process::plant(&scenario, &cfg, &settings, &cli.run.out, !cli.no_plots)
 }
 
-/// The controller process (`flexloop-controller`, or `flexloop controller`).
+/// The controller process.
 #[allow(dead_code)]
 pub fn controller(cli: &ProcessArgs) -> Result<()> {
     let (_, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 1)?;
-    flexloop_ipc::quiet_iceoryx2_logs();
-    flexloop_rt::install_stop_handler();
-    clean_stale("flexloop-controller");
-    let out = flexloop::process::run_controller(&cfg, &settings)?;
-    for w in out.rt.warnings() {
-        eprintln!("flexloop-controller: warning: {w}");
-    }
-    let dir = &cli.run.out;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_hgrms(dir, &out.histograms)?;
-    let latency = latency_map(&out.histograms);
-    let report = serde_json::json!({
-        "cycles": out.counters.answered,
-        "ended": out.ended,
-        "counters": out.counters,
-        "latency_us": latency,
-        "allocations_in_loop": out.allocations.total,
-        "allocations": out.allocations,
-        "rt": rt_json(&out.rt),
-    });
-    write_json(&dir.join("controller.json"), &report)?;
-    match out.ended {
-        ControllerEnd::Finished => Ok(()),
-        ControllerEnd::Stopped => {
-            eprintln!(
-                "flexloop-controller: stopped by a signal after {} answers; wrote what was recorded",
-                out.counters.answered
-            );
-            Ok(())
-        }
-        ControllerEnd::PlantGone => bail!(
-            "the plant is gone: no state on instance `{}` for {:.1} s (last: {}); wrote what was recorded to {}",
-            settings.instance,
-            settings.liveness_ns as f64 / 1e9,
-            match out.counters.last_state {
-                Some((_, k, t)) => format!("period {k}, t = {t:.3} s"),
-                None => "none ever came".into(),
-            },
-            dir.display()
-        ),
-    }
+    flexloop::process::controller(&cfg, &settings, &cli.run.out)
 }

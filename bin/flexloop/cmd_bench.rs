@@ -860,7 +860,7 @@ fn passes(l: &Section, floor: &Section) -> (bool, u64, f64, f64) {
 /// [`flexloop::bench::measure_costs`] on a thread pinned to `cpu`.
 fn pinned_costs(
     cpu: usize,
-    cfg: &flexloop::scenario::RunConfig,
+    cfg: &flexloop_node::RunConfig,
     budget: Duration,
 ) -> Result<flexloop::bench::StepCosts> {
     std::thread::scope(|s| {

@@ -37,7 +37,7 @@ fn report(dir: &Path, name: &str) -> Option<Value> {
 
 fn check_inject(flag: &str, spec: &Option<String>) -> Result<()> {
     if let Some(s) = spec {
-        s.parse::<flexloop::inject::FaultSpec>()
+        s.parse::<flexloop_node::inject::FaultSpec>()
             .map_err(|e| flexloop::BadInput::wrap(e.context(flag.to_string())))?;
     }
     Ok(())
@@ -55,7 +55,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     check_inject("--inject-controller", &args.inject_controller)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     // Leftovers of a killed run.
-    crate::process_main::clean_stale("flexloop");
+    flexloop::process::clean_stale("flexloop");
     let dir = &args.run.out;
     // A report left by an earlier run must not pass for this run's.
     for name in ["plant.json", "controller.json", "summary.json"] {

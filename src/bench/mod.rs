@@ -9,9 +9,8 @@
 pub mod pingpong;
 pub mod report;
 
-use crate::scenario::RunConfig;
-use crate::sim::build;
 use anyhow::{Result, anyhow};
+use flexloop_node::{RunConfig, build};
 use flexloop_rt::{LatencyHistogram, Percentiles};
 use std::hint::black_box;
 use std::time::{Duration, Instant};

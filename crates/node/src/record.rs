@@ -1,7 +1,8 @@
 //! What a run records each control period, in a fixed-size form that can
 //! be preallocated (no allocation while recording).
 
-use flexloop_model::MAX_FLEX;
+use flexloop_control::{Command, Reference};
+use flexloop_model::{MAX_FLEX, Measurement};
 
 /// One control period's record. Angles in rad, lengths in m, SI throughout.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,4 +74,35 @@ impl Default for Sample {
             qfd: [0.0; MAX_FLEX],
         }
     }
+}
+
+/// Fills the record of one period from the measurement, reference and
+/// command. Shared by every loop that records (offline and the processes).
+pub fn fill_sample<const NE: usize, const D: usize, const N: usize>(
+    t: f64,
+    m: &Measurement<D>,
+    r: &Reference,
+    cmd: &Command,
+    s: &mut Sample,
+) {
+    s.t = t;
+    s.q.copy_from_slice(&m.q[..3]);
+    s.qd.copy_from_slice(&m.qd[..3]);
+    s.q_des = r.q.into();
+    s.qd_des = r.qd.into();
+    s.tip = m.tip;
+    s.tip_vel = m.tip_vel;
+    s.tip_des = r.tip.into();
+    s.tip_vel_des = r.tip_vel.into();
+    s.torque = cmd.torque;
+    s.stage = cmd.stage as u8;
+    let t2 = 3 + 4 * (NE - 1);
+    let t3 = 3 + 8 * NE - 4;
+    s.link2_tip_v = m.q[t2];
+    s.link2_tip_v_rate = m.qd[t2];
+    s.link3_tip_slope = m.q[t3 + 1];
+    s.link3_tip_slope_rate = m.qd[t3 + 1];
+    s.n_flex = N.min(MAX_FLEX);
+    s.qf[..N].copy_from_slice(&m.q[3..]);
+    s.qfd[..N].copy_from_slice(&m.qd[3..]);
 }

@@ -14,7 +14,7 @@
 //!   [`SafetyConfig::resume_rate`], then control is the controller's again.
 //!
 //! [`PlantGuard`] is that state machine, one call per period; the plant
-//! process (`crate::process`) only feeds it the answers.
+//! process (its loop in `crate::plant_loop`) only feeds it the answers.
 
 use flexloop_model::FlexArm;
 use flexloop_msgs::{PLANT_RESUMING, PLANT_SAFE, PLANT_STOPPED};

@@ -1,0 +1,295 @@
+//! The controller's loop: wait for the plant's state, check it, compute
+//! the torque, publish it. It checks every state, counts gaps, repeats
+//! and out-of-order samples, picks up a restarted plant (a new epoch),
+//! holds the arm where the plant stopped it after a safe-mode stop
+//! ([`Controller::hold`]), and declares the plant gone after the
+//! liveness time.
+
+use crate::config::{LoopSettings, RunConfig};
+use crate::inject::Injector;
+use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
+use crate::sleep_ns;
+use anyhow::{Result, anyhow, bail};
+use flexloop_control::{Command, Controller, Stage, StepFlags};
+use flexloop_ipc::{ControllerPorts, monotonic_ns};
+use flexloop_model::Measurement;
+use flexloop_msgs::{PLANT_DONE, PLANT_STOPPED, PlantState, TorqueCommand};
+use flexloop_rt::{AllocProbe, LatencyHistogram};
+
+/// Sections of the controller's loop body, for [`LoopAllocations`].
+const SECTIONS: [&str; 3] = ["wait_state", "control_law", "publish_torque"];
+const WAIT: usize = 0;
+const LAW: usize = 1;
+const PUBLISH: usize = 2;
+
+/// The longest single wait, so that a stop request is seen, ns.
+const WAIT_SLICE_NS: u64 = 100_000_000;
+
+/// Runs the controller until the plant's last period is answered, the
+/// plant is gone, or a signal stops it.
+pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerOutput> {
+    match cfg.elements {
+        1 => ControllerLoop::<1, 11, 8>::new(cfg, set)?.run(),
+        2 => ControllerLoop::<2, 19, 16>::new(cfg, set)?.run(),
+        4 => ControllerLoop::<4, 35, 32>::new(cfg, set)?.run(),
+        8 => ControllerLoop::<8, 67, 64>::new(cfg, set)?.run(),
+        n => Err(anyhow!("unsupported element count {n}")),
+    }
+}
+
+/// A state is acceptable if its values are finite and within physical
+/// range: angles and deflections of at most 1e3 (rad or m), rates of at
+/// most 1e6, the tip within 1e3 m.
+fn state_is_plausible<const D: usize>(st: &PlantState) -> bool {
+    let ok = |v: &[f64], lim: f64| v.iter().all(|x| x.is_finite() && x.abs() <= lim);
+    st.t.is_finite()
+        && ok(&st.hold_q, 1e3)
+        && ok(&st.q[..D], 1e3)
+        && ok(&st.qd[..D], 1e6)
+        && ok(&st.tip, 1e3)
+        && ok(&st.tip_vel, 1e6)
+}
+
+/// What a wait, or a received state, came to.
+// The state is moved by value, once a period; boxing it would allocate.
+#[allow(clippy::large_enum_variant)]
+enum Received {
+    /// A state to answer.
+    Answer(PlantState),
+    /// Not answered (rejected); wait for the next.
+    Skip,
+    /// The loop is over.
+    End(ControllerEnd),
+}
+
+/// Everything the controller's loop owns, allocated before its first
+/// state.
+struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
+    set: &'a LoopSettings,
+    ctrl: Controller<NE, D, N>,
+    ports: ControllerPorts,
+    /// State latency, control law, total.
+    hist: [LatencyHistogram; 3],
+    inj: Injector,
+    /// The measurement handed to the law (reused every period).
+    m: Measurement<D>,
+    n: ControllerCounters,
+    /// The last state's (epoch, seq).
+    last: Option<(u64, u64)>,
+    last_seen: u64,
+    /// No state for the liveness time, waiting for a new plant.
+    gone: bool,
+    probe: AllocProbe<3>,
+    last_seq: u64,
+    rt: flexloop_rt::RtReport,
+}
+
+impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE, D, N> {
+    fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
+        let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(|e| anyhow!("{e}"))?;
+        let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        // After the ports: see the plant's loop.
+        flexloop_rt::install_stop_handler();
+        let hist = [
+            LatencyHistogram::new("controller_state_latency"),
+            LatencyHistogram::new("control_law"),
+            LatencyHistogram::new("controller_total"),
+        ];
+        let inj = Injector::new(set.inject);
+        let rt = flexloop_rt::apply(&set.rt);
+        Ok(Self {
+            set,
+            ctrl,
+            ports,
+            hist,
+            inj,
+            m: Measurement::<D>::zeros(),
+            n: ControllerCounters::default(),
+            last: None,
+            last_seen: monotonic_ns(),
+            gone: false,
+            probe: AllocProbe::new(SECTIONS),
+            last_seq: cfg.cycles as u64 - 1,
+            rt,
+        })
+    }
+
+    fn run(mut self) -> Result<ControllerOutput> {
+        let ended = loop {
+            let st = match self.wait_state()? {
+                Received::Answer(st) => st,
+                Received::Skip => continue,
+                Received::End(end) => break end,
+            };
+            let received = monotonic_ns();
+            self.probe.mark(st.seq, WAIT);
+            let st = match self.accept(st, received)? {
+                Received::Answer(st) => st,
+                Received::Skip => continue,
+                Received::End(end) => break end,
+            };
+            self.answer(&st, received)?;
+            if st.seq >= self.last_seq {
+                break ControllerEnd::Finished;
+            }
+        };
+        Ok(self.finish(ended))
+    }
+
+    /// The next state, waiting in slices so that a stop request is seen;
+    /// the end on a stop, or when the plant is gone (unless waiting for a
+    /// new one).
+    fn wait_state(&mut self) -> Result<Received> {
+        loop {
+            if flexloop_rt::stop_requested() {
+                return Ok(Received::End(ControllerEnd::Stopped));
+            }
+            let now = monotonic_ns();
+            let give_up = self.last_seen + self.set.liveness_ns;
+            let slice = if self.gone {
+                now + WAIT_SLICE_NS
+            } else {
+                (now + WAIT_SLICE_NS).min(give_up)
+            };
+            let w = self
+                .ports
+                .wait_state(self.last, Some(slice), self.set.wake)
+                .map_err(|e| anyhow!("{e}"))?;
+            self.n.repeated_samples += u64::from(w.repeated);
+            self.n.out_of_order_samples += u64::from(w.out_of_order);
+            if let Some(st) = w.state {
+                return Ok(Received::Answer(st));
+            }
+            if !self.gone && monotonic_ns() >= give_up {
+                if !self.set.wait_for_plant {
+                    return Ok(Received::End(ControllerEnd::PlantGone));
+                }
+                // Once per loss; the loop is idle until a plant returns.
+                eprintln!(
+                    "flexloop-controller: no state from the plant for {:.1} s; waiting for a new plant",
+                    self.set.liveness_ns as f64 / 1e9
+                );
+                self.gone = true;
+            }
+        }
+    }
+
+    /// Books a received state: the goodbye, a new plant run, gaps; then
+    /// checks it.
+    fn accept(&mut self, st: PlantState, received: u64) -> Result<Received> {
+        self.last_seen = received;
+        self.gone = false;
+        if st.flags & PLANT_DONE != 0 && self.last.is_none_or(|(e, _)| e == st.epoch) {
+            return Ok(Received::End(ControllerEnd::Finished));
+        }
+        match self.last {
+            Some((epoch, seq)) if epoch == st.epoch => {
+                self.n.gaps += st.seq.saturating_sub(seq + 1)
+            }
+            _ => {
+                self.n.plants_seen += 1;
+                if self.n.plants_seen > 1 {
+                    eprintln!(
+                        "flexloop-controller: a new plant run (epoch {}) on instance `{}`; serving it",
+                        st.epoch, self.set.instance
+                    );
+                }
+            }
+        }
+        self.last = Some((st.epoch, st.seq));
+        self.n.last_state = Some((st.epoch, st.seq, st.t));
+        if st.n_coords as usize != D {
+            bail!(
+                "the plant sends {} coordinates, this controller expects {D} (different NE)",
+                st.n_coords
+            );
+        }
+        if !state_is_plausible::<D>(&st) {
+            // Not answered: the plant's watchdog takes over if it lasts.
+            self.n.rejected_states += 1;
+            return Ok(Received::Skip);
+        }
+        Ok(Received::Answer(st))
+    }
+
+    /// Computes and publishes the torque for `st`.
+    fn answer(&mut self, st: &PlantState, received: u64) -> Result<()> {
+        let fault = self.inj.next(st.seq, st.t);
+        if fault.exit {
+            flexloop_rt::kill_self();
+        }
+        sleep_ns(fault.stall_ns);
+        let cmd = self.law(st);
+        let computed = monotonic_ns();
+        self.probe.mark(st.seq, LAW);
+        let mut out = TorqueCommand {
+            seq: st.seq,
+            plant_epoch: st.epoch,
+            state_publish_ns: st.publish_ns,
+            receive_ns: received,
+            computed_ns: computed,
+            publish_ns: 0,
+            torque: cmd.torque,
+            stage: cmd.stage as u32,
+            flags: cmd.flags.0,
+        };
+        if fault.nan {
+            out.torque = [f64::NAN; 3];
+        }
+        sleep_ns(fault.delay_ns);
+        out.publish_ns = monotonic_ns();
+        if !fault.drop {
+            self.ports
+                .publish_torque(&out)
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        self.hist[0].record(received.saturating_sub(st.publish_ns));
+        self.hist[1].record(computed - received);
+        self.hist[2].record(out.publish_ns - received);
+        self.probe.mark(st.seq, PUBLISH);
+        if self.n.answered == 0 {
+            // As the plant: connect to every port of the plant now (it
+            // made them all before publishing) and count from here.
+            self.ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+            self.probe.restart();
+        }
+        self.n.answered += 1;
+        Ok(())
+    }
+
+    /// The control law on `st`; after a safe-mode stop the plant says
+    /// where the arm was stopped: hold it there instead of running on
+    /// along the path.
+    fn law(&mut self, st: &PlantState) -> Command {
+        self.m.q.copy_from_slice(&st.q[..D]);
+        self.m.qd.copy_from_slice(&st.qd[..D]);
+        self.m.tip = st.tip;
+        self.m.tip_vel = st.tip_vel;
+        if self.set.null_law {
+            Command {
+                torque: [0.0; 3],
+                stage: Stage::Tracking,
+                flags: StepFlags::default(),
+                phi: 0.0,
+                delta_u: [0.0; 3],
+            }
+        } else if st.flags & PLANT_STOPPED != 0 {
+            self.ctrl.hold(&st.hold_q, &self.m)
+        } else {
+            self.ctrl.step(st.t, &self.m)
+        }
+    }
+
+    fn finish(mut self, ended: ControllerEnd) -> ControllerOutput {
+        self.probe
+            .mark(self.last.map_or(0, |(_, s)| s), SECTIONS.len() - 1);
+        self.n.injected = self.inj.counts;
+        ControllerOutput {
+            histograms: self.hist,
+            counters: self.n,
+            ended,
+            allocations: LoopAllocations::of(&self.probe),
+            rt: self.rt,
+        }
+    }
+}

@@ -1,0 +1,383 @@
+//! The plant emulator's loop, the clock master. Each period k: wait for
+//! the release t_k, publish state k, wait for torque k until the deadline,
+//! let the guard check it (or hold the last one over a miss), record,
+//! integrate one period. Period 0 is the handshake: no deadline, the state
+//! published again until the controller, which may start later, answers;
+//! the timer grid starts one period after it.
+//!
+//! The plant and controller code is the offline simulation's; only the
+//! transport differs, so a lockstep run reproduces it bit for bit.
+
+use crate::config::{LoopSettings, RunConfig, build};
+use crate::inject::{Fault, Injector};
+use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
+use crate::record::{Sample, fill_sample};
+use crate::safety::PlantGuard;
+use crate::sleep_ns;
+use anyhow::{Context, Result, anyhow, bail};
+use flexloop_control::{Command, Helix, Stage, StepFlags};
+use flexloop_ipc::{AwaitedTorque, PlantPorts, monotonic_ns};
+use flexloop_model::Measurement;
+use flexloop_msgs::{MAX_COORDS, PLANT_DONE, PlantState, TorqueCommand};
+use flexloop_plant::Plant;
+use flexloop_rt::{AllocProbe, LatencyHistogram, MonotonicClock, PeriodicTimer};
+
+/// Sections of the plant's loop body, for [`LoopAllocations`], in order.
+const SECTIONS: [&str; 6] = [
+    "timer",
+    "publish_state",
+    "wait_torque",
+    "guard",
+    "record",
+    "plant_step",
+];
+const TIMER: usize = 0;
+const PUBLISH: usize = 1;
+const WAIT: usize = 2;
+const GUARD: usize = 3;
+const RECORD: usize = 4;
+const PLANT_STEP: usize = 5;
+
+/// How long the handshake waits for an answer before publishing state 0
+/// again, ns.
+const HANDSHAKE_RETRY_NS: u64 = 10_000_000;
+
+/// Runs the plant emulator for `cfg.cycles` periods, or until a SIGINT or
+/// SIGTERM (then `stopped_early`, with what was recorded).
+pub fn run_plant(cfg: &RunConfig, set: &LoopSettings) -> Result<PlantOutput> {
+    match cfg.elements {
+        1 => PlantLoop::<1, 11, 8>::new(cfg, set)?.run(),
+        2 => PlantLoop::<2, 19, 16>::new(cfg, set)?.run(),
+        4 => PlantLoop::<4, 35, 32>::new(cfg, set)?.run(),
+        8 => PlantLoop::<8, 67, 64>::new(cfg, set)?.run(),
+        n => Err(anyhow!("unsupported element count {n}")),
+    }
+}
+
+/// Everything the plant's loop owns, allocated before its first period.
+struct PlantLoop<'a, const NE: usize, const D: usize, const N: usize> {
+    cfg: &'a RunConfig,
+    set: &'a LoopSettings,
+    plant: Plant<NE, D, N>,
+    /// The task's reference, for the record only.
+    helix: Helix,
+    ports: PlantPorts,
+    period_ns: u64,
+    epoch: u64,
+    /// Wake-up, round trip, integration.
+    hist: [LatencyHistogram; 3],
+    samples: Vec<Sample>,
+    events: Vec<Event>,
+    inj: Injector,
+    /// The state being published (reused every period).
+    state: PlantState,
+    n: PlantCounters,
+    guard: PlantGuard,
+    /// The stage and flags of the last accepted torque, for the record.
+    commanded: Command,
+    /// None during the handshake and in lockstep.
+    timer: Option<PeriodicTimer<MonotonicClock>>,
+    probe: AllocProbe<6>,
+    rt: flexloop_rt::RtReport,
+}
+
+impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N> {
+    fn new(cfg: &'a RunConfig, set: &'a LoopSettings) -> Result<Self> {
+        const { assert!(D <= MAX_COORDS) };
+        // The controller built here only supplies the reference.
+        let (ctrl, plant) = build::<NE, D, N>(cfg)?;
+        let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        // After the ports: iceoryx2 installs signal handlers of its own
+        // while creating them, which would swallow SIGINT/SIGTERM.
+        flexloop_rt::install_stop_handler();
+        let hist = [
+            LatencyHistogram::new("plant_wakeup"),
+            LatencyHistogram::new("round_trip"),
+            LatencyHistogram::new("plant_integration"),
+        ];
+        let samples = vec![Sample::default(); cfg.cycles];
+        let events = Vec::with_capacity(MAX_EVENTS);
+        let rt = flexloop_rt::apply(&set.rt);
+        let epoch = monotonic_ns();
+        Ok(Self {
+            cfg,
+            set,
+            plant,
+            helix: *ctrl.trajectory(),
+            ports,
+            period_ns: (cfg.period * 1e9).round() as u64,
+            epoch,
+            hist,
+            samples,
+            events,
+            inj: Injector::new(set.inject),
+            state: PlantState {
+                n_coords: D as u32,
+                epoch,
+                ..PlantState::default()
+            },
+            n: PlantCounters::default(),
+            guard: PlantGuard::new(cfg.safety),
+            commanded: Command {
+                torque: [0.0; 3],
+                stage: Stage::Tracking,
+                flags: StepFlags::default(),
+                phi: 0.0,
+                delta_u: [0.0; 3],
+            },
+            timer: None,
+            probe: AllocProbe::new(SECTIONS),
+            rt,
+        })
+    }
+
+    fn run(mut self) -> Result<PlantOutput> {
+        let mut done = self.cfg.cycles;
+        for k in 0..self.cfg.cycles {
+            if flexloop_rt::stop_requested() {
+                done = k;
+                break;
+            }
+            self.period(k)?;
+        }
+        Ok(self.finish(done))
+    }
+
+    /// One period, step by step.
+    fn period(&mut self, k: usize) -> Result<()> {
+        let release = self.wait_release();
+        let t = k as f64 * self.cfg.period;
+        let fault = self.fault(k, t);
+        self.probe.mark(k as u64, TIMER);
+        let m = self.plant.measurement();
+        self.fill_state(k, t, release, &m, fault.nan);
+        let answer = self.publish_and_await(k, release, &fault)?;
+        let applied = self.guard(k, t, answer);
+        self.probe.mark(k as u64, GUARD);
+        self.record(k, t, &m, applied)?;
+        self.probe.mark(k as u64, RECORD);
+        self.step_plant(t, &applied)?;
+        self.probe.mark(k as u64, PLANT_STEP);
+        if k == 0 {
+            self.end_handshake()?;
+        }
+        Ok(())
+    }
+
+    /// Sleeps to the next release and records how late it woke; during
+    /// the handshake (and in lockstep) there is no grid: now.
+    fn wait_release(&mut self) -> u64 {
+        match self.timer.as_mut() {
+            Some(tm) => {
+                let w = tm.wait();
+                self.hist[0].record_corrected(w.lateness_ns(), self.period_ns);
+                w.release_ns
+            }
+            None => monotonic_ns(),
+        }
+    }
+
+    /// This period's injected fault (none in the handshake); an `exit`
+    /// dies here, a stall sleeps here.
+    fn fault(&mut self, k: usize, t: f64) -> Fault {
+        let fault = if k == 0 {
+            Fault::default()
+        } else {
+            self.inj.next(k as u64, t)
+        };
+        if fault.exit {
+            flexloop_rt::kill_self();
+        }
+        sleep_ns(fault.stall_ns);
+        fault
+    }
+
+    fn fill_state(&mut self, k: usize, t: f64, release: u64, m: &Measurement<D>, nan: bool) {
+        let st = &mut self.state;
+        st.seq = k as u64;
+        st.t = t;
+        st.flags = self.guard.flags();
+        st.hold_q = self.guard.hold_q(&m.q);
+        st.release_ns = release;
+        st.q[..D].copy_from_slice(&m.q);
+        st.qd[..D].copy_from_slice(&m.qd);
+        st.tip = m.tip;
+        st.tip_vel = m.tip_vel;
+        if nan {
+            st.q[..D].fill(f64::NAN);
+        }
+    }
+
+    /// Publishes the state and waits for its torque until the deadline
+    /// (none in lockstep; in the handshake, publishing again every 10 ms
+    /// until the liveness time). `None` is a missed deadline, counted.
+    fn publish_and_await(
+        &mut self,
+        k: usize,
+        release: u64,
+        fault: &Fault,
+    ) -> Result<Option<TorqueCommand>> {
+        let (set, handshake) = (self.set, k == 0);
+        let want = AwaitedTorque {
+            seq: k as u64,
+            epoch: self.epoch,
+            last_accepted: self.n.last_accepted_cycle,
+        };
+        let answer = loop {
+            sleep_ns(fault.delay_ns);
+            self.state.publish_ns = monotonic_ns();
+            if !fault.drop {
+                self.ports
+                    .publish_state(&self.state)
+                    .map_err(|e| anyhow!("{e}"))?;
+            }
+            self.probe.mark(k as u64, PUBLISH);
+            let deadline = if handshake {
+                self.state.publish_ns + HANDSHAKE_RETRY_NS
+            } else if set.lockstep {
+                self.state.publish_ns + set.liveness_ns
+            } else {
+                release + set.deadline_ns
+            };
+            let w = self
+                .ports
+                .wait_torque(want, Some(deadline), set.wake)
+                .map_err(|e| anyhow!("{e}"))?;
+            self.probe.mark(k as u64, WAIT);
+            self.n.stale_samples += u64::from(w.stale);
+            self.n.repeated_samples += u64::from(w.repeated);
+            self.n.out_of_order_samples += u64::from(w.out_of_order);
+            if w.torque.is_some() || !handshake {
+                break w.torque;
+            }
+            if flexloop_rt::stop_requested() {
+                bail!("stopped by a signal before the controller answered");
+            }
+            if monotonic_ns() > release + set.liveness_ns {
+                bail!(
+                    "no controller answered on instance `{}` within {:.1} s",
+                    set.instance,
+                    set.liveness_ns as f64 / 1e9
+                );
+            }
+        };
+        match answer {
+            Some(_) => self.hist[1].record(monotonic_ns().saturating_sub(self.state.publish_ns)),
+            None if set.lockstep => bail!(
+                "the controller did not answer state {k} within {:.1} s",
+                set.liveness_ns as f64 / 1e9
+            ),
+            None => self.n.deadline_misses += 1,
+        }
+        Ok(answer)
+    }
+
+    /// The guard's verdict on the answer: the torque to apply, and any
+    /// change of who sets it, as events.
+    fn guard(&mut self, k: usize, t: f64, answer: Option<TorqueCommand>) -> [f64; 3] {
+        let p = self.guard.period(
+            answer.as_ref().map(|c| &c.torque),
+            self.state.hold_q,
+            self.plant.arm(),
+            self.plant.q(),
+            self.plant.qd(),
+            self.cfg.period,
+        );
+        if let (true, Some(c)) = (p.accepted, answer) {
+            self.n.last_accepted_cycle = Some(k as u64);
+            self.commanded.stage = if c.stage == 2 {
+                Stage::Impedance
+            } else {
+                Stage::Tracking
+            };
+            self.commanded.flags = StepFlags(c.flags);
+        }
+        for kind in p.transitions.into_iter().flatten() {
+            let e = Event {
+                cycle: k as u64,
+                t,
+                kind,
+            };
+            // Never beyond the capacity reserved before the loop.
+            if self.events.len() < self.events.capacity() {
+                self.events.push(e);
+            } else {
+                self.n.events_dropped += 1;
+            }
+        }
+        p.torque
+    }
+
+    /// Period k's record. It keeps the task's reference even after a
+    /// stop: its errors then show what abandoning the path cost.
+    fn record(&mut self, k: usize, t: f64, m: &Measurement<D>, applied: [f64; 3]) -> Result<()> {
+        let r = self.helix.at(t).context("reference")?;
+        let record = Command {
+            torque: applied,
+            ..self.commanded
+        };
+        fill_sample::<NE, D, N>(t, m, &r, &record, &mut self.samples[k]);
+        self.samples[k].plant_mode = self.guard.mode_code();
+        Ok(())
+    }
+
+    fn step_plant(&mut self, t: f64, applied: &[f64; 3]) -> Result<()> {
+        let t0 = monotonic_ns();
+        self.plant
+            .step(applied)
+            .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
+        self.hist[2].record(monotonic_ns() - t0);
+        Ok(())
+    }
+
+    /// After period 0 was answered: connect to every port of the
+    /// controller, count allocations from here, start the timer grid.
+    fn end_handshake(&mut self) -> Result<()> {
+        // Before the periodic loop starts: a line for people (and tests)
+        // to know both sides are up.
+        eprintln!(
+            "flexloop-plant: the controller answered on instance `{}`; running {} periods",
+            self.set.instance, self.cfg.cycles
+        );
+        // iceoryx2 would connect lazily (~90 allocations) on the first
+        // publish that sees a new port; the controller's listener, made
+        // after its subscriber, can appear after state 0 was published.
+        self.ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+        self.probe.restart();
+        if !self.set.lockstep {
+            self.timer = Some(PeriodicTimer::new(
+                MonotonicClock,
+                monotonic_ns() + self.period_ns,
+                self.period_ns,
+            ));
+        }
+        Ok(())
+    }
+
+    /// After the loop: the goodbye and what was recorded.
+    fn finish(mut self, done: usize) -> PlantOutput {
+        self.probe.mark(done as u64, SECTIONS.len() - 1);
+        let allocations = LoopAllocations::of(&self.probe);
+        // Goodbye: the controller ends now instead of waiting for its
+        // liveness time (also when the last states were dropped or a
+        // signal ended the run). Best effort: the run is over either way.
+        self.state.seq = done as u64;
+        self.state.flags |= PLANT_DONE;
+        self.state.publish_ns = monotonic_ns();
+        let _ = self.ports.publish_state(&self.state);
+        self.n.injected = self.inj.counts;
+        self.n.guard = self.guard.counts;
+        // Stopped early by a signal: keep what was recorded.
+        self.samples.truncate(done);
+        PlantOutput {
+            stopped_early: done < self.cfg.cycles,
+            samples: self.samples,
+            counters: self.n,
+            events: self.events,
+            skipped_periods: self.timer.as_ref().map_or(0, |t| t.skipped_total()),
+            histograms: self.hist,
+            allocations,
+            rt: self.rt,
+        }
+    }
+}
