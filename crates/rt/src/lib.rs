@@ -3,8 +3,15 @@
 //!   clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, overruns skipping
 //!   whole periods (counted) while keeping the phase; a [`Clock`] trait
 //!   with a [`MockClock`] for tests;
-//! - [`apply`]: mlockall, stack prefault, CPU pinning, SCHED_FIFO, each
-//!   step reporting what it got and falling back where refused;
+//! - [`apply`] / [`apply_scoped`]: mlockall, stack prefault, CPU
+//!   pinning, SCHED_FIFO and the PM QoS CPU latency request, each step
+//!   reporting what it got (refused steps fall back, with a warning that
+//!   says how to grant them); [`RtRequest::realtime`] is the documented
+//!   default (FIFO 80, mlockall, pinning, 0 µs), [`RtRequest::none`] asks
+//!   for nothing;
+//! - [`CpuLatencyRequest`]: `/dev/cpu_dma_latency` held open at a target
+//!   (as cyclictest does), released on drop; [`read_cpu_latency_us`] reads
+//!   back the kernel's effective value;
 //! - [`LatencyHistogram`]: HdrHistograms with fixed bounds, saturating
 //!   records and coordinated-omission correction, created before the loop;
 //!   .hgrm text written after it.
@@ -20,17 +27,38 @@
 //! assert_eq!(wake.count(), 10);
 //! assert!((wake.percentiles().p50 - 2.0).abs() < 0.01); // µs
 //! ```
+//!
+//! Real-time setup for one loop, the CPU latency request held for as long
+//! as `rt` lives (a refused step is a warning, never an error):
+//!
+//! ```no_run
+//! use flexloop_rt::{RtRequest, apply_scoped};
+//! let rt = apply_scoped(&RtRequest::realtime(Some(0)));
+//! for w in rt.report.warnings() {
+//!     eprintln!("warning: {w}");
+//! }
+//! // ... the loop ...
+//! drop(rt); // releases /dev/cpu_dma_latency
+//! ```
 
 #![deny(missing_docs)]
 
 mod clock;
 mod hist;
+mod pm_qos;
 mod setup;
 mod timer;
 
 pub use clock::{Clock, MockClock, MonotonicClock, monotonic_ns};
 pub use hist::{LatencyHistogram, MAX_NS, Percentiles};
-pub use setup::{Outcome, RtReport, RtRequest, apply};
+pub use pm_qos::{
+    CPU_DMA_LATENCY, CpuLatencyRequest, DEFAULT_CPU_LATENCY_US, read_cpu_latency_at,
+    read_cpu_latency_us, release_cpu_latency,
+};
+pub use setup::{
+    DEFAULT_FIFO_PRIORITY, DEFAULT_PREFAULT_STACK, Outcome, RtReport, RtRequest, RtSetup, apply,
+    apply_scoped,
+};
 pub use timer::{PeriodicTimer, Wakeup};
 
 mod alloc_count;
