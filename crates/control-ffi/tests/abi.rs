@@ -180,7 +180,7 @@ fn nothing_allocates_after_create() {
         // SAFETY (all calls): live handles, valid in/out pointers.
         unsafe {
             assert_eq!(flexloop_controller_reference(c, 0.0, &mut r), FLEXLOOP_OK);
-            assert_eq!(flexloop_plant_rest_at(plant, &r.q), FLEXLOOP_OK);
+            assert_eq!(flexloop_plant_rest_at(plant, r.q.as_ptr()), FLEXLOOP_OK);
             let mut m = FlexloopMeasurement::default();
             let mut cmd = FlexloopCommand::default();
             let mut stage = 0;
@@ -191,7 +191,7 @@ fn nothing_allocates_after_create() {
                 assert_eq!(flexloop_controller_step(c, t, &m, &mut cmd), FLEXLOOP_OK);
                 assert_eq!(flexloop_controller_stage(c, t, &mut stage), FLEXLOOP_OK);
                 assert_eq!(stage, cmd.stage);
-                assert_eq!(flexloop_plant_step(plant, &cmd.torque), FLEXLOOP_OK);
+                assert_eq!(flexloop_plant_step(plant, cmd.torque.as_ptr()), FLEXLOOP_OK);
             }
             assert_eq!(cmd.stage, FLEXLOOP_STAGE_IMPEDANCE);
             assert_eq!(flexloop_controller_reset(c), FLEXLOOP_OK);
@@ -319,24 +319,24 @@ fn the_plant_refuses_bad_input_and_keeps_its_state() {
         assert!(plant.is_null());
         assert_eq!(flexloop_plant_create(1e-3, &mut plant), FLEXLOOP_OK);
         assert_eq!(
-            flexloop_plant_rest_at(plant, &[f64::NAN, 0.0, 0.0]),
+            flexloop_plant_rest_at(plant, [f64::NAN, 0.0, 0.0].as_ptr()),
             FLEXLOOP_ERR_NON_FINITE_ARGUMENT
         );
         let mut before = FlexloopMeasurement::default();
         assert_eq!(flexloop_plant_measure(plant, &mut before), FLEXLOOP_OK);
         assert_eq!(
-            flexloop_plant_step(plant, &[0.0, f64::INFINITY, 0.0]),
+            flexloop_plant_step(plant, [0.0, f64::INFINITY, 0.0].as_ptr()),
             FLEXLOOP_ERR_NON_FINITE_TORQUE
         );
         let mut after = FlexloopMeasurement::default();
         assert_eq!(flexloop_plant_measure(plant, &mut after), FLEXLOOP_OK);
         assert_eq!(before, after);
         assert_eq!(
-            flexloop_plant_step(ptr::null_mut(), &[0.0; 3]),
+            flexloop_plant_step(ptr::null_mut(), [0.0; 3].as_ptr()),
             FLEXLOOP_ERR_NULL_POINTER
         );
         // Released at q = 0 under gravity, the arm falls: the state moves.
-        assert_eq!(flexloop_plant_step(plant, &[0.0; 3]), FLEXLOOP_OK);
+        assert_eq!(flexloop_plant_step(plant, [0.0; 3].as_ptr()), FLEXLOOP_OK);
         assert_eq!(flexloop_plant_measure(plant, &mut after), FLEXLOOP_OK);
         assert_ne!(before.qd, after.qd);
         flexloop_plant_destroy(plant);
@@ -355,13 +355,13 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
     unsafe {
         assert_eq!(flexloop_plant_create(p.period, &mut plant), FLEXLOOP_OK);
         assert_eq!(flexloop_controller_reference(c, 0.0, &mut r), FLEXLOOP_OK);
-        assert_eq!(flexloop_plant_rest_at(plant, &r.q), FLEXLOOP_OK);
+        assert_eq!(flexloop_plant_rest_at(plant, r.q.as_ptr()), FLEXLOOP_OK);
         // Half a second along the path: the arm moves.
         for k in 0..500 {
             let t = f64::from(k) * p.period;
             assert_eq!(flexloop_plant_measure(plant, &mut m), FLEXLOOP_OK);
             assert_eq!(flexloop_controller_step(c, t, &m, &mut cmd), FLEXLOOP_OK);
-            assert_eq!(flexloop_plant_step(plant, &cmd.torque), FLEXLOOP_OK);
+            assert_eq!(flexloop_plant_step(plant, cmd.torque.as_ptr()), FLEXLOOP_OK);
         }
         assert!(m.qd[..3].iter().any(|v| v.abs() > 0.1), "{:?}", m.qd);
         // The drive stops the arm here and holds it.
@@ -371,11 +371,11 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
             for _ in 0..4000 {
                 assert_eq!(flexloop_plant_measure(plant, &mut m), FLEXLOOP_OK);
                 assert_eq!(
-                    flexloop_controller_hold(c, &q_hold, &m, &mut cmd),
+                    flexloop_controller_hold(c, q_hold.as_ptr(), &m, &mut cmd),
                     FLEXLOOP_OK
                 );
                 assert_eq!(cmd.stage, FLEXLOOP_STAGE_TRACKING);
-                assert_eq!(flexloop_plant_step(plant, &cmd.torque), FLEXLOOP_OK);
+                assert_eq!(flexloop_plant_step(plant, cmd.torque.as_ptr()), FLEXLOOP_OK);
             }
         });
         assert_eq!(n, 0, "allocations in hold");
@@ -393,11 +393,14 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
 
         let good = cmd;
         let nan = [f64::NAN, 0.0, 0.0];
-        assert_eq!(flexloop_controller_hold(c, &nan, &m, &mut cmd), FLEXLOOP_OK);
+        assert_eq!(
+            flexloop_controller_hold(c, nan.as_ptr(), &m, &mut cmd),
+            FLEXLOOP_OK
+        );
         assert_eq!(cmd.flags, FLEXLOOP_FLAG_NON_FINITE_INPUT);
         assert_eq!(cmd.torque, good.torque);
         assert_eq!(
-            flexloop_controller_hold(ptr::null_mut(), &q_hold, &m, &mut cmd),
+            flexloop_controller_hold(ptr::null_mut(), q_hold.as_ptr(), &m, &mut cmd),
             FLEXLOOP_ERR_NULL_POINTER
         );
         assert_eq!(
@@ -405,11 +408,11 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
             FLEXLOOP_ERR_NULL_POINTER
         );
         assert_eq!(
-            flexloop_controller_hold(c, &q_hold, ptr::null(), &mut cmd),
+            flexloop_controller_hold(c, q_hold.as_ptr(), ptr::null(), &mut cmd),
             FLEXLOOP_ERR_NULL_POINTER
         );
         assert_eq!(
-            flexloop_controller_hold(c, &q_hold, &m, ptr::null_mut()),
+            flexloop_controller_hold(c, q_hold.as_ptr(), &m, ptr::null_mut()),
             FLEXLOOP_ERR_NULL_POINTER
         );
         flexloop_plant_destroy(plant);
