@@ -144,5 +144,6 @@ pub fn rt_json(r: &flexloop_rt::RtReport) -> serde_json::Value {
         "stack_prefault": r.stack.to_string(),
         "cpu": r.cpu.to_string(),
         "scheduler": r.scheduler.to_string(),
+        "cpu_latency": r.cpu_latency.to_string(),
     })
 }

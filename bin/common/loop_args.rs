@@ -41,12 +41,23 @@ pub struct LoopArgs {
     /// Seconds either process waits for its peer before giving up.
     #[arg(long, default_value_t = 5.0)]
     pub liveness_s: f64,
-    /// Pin the loops to these CPUs: PLANT,CONTROLLER (e.g. 0,1).
+    /// Pin the loops to these CPUs: PLANT,CONTROLLER [default: the first
+    /// two CPUs this process may use, if it may use two].
     #[arg(long, value_delimiter = ',')]
     pub cpus: Option<Vec<usize>>,
-    /// SCHED_FIFO priority (1-99), where permitted.
+    /// SCHED_FIFO priority (1-99) of both loops, where permitted
+    /// [default: 80].
     #[arg(long)]
     pub priority: Option<i32>,
+    /// PM QoS CPU latency target held on /dev/cpu_dma_latency for the run,
+    /// µs, or `off` (as cyclictest does; keeps the CPUs out of deep idle
+    /// states) [default: 0].
+    #[arg(long, value_parser = parse_cpu_latency)]
+    pub cpu_latency_us: Option<CpuLatency>,
+    /// Ask for no real-time setup at all (no SCHED_FIFO, memory lock,
+    /// pinning or CPU latency request).
+    #[arg(long, conflicts_with_all = ["cpus", "priority", "cpu_latency_us"])]
+    pub no_rt: bool,
     /// Missed periods in a row after which the plant holds the arm itself
     /// (overrides the scenario's `plant.watchdog_misses`, default 20).
     #[arg(long)]
@@ -67,6 +78,27 @@ pub struct LoopArgs {
     /// (`flexloop bench` measures the loop without the law's cost).
     #[arg(long, hide = true)]
     pub null_law: bool,
+}
+
+/// `--cpu-latency-us`: a target, or no request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CpuLatency {
+    /// Hold the request at this many µs.
+    Us(u32),
+    /// Make no request.
+    Off,
+}
+
+fn parse_cpu_latency(s: &str) -> Result<CpuLatency, String> {
+    match s {
+        "off" => Ok(CpuLatency::Off),
+        _ => s
+            .parse::<u32>()
+            .ok()
+            .filter(|v| *v <= i32::MAX as u32)
+            .map(CpuLatency::Us)
+            .ok_or_else(|| format!("expected µs (0 to {}) or `off`, got `{s}`", i32::MAX)),
+    }
 }
 
 impl LoopArgs {
@@ -136,14 +168,32 @@ impl LoopArgs {
             wake: self.wake,
             lockstep: self.lockstep,
             liveness_ns: (self.liveness_s * 1e9) as u64,
-            rt: RtRequest {
-                lock_memory: self.priority.is_some(),
-                prefault_stack: 256 * 1024,
-                cpu: self.cpus.as_ref().and_then(|c| c.get(role).copied()),
-                fifo_priority: self.priority,
-            },
+            rt: self.rt_request(role),
             null_law: self.null_law,
         })
+    }
+
+    /// The real-time setup `role` asks for: the documented default
+    /// (`RtRequest::realtime`) with the options applied, or nothing with
+    /// `--no-rt`.
+    fn rt_request(&self, role: usize) -> RtRequest {
+        if self.no_rt {
+            return RtRequest::none();
+        }
+        let cpus = match &self.cpus {
+            Some(c) => c.get(role).copied(),
+            None => flexloop_rt::default_loop_cpus().map(|c| c[role]),
+        };
+        let mut req = RtRequest::realtime(cpus);
+        if let Some(p) = self.priority {
+            req.fifo_priority = Some(p);
+        }
+        match self.cpu_latency_us {
+            Some(CpuLatency::Off) => req.cpu_latency_us = None,
+            Some(CpuLatency::Us(us)) => req.cpu_latency_us = Some(us),
+            None => {}
+        }
+        req
     }
 
     /// The same settings as command-line words, for the launcher (the
@@ -177,6 +227,14 @@ impl LoopArgs {
         }
         if let Some(p) = self.priority {
             a.extend(["--priority".into(), p.to_string()]);
+        }
+        match self.cpu_latency_us {
+            Some(CpuLatency::Us(us)) => a.extend(["--cpu-latency-us".into(), us.to_string()]),
+            Some(CpuLatency::Off) => a.extend(["--cpu-latency-us".into(), "off".into()]),
+            None => {}
+        }
+        if self.no_rt {
+            a.push("--no-rt".into());
         }
         if let Some(w) = self.watchdog_misses {
             a.extend(["--watchdog-misses".into(), w.to_string()]);

@@ -154,6 +154,7 @@ pub fn peer(a: &PeerArgs) -> Result<()> {
             prefault_stack: 256 * 1024,
             cpu: a.cpu,
             fifo_priority: a.priority,
+            cpu_latency_us: None,
         },
     };
     let write = |hists: &[flexloop_rt::LatencyHistogram], summary: Value| -> Result<()> {

@@ -81,7 +81,8 @@ struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
     gone: bool,
     probe: AllocProbe<3>,
     last_seq: u64,
-    rt: flexloop_rt::RtReport,
+    /// Holds the CPU latency request until the loop ends.
+    rt: flexloop_rt::RtSetup,
 }
 
 impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE, D, N> {
@@ -96,7 +97,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
             LatencyHistogram::new("controller_total"),
         ];
         let inj = Injector::new(set.inject);
-        let rt = flexloop_rt::apply(&set.rt);
+        let rt = flexloop_rt::apply_scoped(&set.rt);
         Ok(Self {
             set,
             ctrl,
@@ -289,7 +290,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
             counters: self.n,
             ended,
             allocations: LoopAllocations::of(&self.probe),
-            rt: self.rt,
+            rt: self.rt.release(),
         }
     }
 }

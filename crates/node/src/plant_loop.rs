@@ -78,7 +78,8 @@ struct PlantLoop<'a, const NE: usize, const D: usize, const N: usize> {
     /// None during the handshake and in lockstep.
     timer: Option<PeriodicTimer<MonotonicClock>>,
     probe: AllocProbe<6>,
-    rt: flexloop_rt::RtReport,
+    /// Holds the CPU latency request until the loop ends.
+    rt: flexloop_rt::RtSetup,
 }
 
 impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N> {
@@ -97,7 +98,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         ];
         let samples = vec![Sample::default(); cfg.cycles];
         let events = Vec::with_capacity(MAX_EVENTS);
-        let rt = flexloop_rt::apply(&set.rt);
+        let rt = flexloop_rt::apply_scoped(&set.rt);
         let epoch = monotonic_ns();
         Ok(Self {
             cfg,
@@ -377,7 +378,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             skipped_periods: self.timer.as_ref().map_or(0, |t| t.skipped_total()),
             histograms: self.hist,
             allocations,
-            rt: self.rt,
+            rt: self.rt.release(),
         }
     }
 }

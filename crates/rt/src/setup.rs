@@ -61,6 +61,18 @@ impl RtRequest {
     }
 }
 
+/// The CPUs the two loops are pinned to by default: the first two this
+/// process may run on, or `None` on a one-CPU machine (both loops then
+/// share it, unpinned). Lists the CPUs, which allocates: call it before
+/// the loop.
+pub fn default_loop_cpus() -> Option<[usize; 2]> {
+    let ids = core_affinity::get_core_ids()?;
+    match ids.as_slice() {
+        [a, b, ..] => Some([a.id, b.id]),
+        _ => None,
+    }
+}
+
 /// The result of one step.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Outcome {
