@@ -147,13 +147,18 @@ fn plant_new() -> Option<Arm> {
     Arm::new(black_box(PaperCase::arm()), PlantConfig::default()).ok()
 }
 
+// The two stages' wrappers differ by a constant, or the compiler merges
+// them into one function (and callgrind could not tell them apart).
+
 #[inline(never)]
 fn step_stage_i(c: &mut Ctrl, t: f64, m: &flexloop_control::Measurement<19>) -> Command {
+    black_box(1u8);
     c.step(t, m)
 }
 
 #[inline(never)]
 fn step_stage_ii(c: &mut Ctrl, t: f64, m: &flexloop_control::Measurement<19>) -> Command {
+    black_box(2u8);
     c.step(t, m)
 }
 
@@ -206,6 +211,12 @@ fn run<M: Machine>() -> Result<(), &'static str> {
     say!(
         M,
         "run NE=2 periods={PERIODS} switch_after={SWITCH_PERIODS} period=1e-3"
+    );
+    say!(
+        M,
+        "size Controller {} B, Plant {} B",
+        size_of::<Ctrl>(),
+        size_of::<Arm>()
     );
 
     let ((arm, t), s) = M::stack(|| timed::<M, _>(plant_new));
