@@ -580,6 +580,8 @@ mod bare_metal {
         note_high_water(sp() - GAP);
         let low = LOWEST.load(Ordering::Relaxed) as usize;
         semihosting::println!("stack high_water - {}", stack_start() - low);
+        // The whole run's cost, in ticks (40 instructions each, see calib).
+        semihosting::println!("total {} ticks", read_ticks());
         semihosting::process::exit(code)
     }
 }
