@@ -45,8 +45,8 @@ pub struct LoopArgs {
     /// two CPUs this process may use, if it may use two].
     #[arg(long, value_delimiter = ',')]
     pub cpus: Option<Vec<usize>>,
-    /// SCHED_FIFO priority (1-99) of both loops, where permitted
-    /// [default: 80].
+    /// SCHED_FIFO priority (1-99) of both loops, where permitted; 0: the
+    /// normal scheduler [default: 80].
     #[arg(long)]
     pub priority: Option<i32>,
     /// PM QoS CPU latency target held on /dev/cpu_dma_latency for the run,
@@ -89,7 +89,8 @@ pub enum CpuLatency {
     Off,
 }
 
-fn parse_cpu_latency(s: &str) -> Result<CpuLatency, String> {
+/// Parses `--cpu-latency-us`.
+pub fn parse_cpu_latency(s: &str) -> Result<CpuLatency, String> {
     match s {
         "off" => Ok(CpuLatency::Off),
         _ => s
@@ -152,9 +153,9 @@ impl LoopArgs {
             );
         }
         if let Some(p) = self.priority
-            && !(1..=99).contains(&p)
+            && !(0..=99).contains(&p)
         {
-            bail!("--priority must be 1-99, got {p}");
+            bail!("--priority must be 0 (normal scheduling) or 1-99, got {p}");
         }
         let inject = match &self.inject {
             Some(spec) => spec.parse::<FaultSpec>()?,
@@ -186,7 +187,7 @@ impl LoopArgs {
         };
         let mut req = RtRequest::realtime(cpus);
         if let Some(p) = self.priority {
-            req.fifo_priority = Some(p);
+            req.fifo_priority = (p > 0).then_some(p);
         }
         match self.cpu_latency_us {
             Some(CpuLatency::Off) => req.cpu_latency_us = None,

@@ -6,8 +6,23 @@
 //! times the control step and the plant period for the scaling study;
 //! [`run_load`] is the CPU and memory load `--load` runs beside them.
 
+mod children;
+pub mod peer;
 pub mod pingpong;
+mod plan;
 pub mod report;
+mod runner;
+mod scaling;
+mod session;
+
+pub use plan::{BenchOptions, Plan};
+pub use session::run;
+
+/// Seconds each loop runs by default: 15 loops with `--wake all` (about
+/// 45 s with start-up), within the minute the issue asks for.
+pub const DEFAULT_DURATION_S: f64 = 2.5;
+/// Seconds a peer waits for its partner.
+const LIVENESS_S: f64 = 5.0;
 
 use anyhow::{Result, anyhow};
 use flexloop_node::{RunConfig, build};

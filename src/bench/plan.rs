@@ -1,0 +1,197 @@
+//! The validated settings of a bench run.
+
+use super::pingpong::{MIN_PAYLOAD, STATE_BYTES, TORQUE_BYTES};
+use anyhow::{Result, anyhow, bail};
+use flexloop_ipc::WakeStrategy;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+
+/// What `flexloop bench` was asked for, before validation.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Loop rate, Hz.
+    pub rate: f64,
+    /// Length of each measured loop, s.
+    pub duration: f64,
+    /// Wake-up strategy: spin, event, hybrid, hybrid:<spin ns>, or all.
+    pub wake: String,
+    /// Deadline after each release, µs (default: half the period).
+    pub deadline_us: Option<f64>,
+    /// Payload of the raw ping-pongs, bytes, both ways (default: the sizes
+    /// of flexloop's samples).
+    pub payload: Option<usize>,
+    /// CPUs PLANT,CONTROLLER.
+    pub cpus: Vec<usize>,
+    /// SCHED_FIFO priority of every loop; 0: the normal scheduler.
+    pub priority: i32,
+    /// PM QoS CPU latency target held by every loop, µs; None: no request.
+    pub cpu_latency_us: Option<u32>,
+    /// Run a CPU and memory load beside the loops.
+    pub load: bool,
+    /// Print one JSON object instead of the tables.
+    pub json: bool,
+    /// Keep the files here.
+    pub out: Option<PathBuf>,
+    /// The scaling study instead.
+    pub scaling: bool,
+}
+
+/// The validated settings of a bench run.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Loop rate, Hz.
+    pub rate: f64,
+    /// Length of each measured loop, s.
+    pub duration: f64,
+    /// Periods of each loop.
+    pub cycles: u64,
+    /// The period, ns.
+    pub period_ns: u64,
+    /// Deadline after each release, ns.
+    pub deadline_ns: u64,
+    /// The wake-up strategies measured, in turn.
+    pub wakes: Vec<WakeStrategy>,
+    /// Ping payload, bytes.
+    pub ping_bytes: usize,
+    /// Pong payload, bytes.
+    pub pong_bytes: usize,
+    /// CPUs of the periodic end (plant) and the answering end (controller).
+    pub cpus: [usize; 2],
+    /// SCHED_FIFO priority; None: the normal scheduler.
+    pub priority: Option<i32>,
+    /// PM QoS CPU latency target every loop holds, µs; None: no request.
+    pub cpu_latency_us: Option<u32>,
+}
+
+impl Plan {
+    /// Validates `a`; an error names the option.
+    pub fn new(a: &BenchOptions) -> Result<Self> {
+        if !(a.rate.is_finite() && (1.0..=100_000.0).contains(&a.rate)) {
+            bail!("--rate must be between 1 and 100000 Hz, got {}", a.rate);
+        }
+        if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 600.0) {
+            bail!("--duration must be in (0, 600] s, got {}", a.duration);
+        }
+        let period_us = 1e6 / a.rate;
+        let deadline_us = a.deadline_us.unwrap_or(period_us / 2.0);
+        if !(deadline_us.is_finite() && deadline_us > 0.0 && deadline_us <= period_us) {
+            bail!("--deadline-us must be in (0, {period_us}] µs (one period), got {deadline_us}");
+        }
+        let wakes = match a.wake.trim().to_ascii_lowercase().as_str() {
+            "all" => vec![
+                WakeStrategy::Spin,
+                WakeStrategy::Event,
+                WakeStrategy::HYBRID,
+            ],
+            w => vec![
+                w.parse::<WakeStrategy>()
+                    .map_err(|e| anyhow!("--wake: {e}, or `all`"))?,
+            ],
+        };
+        if let Some(p) = a.payload
+            && !(MIN_PAYLOAD..=1 << 20).contains(&p)
+        {
+            bail!("--payload must be {MIN_PAYLOAD} to 1048576 bytes, got {p}");
+        }
+        let cpus: [usize; 2] = a.cpus.as_slice().try_into().map_err(|_| {
+            anyhow!(
+                "--cpus takes two CPUs, PLANT,CONTROLLER (e.g. 0,1), got {}",
+                a.cpus.len()
+            )
+        })?;
+        if !(0..=99).contains(&a.priority) {
+            bail!(
+                "--priority must be 0 (normal scheduling) or 1-99, got {}",
+                a.priority
+            );
+        }
+        let cycles = (a.duration * a.rate).round() as u64;
+        if cycles < 10 {
+            bail!(
+                "--duration {} s at {} Hz gives fewer than 10 periods",
+                a.duration,
+                a.rate
+            );
+        }
+        Ok(Self {
+            rate: a.rate,
+            duration: a.duration,
+            cycles,
+            period_ns: (1e9 / a.rate).round() as u64,
+            deadline_ns: (deadline_us * 1e3).round() as u64,
+            wakes,
+            ping_bytes: a.payload.unwrap_or(STATE_BYTES),
+            pong_bytes: a.payload.unwrap_or(TORQUE_BYTES),
+            cpus,
+            priority: (a.priority > 0).then_some(a.priority),
+            cpu_latency_us: a.cpu_latency_us,
+        })
+    }
+
+    /// The same plan at another rate, its deadline half the period.
+    pub fn at_rate(&self, rate: f64) -> Self {
+        let mut p = self.clone();
+        p.rate = rate;
+        p.period_ns = (1e9 / rate).round() as u64;
+        p.deadline_ns = p.period_ns / 2;
+        p.cycles = (self.duration * rate).round() as u64;
+        p
+    }
+
+    /// The settings, for the report.
+    pub fn settings_json(&self, load: bool) -> Value {
+        json!({
+            "rate_hz": self.rate,
+            "duration_s": self.duration,
+            "cycles": self.cycles,
+            "deadline_us": self.deadline_ns as f64 / 1e3,
+            "wake": self.wakes.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+            "payload_bytes": {"ping": self.ping_bytes, "pong": self.pong_bytes},
+            "cpus": self.cpus,
+            "priority": self.priority,
+            "cpu_latency_us": self.cpu_latency_us,
+            "load": load,
+            "case": "paper-case3",
+        })
+    }
+
+    /// The peer's command line.
+    pub fn peer_words(
+        &self,
+        role: &str,
+        cpu: usize,
+        name: &str,
+        wake: WakeStrategy,
+        out: &Path,
+    ) -> Vec<String> {
+        let mut w: Vec<String> = vec![
+            "bench-peer".into(),
+            role.into(),
+            "--name".into(),
+            name.into(),
+            "--period-ns".into(),
+            self.period_ns.to_string(),
+            "--cycles".into(),
+            self.cycles.to_string(),
+            "--deadline-ns".into(),
+            self.deadline_ns.to_string(),
+            "--wake".into(),
+            wake.to_string(),
+            "--ping-bytes".into(),
+            self.ping_bytes.to_string(),
+            "--pong-bytes".into(),
+            self.pong_bytes.to_string(),
+            "--cpu".into(),
+            cpu.to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        if let Some(p) = self.priority {
+            w.extend(["--priority".into(), p.to_string()]);
+        }
+        if let Some(us) = self.cpu_latency_us {
+            w.extend(["--cpu-latency-us".into(), us.to_string()]);
+        }
+        w
+    }
+}

@@ -1,0 +1,252 @@
+//! Runs each loop of the bench in processes of its own and reads back
+//! what they wrote.
+
+use super::LIVENESS_S;
+use super::children::{Children, spawn, spawn_logged, wait_for};
+use super::plan::Plan;
+use super::report::{Kind, Pct, Section};
+use anyhow::{Context, Result, bail};
+use flexloop_ipc::WakeStrategy;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn read_json(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
+}
+
+fn section_from(kind: Kind, wake: Option<WakeStrategy>, v: &Value, dir: &str) -> Result<Section> {
+    let count = |k: &str| v[k].as_u64().unwrap_or(0);
+    let latency_us: BTreeMap<String, Pct> = serde_json::from_value(v["latency_us"].clone())
+        .context("the loop's summary has no latency histograms")?;
+    Ok(Section {
+        kind,
+        wake: wake.map(|w| w.to_string()),
+        cycles: count("cycles"),
+        deadline_misses: count("deadline_misses"),
+        skipped_periods: count("skipped_periods"),
+        stale: count("stale").max(count("stale_samples")),
+        latency_us,
+        rt: v["rt"].clone(),
+        dir: dir.to_string(),
+    })
+}
+
+/// Runs the loops, each to its end.
+pub struct Runner {
+    /// Where each loop writes its directory.
+    pub root: PathBuf,
+    /// Progress lines go to a terminal.
+    pub tty: bool,
+    /// Makes service and instance names unique.
+    pub serial: u32,
+}
+
+impl Runner {
+    /// A progress line (on a terminal only).
+    pub fn say(&self, what: &str) {
+        if self.tty {
+            eprintln!("bench: {what}");
+        }
+    }
+
+    /// A name no other loop of this run has.
+    pub fn unique(&mut self, tag: &str) -> String {
+        self.serial += 1;
+        format!("bench-{}-{tag}-{}", std::process::id(), self.serial)
+    }
+
+    fn limit(plan: &Plan) -> Duration {
+        Duration::from_secs_f64(plan.duration * 1.5 + LIVENESS_S + 20.0)
+    }
+
+    /// The bare timer floor.
+    pub fn timer(&mut self, plan: &Plan, sub: &str) -> Result<Section> {
+        self.say(&format!("OS timer floor at {} Hz", plan.rate));
+        let dir = self.root.join(sub);
+        let words = plan.peer_words("timer", plan.cpus[0], "timer", WakeStrategy::Event, &dir);
+        let mut child = Children(vec![spawn(&words)?]);
+        let status = wait_for(&mut child.0[0], Self::limit(plan), "the timer floor")?;
+        child.0.clear();
+        if !status.success() {
+            bail!("the timer floor failed ({status}; its message is above)");
+        }
+        section_from(
+            Kind::TimerFloor,
+            None,
+            &read_json(&dir.join("peer.json"))?,
+            sub,
+        )
+    }
+
+    /// A raw ping-pong.
+    pub fn pingpong(&mut self, plan: &Plan, kind: Kind, wake: WakeStrategy) -> Result<Section> {
+        let (tag, ping, pong) = match kind {
+            Kind::Iceoryx2 => ("iceoryx2", "iox-ping", "iox-pong"),
+            _ => ("uds", "uds-ping", "uds-pong"),
+        };
+        self.say(&format!("{} [{wake}]", kind.label()));
+        let sub = format!("{tag}-{wake}").replace(':', "-");
+        let dir = self.root.join(&sub);
+        let name = self.unique(tag);
+        let mut kids = Children(vec![spawn(&plan.peer_words(
+            pong,
+            plan.cpus[1],
+            &name,
+            wake,
+            &dir,
+        ))?]);
+        kids.0.push(spawn(&plan.peer_words(
+            ping,
+            plan.cpus[0],
+            &name,
+            wake,
+            &dir,
+        ))?);
+        let ping_status = wait_for(&mut kids.0[1], Self::limit(plan), "the ping")?;
+        let pong_status = wait_for(
+            &mut kids.0[0],
+            Duration::from_secs_f64(LIVENESS_S + 2.0),
+            "the pong",
+        );
+        kids.0.clear();
+        if !ping_status.success() {
+            bail!(
+                "the {} failed ({ping_status}; its message is above)",
+                kind.label()
+            );
+        }
+        pong_status?;
+        section_from(kind, Some(wake), &read_json(&dir.join("peer.json"))?, &sub)
+    }
+
+    /// `flexloop run` with the bench's settings; `scenario` replaces the
+    /// default case (paper case 3).
+    pub fn flexloop(
+        &mut self,
+        plan: &Plan,
+        wake: WakeStrategy,
+        null_law: bool,
+        scenario: Option<&Path>,
+        sub: &str,
+    ) -> Result<Section> {
+        let kind = if null_law {
+            Kind::FlexloopNullLaw
+        } else {
+            Kind::Flexloop
+        };
+        self.say(&format!("{} [{wake}] at {} Hz", kind.label(), plan.rate));
+        let dir = self.root.join(sub);
+        let mut words: Vec<String> = vec!["run".into()];
+        match scenario {
+            Some(p) => words.extend(["--scenario".into(), p.display().to_string()]),
+            None => words.extend(["--case".into(), "paper-case3".into()]),
+        }
+        words.extend([
+            "--duration".into(),
+            plan.duration.to_string(),
+            "--rate".into(),
+            plan.rate.to_string(),
+            "--deadline-us".into(),
+            (plan.deadline_ns as f64 / 1e3).to_string(),
+            "--wake".into(),
+            wake.to_string(),
+            "--instance".into(),
+            self.unique("loop"),
+            "--liveness-s".into(),
+            LIVENESS_S.to_string(),
+            "--cpus".into(),
+            format!("{},{}", plan.cpus[0], plan.cpus[1]),
+            "--out".into(),
+            dir.display().to_string(),
+            "--no-plots".into(),
+        ]);
+        // The same real-time setup as the floors: the priority (0 is the
+        // normal scheduler) and the CPU latency request, or none.
+        words.extend([
+            "--priority".into(),
+            plan.priority.unwrap_or(0).to_string(),
+            "--cpu-latency-us".into(),
+            plan.cpu_latency_us
+                .map_or("off".to_string(), |us| us.to_string()),
+        ]);
+        if null_law {
+            words.push("--null-law".into());
+        }
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let log = dir.join("stderr.log");
+        let mut kid = Children(vec![spawn_logged(&words, &log)?]);
+        let status = wait_for(&mut kid.0[0], Self::limit(plan), "flexloop run")?;
+        kid.0.clear();
+        if !status.success() {
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            let last = text
+                .lines()
+                .rev()
+                .find(|l| l.contains("error"))
+                .unwrap_or("");
+            bail!(
+                "{} failed ({status}): {last} (all in {})",
+                kind.label(),
+                log.display()
+            );
+        }
+        section_from(
+            kind,
+            Some(wake),
+            &read_json(&dir.join("summary.json"))?,
+            sub,
+        )
+    }
+}
+
+/// What machine this is, for the report.
+pub fn machine() -> Value {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into());
+    let rt_kernel = std::fs::read_to_string("/sys/kernel/realtime")
+        .map(|s| s.trim() == "1")
+        .unwrap_or(false);
+    json!({
+        "cpu_model": model,
+        "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
+        "kernel": kernel,
+        "preempt_rt": rt_kernel,
+        "unix_time": std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+    })
+}
+
+/// Starts the load beside the loops, one process per CPU of the plan.
+pub fn start_load(plan: &Plan, root: &Path) -> Result<Children> {
+    let mut kids = Children(Vec::new());
+    let mut cpus = plan.cpus.to_vec();
+    cpus.dedup();
+    for cpu in cpus {
+        let mut words = plan.peer_words("load", cpu, "load", WakeStrategy::Event, root);
+        // The load runs at normal priority beside the loops, and asks
+        // for no CPU latency.
+        for flag in ["--priority", "--cpu-latency-us"] {
+            if let Some(i) = words.iter().position(|w| w == flag) {
+                words.drain(i..i + 2);
+            }
+        }
+        kids.0.push(spawn(&words)?);
+    }
+    Ok(kids)
+}
