@@ -1,10 +1,26 @@
 //! A global allocator that counts allocations, so a process can report how
-//! many its real-time loop made (there should be none).
+//! many its real-time loop made (there should be none). It counts for the
+//! whole process and for each thread: a loop's [`AllocProbe`] reads its
+//! own thread's count, so two loops in one process (a test) do not charge
+//! each other's allocations.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 static COUNT: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    // Const-initialised and without a destructor: reading or bumping it
+    // allocates nothing, so the allocator may use it.
+    static THREAD_COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    COUNT.fetch_add(1, Ordering::Relaxed);
+    // A thread being torn down has no slot any more: not counted there.
+    let _ = THREAD_COUNT.try_with(|c| c.set(c.get() + 1));
+}
 
 /// Forwards to the system allocator and counts every allocation. Install
 /// with `#[global_allocator] static A: CountingAllocator = CountingAllocator;`.
@@ -17,22 +33,28 @@ pub fn allocations() -> u64 {
     COUNT.load(Ordering::Relaxed)
 }
 
+/// Allocations the calling thread has made so far through
+/// [`CountingAllocator`].
+pub fn thread_allocations() -> u64 {
+    THREAD_COUNT.try_with(Cell::get).unwrap_or(0)
+}
+
 // SAFETY: every call forwards to the system allocator unchanged; the
 // counter is a relaxed atomic add.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
+        count_one();
         // SAFETY: same contract as ours.
         unsafe { System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
+        count_one();
         // SAFETY: same contract as ours.
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
+        count_one();
         // SAFETY: same contract as ours.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -45,8 +67,9 @@ unsafe impl GlobalAlloc for CountingAllocator {
 /// Where in a loop body allocations happened: the loop calls
 /// [`AllocProbe::mark`] after each of its sections, and the probe charges
 /// whatever the counting allocator counted since the previous mark to that
-/// section. One relaxed atomic load per mark; the probe itself never
-/// allocates. A loop that allocates then says where and when it first did.
+/// section. It counts the calling thread's allocations (one thread-local
+/// read per mark) and itself never allocates. A loop that allocates then
+/// says where and when it first did.
 #[derive(Debug, Clone, Copy)]
 pub struct AllocProbe<const S: usize> {
     names: [&'static str; S],
@@ -61,7 +84,7 @@ impl<const S: usize> AllocProbe<S> {
         Self {
             names,
             counts: [0; S],
-            last: allocations(),
+            last: thread_allocations(),
             first: None,
         }
     }
@@ -74,7 +97,7 @@ impl<const S: usize> AllocProbe<S> {
     /// Charges the allocations since the previous mark to `section` of
     /// `cycle`. An index past the sections is charged to the last one.
     pub fn mark(&mut self, cycle: u64, section: usize) {
-        let now = allocations();
+        let now = thread_allocations();
         let d = now.wrapping_sub(self.last);
         self.last = now;
         let i = section.min(S.saturating_sub(1));

@@ -62,7 +62,7 @@ pub use setup::{
 pub use timer::{PeriodicTimer, Wakeup};
 
 mod alloc_count;
-pub use alloc_count::{AllocProbe, CountingAllocator, allocations};
+pub use alloc_count::{AllocProbe, CountingAllocator, allocations, thread_allocations};
 
 mod stop;
 pub use stop::{install_stop_handler, kill_self, request_stop, stop_requested};

@@ -1,6 +1,6 @@
 //! The allocation probe charges allocations to the section where they
-//! happened, under the counting allocator. One test: other test threads
-//! would allocate under it.
+//! happened, under the counting allocator; each probe counts its own
+//! thread's allocations only.
 
 use flexloop_rt::{AllocProbe, CountingAllocator};
 
@@ -33,4 +33,33 @@ fn charges_allocations_to_their_section_and_cycle() {
     assert_eq!(after_loop.first(), Some((3, "noisy")));
     assert_eq!(probe.total(), 8);
     assert_eq!(keep.len(), 9);
+}
+
+#[test]
+fn another_threads_allocations_are_not_charged() {
+    use std::sync::{Arc, Barrier};
+    // Everything that allocates on this thread happens before the probe:
+    // the thread, its closure and the barriers.
+    let (start, done) = (Arc::new(Barrier::new(2)), Arc::new(Barrier::new(2)));
+    let (s, d) = (start.clone(), done.clone());
+    let other = std::thread::spawn(move || {
+        s.wait();
+        let n = std::hint::black_box(vec![7u8; 64]).len();
+        d.wait();
+        n
+    });
+    let mut probe = AllocProbe::new(["loop"]);
+    start.wait();
+    done.wait();
+    probe.mark(0, 0);
+    let seen = probe;
+    assert_eq!(other.join().unwrap(), 64);
+    assert_eq!(seen.total(), 0);
+    // The same probe does see this thread's own.
+    let mut own = AllocProbe::new(["loop"]);
+    let v = std::hint::black_box(vec![1u8; 8]);
+    own.mark(0, 0);
+    let counted = own.total();
+    drop(v);
+    assert_eq!(counted, 1);
 }

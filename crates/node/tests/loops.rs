@@ -1,0 +1,155 @@
+//! Both loops in one test process, each on a thread of its own, over real
+//! iceoryx2 services (unique instance names): after the handshake neither
+//! allocates, a lockstep run equals the plant and controller stepped in
+//! turn with no transport, and the PM QoS request is held while the loops
+//! run and released when they end. No test asserts a latency.
+
+use flexloop_control::{Command, PaperCase};
+use flexloop_ipc::WakeStrategy;
+use flexloop_model::ArmParams;
+use flexloop_node::inject::FaultSpec;
+use flexloop_node::safety::SafetyConfig;
+use flexloop_node::{
+    ControllerEnd, ControllerOutput, LoopSettings, PlantOutput, RunConfig, Sample, build,
+    fill_sample, run_controller, run_plant,
+};
+use flexloop_rt::{CountingAllocator, RtRequest};
+use std::sync::Mutex;
+
+#[global_allocator]
+static A: CountingAllocator = CountingAllocator;
+
+/// One test at a time: each holds the system-wide CPU latency request.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Paper case 3 at NE = 2, 1 kHz, for `cycles` periods.
+fn case3(cycles: usize) -> RunConfig {
+    RunConfig {
+        elements: 2,
+        period: 1e-3,
+        cycles,
+        plant: ArmParams::table1(),
+        substeps: None,
+        controller: PaperCase::MassLowStiffHighRobust.config(),
+        continuous: false,
+        safety: SafetyConfig::default(),
+    }
+}
+
+fn settings(tag: &str, lockstep: bool) -> LoopSettings {
+    LoopSettings {
+        instance: format!("node-test-{}-{tag}", std::process::id()),
+        deadline_ns: 500_000,
+        wake: WakeStrategy::Event,
+        lockstep,
+        liveness_ns: 5_000_000_000,
+        rt: RtRequest {
+            cpu_latency_us: Some(0),
+            ..RtRequest::none()
+        },
+        inject: FaultSpec::default(),
+        wait_for_plant: false,
+        null_law: false,
+    }
+}
+
+/// Runs the controller on a thread and the plant on this one; `during` is
+/// called on a third thread until the plant is done.
+fn run_both(
+    cfg: &RunConfig,
+    set: &LoopSettings,
+    during: impl FnMut() + Send,
+) -> (PlantOutput, ControllerOutput) {
+    let done = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let ctrl = s.spawn(|| run_controller(cfg, set));
+        let mut during = during;
+        let done = &done;
+        let watcher = s.spawn(move || {
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                during();
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+        });
+        let plant = run_plant(cfg, set).expect("plant loop");
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        watcher.join().unwrap();
+        (plant, ctrl.join().unwrap().expect("controller loop"))
+    })
+}
+
+/// The reference: the same plant and controller stepped in turn, with the
+/// plant's actuator limits, recorded as the loop records.
+fn stepped_in_turn(cfg: &RunConfig) -> Vec<Sample> {
+    let (mut ctrl, mut plant) = build::<2, 19, 16>(cfg).unwrap();
+    let mut out = vec![Sample::default(); cfg.cycles];
+    for (k, rec) in out.iter_mut().enumerate() {
+        let t = k as f64 * cfg.period;
+        let m = plant.measurement();
+        let cmd = ctrl.step(t, &m);
+        let torque = cfg.safety.clamp(&cmd.torque);
+        let r = ctrl.trajectory().at(t).unwrap();
+        fill_sample::<2, 19, 16>(t, &m, &r, &Command { torque, ..cmd }, rec);
+        plant.step(&torque).unwrap();
+    }
+    out
+}
+
+#[test]
+fn lockstep_loops_allocate_nothing_and_equal_the_two_stepped_in_turn() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let cfg = case3(1200);
+    let (plant, ctrl) = run_both(&cfg, &settings("lockstep", true), || {});
+    assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    assert_eq!(ctrl.ended, ControllerEnd::Finished);
+    assert_eq!(ctrl.counters.answered, 1200);
+    assert_eq!(plant.counters.deadline_misses, 0);
+    // Stage I and the switch into stage II at 1 s are both in the run.
+    assert!(plant.samples.iter().any(|s| s.stage == 2));
+    let reference = stepped_in_turn(&cfg);
+    for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
+        assert_eq!(a, b, "period {k} differs");
+    }
+    assert_eq!(plant.samples.len(), reference.len());
+}
+
+#[test]
+fn real_time_loops_allocate_nothing_and_hold_the_cpu_latency_request() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let before = flexloop_rt::read_cpu_latency_us();
+    let cfg = case3(400);
+    let mut lowest: Option<u32> = None;
+    let (plant, ctrl) = run_both(&cfg, &settings("rt", false), || {
+        if let Ok(v) = flexloop_rt::read_cpu_latency_us() {
+            lowest = Some(lowest.map_or(v, |l| l.min(v)));
+        }
+    });
+    assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    assert_eq!(plant.samples.len(), 400);
+    // Every period was answered in time or counted as a miss.
+    assert_eq!(
+        plant.counters.deadline_misses + plant.histograms[1].count(),
+        400
+    );
+    let after = flexloop_rt::read_cpu_latency_us();
+    match (&before, lowest, &after) {
+        (Ok(b), Some(low), Ok(a)) => {
+            assert!(
+                plant.rt.cpu_latency.to_string().contains("held at 0"),
+                "{}",
+                plant.rt.cpu_latency
+            );
+            assert_eq!(low, 0, "the request was not in force while the loops ran");
+            if *b > 0 {
+                assert_eq!(a, b, "the request outlived the loops");
+            } else {
+                eprintln!("another process holds the CPU latency at 0: release not observable");
+            }
+        }
+        _ => eprintln!(
+            "skipped the PM QoS read-back: /dev/cpu_dma_latency cannot be read here ({before:?})"
+        ),
+    }
+}
