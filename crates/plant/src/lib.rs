@@ -12,12 +12,65 @@ use flexloop_model::{ArmParams, Dynamics, FlexArm, Measurement, ParamError};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
-use nalgebra::{SVector, Vector3};
+use nalgebra::{Cholesky, Const, SVector, Vector3};
+
+mod alpha;
 
 /// Largest h * omega_max of a substep. RK4 is stable up to 2.83; at 1.5 it
 /// still damps the stiffest (element) modes by ~6 % per substep but keeps
 /// the resolved modes accurate (docs/control.md gives the measured error).
 pub const STEP_OMEGA: f64 = 1.5;
+
+/// The integration scheme of [`Plant::step`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Integrator {
+    /// Classic explicit RK4 in [`PlantConfig::substeps`] substeps (or the
+    /// fewest with h omega_max <= [`STEP_OMEGA`]). Exact to the element
+    /// modes, which it must resolve: the cost grows about as NE^4.
+    #[default]
+    Rk4,
+    /// Generalized-α (Chung and Hulbert 1993, in Arnold and Brüls' form:
+    /// the equations of motion hold exactly at each step point), implicit,
+    /// with a fixed number of Newton iterations per step on the model's
+    /// exact residual. Unconditionally stable; the element modes it cannot
+    /// resolve are damped to the spectral radius `rho_inf` per step.
+    GeneralizedAlpha {
+        /// Spectral radius at h omega -> infinity, in [0, 1]: 1 keeps every
+        /// mode undamped (the trapezoidal rule), 0 annihilates the
+        /// unresolved modes in one step. Lower values also damp the
+        /// resolved modes more (docs/control.md gives the numbers).
+        rho_inf: f64,
+        /// Implicit steps per control period (>= 1).
+        steps_per_period: usize,
+        /// Newton iterations per step (1..=[`MAX_NEWTON_ITERATIONS`]); 1 is
+        /// a linearly implicit scheme.
+        newton_iterations: usize,
+    },
+}
+
+/// Upper bound of `Integrator::GeneralizedAlpha::newton_iterations`.
+pub const MAX_NEWTON_ITERATIONS: usize = 16;
+
+impl Integrator {
+    /// Generalized-α with the settings docs/control.md chose from
+    /// measurement.
+    pub const fn generalized_alpha() -> Self {
+        Self::GeneralizedAlpha {
+            rho_inf: 0.8,
+            steps_per_period: 1,
+            newton_iterations: 2,
+        }
+    }
+
+    /// The scheme's name as a scenario spells it: `"rk4"` or
+    /// `"generalized-alpha"`.
+    pub const fn name(&self) -> &'static str {
+        match self {
+            Self::Rk4 => "rk4",
+            Self::GeneralizedAlpha { .. } => "generalized-alpha",
+        }
+    }
+}
 
 /// How the plant integrates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,7 +96,8 @@ impl Default for PlantConfig {
 pub enum PlantError {
     /// The arm's parameters.
     Param(ParamError),
-    /// The period is not finite and positive, or substeps is 0.
+    /// The period is not finite and positive, substeps is 0, or a
+    /// setting of the integrator is out of range (named).
     Timing(&'static str),
     /// A torque was NaN or infinite: the plant did not advance.
     NonFiniteTorque,
@@ -70,8 +124,9 @@ impl fmt::Display for PlantError {
 
 impl core::error::Error for PlantError {}
 
-/// The emulated arm: its state, and one fixed-step RK4 integration per
-/// control period with the torque held (zero-order hold).
+/// The emulated arm: its state, and one fixed-step integration per
+/// control period with the torque held (zero-order hold), by RK4 or by
+/// generalized-α ([`Integrator`]).
 #[derive(Debug, Clone)]
 pub struct Plant<const NE: usize, const D: usize, const N: usize> {
     arm: FlexArm<NE, D, N>,
@@ -82,12 +137,32 @@ pub struct Plant<const NE: usize, const D: usize, const N: usize> {
     substeps: usize,
     omega_max: f64,
     scratch: Dynamics<D>,
+    integrator: Integrator,
+    /// Generalized-α's constants (unused by RK4).
+    coeffs: alpha::Coeffs,
+    newton_iterations: usize,
+    /// Generalized-α's state beyond (q, q'): q'' and a.
+    alpha: alpha::AlphaState<D>,
 }
+
+/// The factor of generalized-α's iteration matrix.
+type Factor<const D: usize> = Option<Cholesky<f64, Const<D>>>;
 
 impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
     /// A plant at q = 0 at rest. The stiffest frequency is estimated over a
     /// grid of configurations (10 % margin) to size the substeps.
     pub fn new(params: ArmParams, cfg: PlantConfig) -> Result<Self, PlantError> {
+        Self::with_integrator(params, cfg, Integrator::Rk4)
+    }
+
+    /// [`Self::new`] with the integration scheme chosen. For
+    /// [`Integrator::GeneralizedAlpha`], `cfg.substeps` is not used (but
+    /// `Some(0)` is still refused) and its own `steps_per_period` applies.
+    pub fn with_integrator(
+        params: ArmParams,
+        cfg: PlantConfig,
+        integrator: Integrator,
+    ) -> Result<Self, PlantError> {
         let arm = FlexArm::<NE, D, N>::new(params).map_err(PlantError::Param)?;
         if !(cfg.period.is_finite() && cfg.period > 0.0) {
             return Err(PlantError::Timing("period"));
@@ -108,6 +183,27 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
             Some(n) => n,
             None => ((cfg.period * omega_max / STEP_OMEGA).ceil() as usize).max(1),
         };
+        let (substeps, coeffs, newton_iterations) = match integrator {
+            Integrator::Rk4 => (substeps, alpha::Coeffs::new(1.0, cfg.period, 0.0), 0),
+            Integrator::GeneralizedAlpha {
+                rho_inf,
+                steps_per_period,
+                newton_iterations,
+            } => {
+                if !(0.0..=1.0).contains(&rho_inf) {
+                    return Err(PlantError::Timing("rho_inf"));
+                }
+                if steps_per_period == 0 {
+                    return Err(PlantError::Timing("steps_per_period"));
+                }
+                if !(1..=MAX_NEWTON_ITERATIONS).contains(&newton_iterations) {
+                    return Err(PlantError::Timing("newton_iterations"));
+                }
+                let h = cfg.period / steps_per_period as f64;
+                let coeffs = alpha::Coeffs::new(rho_inf, h, params.damping_beta);
+                (steps_per_period, coeffs, newton_iterations)
+            }
+        };
         Ok(Self {
             arm,
             q: SVector::zeros(),
@@ -117,6 +213,10 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
             substeps,
             omega_max,
             scratch: Dynamics::zeros(),
+            integrator,
+            coeffs,
+            newton_iterations,
+            alpha: alpha::AlphaState::unset(),
         })
     }
 
@@ -130,6 +230,7 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         self.q.fixed_rows_mut::<3>(0).copy_from(qr);
         self.q.fixed_rows_mut::<N>(3).copy_from(&qf);
         self.qd = SVector::zeros();
+        self.alpha = alpha::AlphaState::unset();
         Ok(())
     }
 
@@ -137,6 +238,7 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
     pub fn set_state(&mut self, q: &SVector<f64, D>, qd: &SVector<f64, D>) {
         self.q = *q;
         self.qd = *qd;
+        self.alpha = alpha::AlphaState::unset();
     }
 
     /// The arm model.
@@ -159,9 +261,15 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         self.t
     }
 
-    /// RK4 substeps per period.
+    /// Steps per period of the integrator in use: RK4's substeps, or
+    /// generalized-α's `steps_per_period`.
     pub fn substeps(&self) -> usize {
         self.substeps
+    }
+
+    /// The integration scheme.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
     }
 
     /// The stiffest frequency the substeps were sized for, rad/s.
@@ -175,12 +283,23 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
     }
 
     /// Advances one period with `torque` held. No allocation, constant
-    /// work. On error the state is left as it was.
+    /// work (generalized-α: the first step after [`Self::new`],
+    /// [`Self::rest_at`] or [`Self::set_state`] also solves for the
+    /// starting accelerations, one more factorisation of M). On error the
+    /// state is left as it was.
     pub fn step(&mut self, torque: &[f64; 3]) -> Result<(), PlantError> {
         if torque.iter().any(|t| !t.is_finite()) {
             return Err(PlantError::NonFiniteTorque);
         }
         let tau = Vector3::from(*torque);
+        if let Integrator::GeneralizedAlpha { .. } = self.integrator {
+            let mut chol: Factor<D> = None;
+            let mut p = (self.q, self.qd, self.alpha);
+            for _ in 0..self.substeps {
+                p = self.alpha_step(&p, &tau, &mut chol)?;
+            }
+            return self.commit_alpha(p);
+        }
         let (arm, scratch) = (&self.arm, &mut self.scratch);
         let next = rk4_period(
             &self.q,
@@ -201,11 +320,29 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
     /// integrator stage: the closed loop as a continuous-time system (how
     /// the paper simulated it), not a sampled one. `t0` is the time at the
     /// period's start; `law` gets the stage's time and measurement.
+    ///
+    /// Generalized-α has no explicit stages: the law is evaluated at the
+    /// start of each implicit step (its time and state) and held over that
+    /// step, i.e. a zero-order hold at `steps_per_period` times the control
+    /// rate (with one step per period this is [`Self::step`]).
     pub fn step_continuous(
         &mut self,
         t0: f64,
         law: &mut impl FnMut(f64, &Measurement<D>) -> [f64; 3],
     ) -> Result<(), PlantError> {
+        if let Integrator::GeneralizedAlpha { .. } = self.integrator {
+            let mut chol: Factor<D> = None;
+            let mut p = (self.q, self.qd, self.alpha);
+            for i in 0..self.substeps {
+                let t = t0 + i as f64 * self.step_size();
+                let torque = law(t, &self.arm.measure(&p.0, &p.1));
+                if torque.iter().any(|v| !v.is_finite()) {
+                    return Err(PlantError::NonFiniteTorque);
+                }
+                p = self.alpha_step(&p, &Vector3::from(torque), &mut chol)?;
+            }
+            return self.commit_alpha(p);
+        }
         let (arm, scratch) = (&self.arm, &mut self.scratch);
         let next = rk4_period(
             &self.q,
@@ -223,6 +360,45 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
             },
         )?;
         self.commit(next);
+        Ok(())
+    }
+
+    fn step_size(&self) -> f64 {
+        self.period / self.substeps as f64
+    }
+
+    /// One generalized-α step from `p` (started first if it is not).
+    /// `chol` is the period's factor of the iteration matrix: formed at the
+    /// period's first step, reused by the others.
+    fn alpha_step(
+        &mut self,
+        p: &alpha::Point<D>,
+        tau: &Vector3<f64>,
+        chol: &mut Factor<D>,
+    ) -> Result<alpha::Point<D>, PlantError> {
+        let st = if p.2.ready {
+            p.2
+        } else {
+            alpha::start(&self.arm, &p.0, &p.1, tau, &mut self.scratch)?
+        };
+        alpha::step(
+            &self.arm,
+            &self.coeffs,
+            self.newton_iterations,
+            (&p.0, &p.1, &st),
+            tau,
+            chol,
+            &mut self.scratch,
+        )
+    }
+
+    fn commit_alpha(&mut self, (q, qd, st): alpha::Point<D>) -> Result<(), PlantError> {
+        let finite = |v: &SVector<f64, D>| v.iter().all(|x| x.is_finite());
+        if !(finite(&q) && finite(&qd) && finite(&st.qdd) && finite(&st.acc)) {
+            return Err(PlantError::Diverged);
+        }
+        self.alpha = st;
+        self.commit((q, qd));
         Ok(())
     }
 
