@@ -57,7 +57,7 @@ impl Integrator {
     pub const fn generalized_alpha() -> Self {
         Self::GeneralizedAlpha {
             rho_inf: 0.8,
-            steps_per_period: 1,
+            steps_per_period: 2,
             newton_iterations: 2,
         }
     }
