@@ -32,8 +32,11 @@ pub enum Integrator {
     /// Generalized-α (Chung and Hulbert 1993, in Arnold and Brüls' form:
     /// the equations of motion hold exactly at each step point), implicit,
     /// with a fixed number of Newton iterations per step on the model's
-    /// exact residual. Unconditionally stable; the element modes it cannot
-    /// resolve are damped to the spectral radius `rho_inf` per step.
+    /// exact residual. Unconditionally stable for the linearised arm; the
+    /// element modes it cannot resolve are damped to the spectral radius
+    /// `rho_inf` per step. For the joint-rate hub 3 (`Hub3::JointRate`,
+    /// the scenarios'): with `Hub3::Coupled`, free motion at NE = 8
+    /// diverges (docs/control.md, "The plant's implicit integrator").
     GeneralizedAlpha {
         /// Spectral radius at h omega -> infinity, in [0, 1]: 1 keeps every
         /// mode undamped (the trapezoidal rule), 0 annihilates the
