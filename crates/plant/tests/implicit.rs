@@ -150,6 +150,25 @@ fn free_undamped_motion_keeps_its_energy() {
     assert!(d2 < 1e-5 && d4 < 1e-5, "drift {d2:e}, {d4:e}");
 }
 
+/// The design notes' coupled hub 3, for the record (docs/control.md,
+/// limits): measured 2.8e-4 at NE = 2 and 2.6e-2 at NE = 4 (RK4 7e-5 and
+/// 4e-5); at NE = 8 the plant diverges.
+#[test]
+fn free_motion_with_the_coupled_hub_drifts_more() {
+    let ga = Integrator::generalized_alpha();
+    let params = ArmParams::table1();
+    assert_eq!(params.hub3, Hub3::Coupled);
+    let d2 = energy_drift::<2, 19, 16>(params, ga);
+    let d4 = energy_drift::<4, 35, 32>(params, ga);
+    let r4 = energy_drift::<4, 35, 32>(params, Integrator::Rk4);
+    eprintln!(
+        "coupled hub: energy drift over 1 s / max kinetic energy: generalized-α NE = 2 \
+         {d2:.2e}, NE = 4 {d4:.2e}; RK4 NE = 4 {r4:.2e}"
+    );
+    assert!(d2 < 1e-3, "drift {d2:e}");
+    assert!(d4 < 0.1, "drift {d4:e}");
+}
+
 /// Mass-normalised mode shapes (columns, ascending frequency) of the
 /// linearised flexible block at q: M_ff x = omega^-2 K x, from nalgebra's
 /// symmetric eigensolver (not the model's Jacobi).
