@@ -20,13 +20,20 @@
 //!
 //! The unknown is q''_{n+1}; q_{n+1} = q̂ + β' h² q'', v_{n+1} = v̂ + γ' h q''
 //! with β' = β (1 − α_f)/(1 − α_m), γ' = γ (1 − α_f)/(1 − α_m). Newton's
-//! iteration matrix is S = M(q_pred) + (β' h² + γ' h β_d) [0 0; 0 K]: the
-//! mass at the predictor and the exact constant elastic and damping
-//! stiffness; the derivatives of M(q) q'', h and c with respect to q and
-//! q' are left out of S (they are O(h |q'|) and O(h² |q'|²) against M).
-//! The residual is the model's exact dynamics, so the iterate converges to
-//! the scheme's solution; a fixed number of iterations is done, never a
+//! iteration matrix is S = M(q_n) + (β' h² + γ' h β_d) [0 0; 0 K]: the
+//! mass at the start of the period (formed once, reused by the period's
+//! steps) and the exact constant elastic and damping stiffness; the
+//! derivatives of M(q) q'', h and c with respect to q and q' are left out
+//! of S (small against it for the joint-rate hub 3; not for the coupled
+//! one, docs/control.md). The residual is the model's exact dynamics, so
+//! the iterate converges to the scheme's solution where the iteration
+//! contracts; a fixed number of iterations is done, never a
 //! data-dependent count.
+//!
+//! The held torque jumps at a period's start, and with it q''. Each step
+//! first shifts q''_n and a_n by S^-1 [Δτ; 0], the Newton correction of the
+//! residual's jump (zero when τ did not change): without it the method is
+//! only first order under a zero-order hold.
 
 use crate::PlantError;
 use flexloop_model::{Dynamics, FlexArm, beam::dof_index};
