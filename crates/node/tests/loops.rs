@@ -6,7 +6,6 @@
 
 use flexloop_control::{Command, PaperCase};
 use flexloop_ipc::WakeStrategy;
-use flexloop_model::ArmParams;
 use flexloop_node::inject::FaultSpec;
 use flexloop_node::safety::SafetyConfig;
 use flexloop_node::{
@@ -28,7 +27,7 @@ fn case3(cycles: usize) -> RunConfig {
         elements: 2,
         period: 1e-3,
         cycles,
-        plant: ArmParams::table1(),
+        plant: PaperCase::arm(),
         substeps: None,
         controller: PaperCase::MassLowStiffHighRobust.config(),
         continuous: false,
@@ -71,10 +70,11 @@ fn run_both(
                 std::thread::sleep(std::time::Duration::from_millis(5));
             }
         });
-        let plant = run_plant(cfg, set).expect("plant loop");
+        let plant = run_plant(cfg, set);
         done.store(true, std::sync::atomic::Ordering::Relaxed);
         watcher.join().unwrap();
-        (plant, ctrl.join().unwrap().expect("controller loop"))
+        let ctrl = ctrl.join().unwrap();
+        (plant.expect("plant loop"), ctrl.expect("controller loop"))
     })
 }
 
