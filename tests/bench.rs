@@ -94,7 +94,7 @@ fn bad_bench_options_give_a_one_line_error() {
         (&["bench", "--priority", "100"][..], "--priority"),
     ] {
         let out = flexloop(args);
-        assert!(!out.status.success(), "{args:?}");
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err}");

@@ -146,3 +146,69 @@ fn bad_input_gives_one_line_and_exit_code_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--elements"));
 }
+
+/// Number options take values that start with a minus sign (clap would
+/// read `-0.3,...` as a flag), and refuse out-of-range ones in one line.
+#[test]
+fn negative_first_values_are_values_not_flags() {
+    let out = flexloop(&["model", "--q", "-0.3,0.5,-1.0", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(vector(&j["q"])[..3], [-0.3, 0.5, -1.0]);
+    let mut qd = vec!["-0.1"];
+    qd.extend(["0"; 10]);
+    let qd = qd.join(",");
+    let out = flexloop(&[
+        "model",
+        "--elements",
+        "1",
+        "--q",
+        "-0.3,0.5,-1.0",
+        "--qd",
+        &qd,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(vector(&j["qd"])[0], -0.1);
+    // A negative value where only positive ones make sense is the
+    // command's own one-line refusal, not clap's "unexpected argument".
+    for args in [
+        &["analyze", "--mass-scale", "-1"][..],
+        &["run", "--duration", "-1"][..],
+        &["modes", "--count", "-1"][..],
+        &["bench", "--rate", "-1000"][..],
+    ] {
+        let out = flexloop(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{err}");
+        assert!(!err.contains("unexpected argument"), "{args:?}: {err}");
+    }
+}
+
+/// Every subcommand's help ends with an example.
+#[test]
+fn every_subcommand_help_ends_with_an_example() {
+    for cmd in ["run", "bench", "model", "modes", "sim", "table2", "analyze"] {
+        let out = flexloop(&[cmd, "--help"]);
+        assert!(out.status.success(), "{cmd}");
+        let help = String::from_utf8(out.stdout).unwrap();
+        let tail: Vec<&str> = help.trim_end().lines().rev().take(3).collect();
+        assert!(
+            tail.iter()
+                .any(|l| l.trim_start().starts_with(&format!("flexloop {cmd}"))),
+            "{cmd}: {help}"
+        );
+        assert!(help.contains("Example:"), "{cmd}");
+    }
+}

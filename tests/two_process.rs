@@ -47,6 +47,65 @@ fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
         serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
     assert_eq!(s["mode"], "lockstep");
     assert_eq!(s["deadline_misses"], 0);
+    // The default asks for the real-time setup, PM QoS request included;
+    // each part is reported as got or refused, and the run went on.
+    for side in ["plant", "controller"] {
+        let j: Value =
+            serde_json::from_slice(&std::fs::read(dir.0.join(format!("run/{side}.json"))).unwrap())
+                .unwrap();
+        for part in ["memory_lock", "scheduler", "cpu_latency"] {
+            let got = j["rt"][part].as_str().unwrap_or_default();
+            assert!(
+                got != "not requested" && !got.is_empty(),
+                "{side} {part}: {got}"
+            );
+        }
+    }
+}
+
+#[test]
+fn no_rt_asks_for_nothing() {
+    let dir = TempDir::new("nort");
+    let inst = instance("nort");
+    let out = flexloop(&[
+        "run",
+        "--case",
+        "paper-case1",
+        "--duration",
+        "0.2",
+        "--lockstep",
+        "--no-rt",
+        "--instance",
+        &inst,
+        "--out",
+        &dir.path("run"),
+        "--no-plots",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for side in ["plant", "controller"] {
+        let j: Value =
+            serde_json::from_slice(&std::fs::read(dir.0.join(format!("run/{side}.json"))).unwrap())
+                .unwrap();
+        let rt = j["rt"].as_object().unwrap();
+        assert!(rt.len() >= 5, "{rt:?}");
+        for (part, got) in rt {
+            assert_eq!(got, "not requested", "{side} {part}");
+        }
+    }
+    // --no-rt with an RT option is a contradiction: refused in one line.
+    let out = flexloop(&["run", "--no-rt", "--priority", "80"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr)
+            .trim_end()
+            .lines()
+            .count(),
+        1
+    );
 }
 
 #[test]

@@ -21,13 +21,13 @@ pub struct LoopArgs {
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Run length, s (overrides the scenario's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Loop rate, Hz (overrides the scenario's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rate: Option<f64>,
     /// The plant waits for each torque this long after the release, µs.
-    #[arg(long, default_value_t = 500.0)]
+    #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
     pub deadline_us: f64,
     /// How each process waits for the other: spin, event or hybrid.
     #[arg(long, default_value = "event")]
@@ -39,20 +39,20 @@ pub struct LoopArgs {
     #[arg(long, default_value = "default")]
     pub instance: String,
     /// Seconds either process waits for its peer before giving up.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     pub liveness_s: f64,
     /// Pin the loops to these CPUs: PLANT,CONTROLLER [default: the first
     /// two CPUs this process may use, if it may use two].
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub cpus: Option<Vec<usize>>,
     /// SCHED_FIFO priority (1-99) of both loops, where permitted; 0: the
     /// normal scheduler [default: 80].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub priority: Option<i32>,
     /// PM QoS CPU latency target held on /dev/cpu_dma_latency for the run,
     /// µs, or `off` (as cyclictest does; keeps the CPUs out of deep idle
     /// states) [default: 0].
-    #[arg(long, value_parser = parse_cpu_latency)]
+    #[arg(long, value_parser = parse_cpu_latency, allow_negative_numbers = true)]
     pub cpu_latency_us: Option<CpuLatency>,
     /// Ask for no real-time setup at all (no SCHED_FIFO, memory lock,
     /// pinning or CPU latency request).
@@ -60,7 +60,7 @@ pub struct LoopArgs {
     pub no_rt: bool,
     /// Missed periods in a row after which the plant holds the arm itself
     /// (overrides the scenario's `plant.watchdog_misses`, default 20).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub watchdog_misses: Option<u32>,
     /// Controller: when the plant is gone, wait for a new one instead of
     /// exiting with an error.

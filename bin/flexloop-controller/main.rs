@@ -3,6 +3,8 @@
 
 #[path = "../common/loop_args.rs"]
 mod loop_args;
+#[path = "../common/parse.rs"]
+mod parse;
 #[path = "../common/process_main.rs"]
 mod process_main;
 
@@ -15,14 +17,22 @@ static ALLOC: flexloop_rt::CountingAllocator = flexloop_rt::CountingAllocator;
 
 /// The controller process.
 #[derive(Debug, Parser)]
-#[command(name = "flexloop-controller", version, about)]
+#[command(
+    name = "flexloop-controller",
+    version,
+    about,
+    after_help = "Example:\n  flexloop-controller --instance lab1 --wait-for-plant"
+)]
 struct Cli {
     #[command(flatten)]
     args: process_main::ProcessArgs,
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse::parse_or_exit::<Cli>("flexloop-controller: ") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match process_main::controller(&cli.args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

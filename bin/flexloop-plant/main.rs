@@ -4,6 +4,8 @@
 
 #[path = "../common/loop_args.rs"]
 mod loop_args;
+#[path = "../common/parse.rs"]
+mod parse;
 #[path = "../common/process_main.rs"]
 mod process_main;
 
@@ -16,14 +18,22 @@ static ALLOC: flexloop_rt::CountingAllocator = flexloop_rt::CountingAllocator;
 
 /// The plant process.
 #[derive(Debug, Parser)]
-#[command(name = "flexloop-plant", version, about)]
+#[command(
+    name = "flexloop-plant",
+    version,
+    about,
+    after_help = "Example:\n  flexloop-plant --instance lab1 --out results/lab1"
+)]
 struct Cli {
     #[command(flatten)]
     args: process_main::ProcessArgs,
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse::parse_or_exit::<Cli>("flexloop-plant: ") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match process_main::plant(&cli.args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -5,7 +5,12 @@ use clap::{Args, Parser, Subcommand};
 
 /// Real-time control of the Theodore-Ghosal flexible elbow arm.
 #[derive(Debug, Parser)]
-#[command(name = "flexloop", version, about)]
+#[command(
+    name = "flexloop",
+    version,
+    about,
+    after_help = "Example:\n  flexloop run            # the main job: paper case 3, 1 kHz, 3 s\n  flexloop table2         # the paper's Table 2, offline"
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -17,35 +22,53 @@ pub struct Cli {
 pub enum Command {
     /// The main job: plant emulator and controller as two processes over
     /// iceoryx2 at the loop rate; tracking and latency summary.
+    #[command(
+        after_help = "Example:\n  flexloop run --case paper-case1 --duration 2 --out results/case1\n  flexloop run --no-rt --lockstep"
+    )]
     Run(RunArgs),
     /// The plant emulator process (what `flexloop run` starts; also the
     /// `flexloop-plant` binary).
     #[command(hide = true)]
+    #[command(after_help = "Example:\n  flexloop plant --instance lab1 --out results/lab1")]
     Plant(crate::process_main::ProcessArgs),
     /// The controller process (also the `flexloop-controller` binary).
     #[command(hide = true)]
+    #[command(after_help = "Example:\n  flexloop controller --instance lab1 --wait-for-plant")]
     Controller(crate::process_main::ProcessArgs),
     /// Latency benchmark: flexloop's loop against the OS timer, a raw
     /// iceoryx2 ping-pong and a Unix socket ping-pong, on the same CPUs in
     /// one run; or, with --scaling, cost and highest rate by element count.
+    #[command(
+        after_help = "Example:\n  flexloop bench --wake event --duration 3 --out results/bench\n  flexloop bench --scaling --wake event"
+    )]
     Bench(crate::cmd_bench::BenchArgs),
     /// One loop of `flexloop bench` (started by it).
     #[command(hide = true)]
+    #[command(
+        after_help = "Example:\n  flexloop bench-peer timer --period-ns 1000000 --cycles 1000 --cpu 0"
+    )]
     BenchPeer(crate::cmd_bench::PeerArgs),
     /// Evaluate the arm model at one state: M, h, c, K, tip, Jacobian,
     /// natural frequencies.
+    #[command(
+        after_help = "Example:\n  flexloop model --q -0.3,0.5,-1.0 --json\n  flexloop model --elements 1 --q -0.3,0.5,-1.0 --qd -0.1,0,0,0,0,0,0,0,0,0,0"
+    )]
     Model(ModelArgs),
     /// Natural frequencies at one configuration for several mesh sizes,
     /// side by side, to show their convergence.
+    #[command(after_help = "Example:\n  flexloop modes --q 0,-0.5,1.2 --elements 1,2,4,8")]
     Modes(ModesArgs),
     /// Simulate one case offline (plant and controller in one process) and
     /// write summary.json, trajectory.csv and plots.
+    #[command(after_help = "Example:\n  flexloop sim --case paper-case2 --out results/sim-case2")]
     Sim(SimArgs),
     /// Run the paper's three cases and print our Table 2 beside the paper's.
+    #[command(after_help = "Example:\n  flexloop table2 --out results/table2")]
     Table2(Table2Args),
     /// The paper's section 3.1: is the closed-loop frequency matrix
     /// W - H dW positive definite along the trajectory for a computed model
     /// with these mass and stiffness scales?
+    #[command(after_help = "Example:\n  flexloop analyze --mass-scale 0.75 --stiffness-scale 1.25")]
     Analyze(AnalyzeArgs),
 }
 
@@ -70,17 +93,22 @@ pub struct SimArgs {
 #[derive(Debug, Args)]
 pub struct ModelArgs {
     /// Joint angles q1,q2,q3 in radians.
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, required = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
     pub q: Vec<f64>,
     /// Flexible coordinates (8 NE values, order of docs/model.md); zero if
     /// omitted.
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub qf: Option<Vec<f64>>,
     /// Generalized velocities (3 + 8 NE values); zero if omitted.
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub qd: Option<Vec<f64>>,
     /// Elements per flexible link.
-    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    #[arg(long, default_value_t = 2, value_parser = parse_elements, allow_negative_numbers = true)]
     pub elements: usize,
     /// Print one JSON object (SI units; the interface of docs/model.md).
     #[arg(long)]
@@ -92,13 +120,13 @@ pub struct ModelArgs {
 pub struct ModesArgs {
     /// Joint angles q1,q2,q3 in radians (default: the start of the paper's
     /// helix, elbow up).
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub q: Option<Vec<f64>>,
     /// Mesh sizes to compare (each one of 1, 2, 4, 8).
-    #[arg(long, value_delimiter = ',', num_args = 1.., default_value = "1,2,4,8", value_parser = parse_elements)]
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8", value_parser = parse_elements, allow_hyphen_values = true)]
     pub elements: Vec<usize>,
     /// How many of the lowest modes to list.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
     pub count: usize,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -129,17 +157,17 @@ pub struct Table2Args {
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
     /// Scale of every mass and inertia in the computed model.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub mass_scale: f64,
     /// Scale of the stiffness in the computed model (> 1: over-estimated,
     /// as finite elements do).
-    #[arg(long, default_value_t = 1.25)]
+    #[arg(long, default_value_t = 1.25, allow_negative_numbers = true)]
     pub stiffness_scale: f64,
     /// Elements per flexible link.
-    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    #[arg(long, default_value_t = 2, value_parser = parse_elements, allow_negative_numbers = true)]
     pub elements: usize,
     /// Points along the trajectory.
-    #[arg(long, default_value_t = 201)]
+    #[arg(long, default_value_t = 201, allow_negative_numbers = true)]
     pub samples: usize,
     /// Print JSON.
     #[arg(long)]

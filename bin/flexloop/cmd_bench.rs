@@ -13,10 +13,10 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// Loop rate, Hz (e.g. 1000, 2000, 5000, 10000).
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
     pub rate: f64,
     /// Length of each measured loop, s.
-    #[arg(long, default_value_t = DEFAULT_DURATION_S)]
+    #[arg(long, default_value_t = DEFAULT_DURATION_S, allow_negative_numbers = true)]
     pub duration: f64,
     /// Wake-up strategy: spin, event, hybrid, hybrid:<spin ns>, or all
     /// (spin, event and hybrid in turn).
@@ -24,23 +24,28 @@ pub struct BenchArgs {
     pub wake: String,
     /// Deadline after each release, µs (default: half the period, which is
     /// `flexloop run`'s 500 µs at 1 kHz).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub deadline_us: Option<f64>,
     /// Payload of the raw ping-pongs, bytes, both ways (default: the sizes
     /// of flexloop's state and torque samples).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub payload: Option<usize>,
     /// CPUs PLANT,CONTROLLER: the timer floor, pings and plant on the
     /// first, pongs and controller on the second.
-    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,1",
+        allow_hyphen_values = true
+    )]
     pub cpus: Vec<usize>,
     /// SCHED_FIFO priority of every loop (with mlockall), where permitted;
     /// 0: the normal scheduler.
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = 80, allow_negative_numbers = true)]
     pub priority: i32,
     /// PM QoS CPU latency target every loop holds, µs, or `off` (as
     /// cyclictest does) [default: 0].
-    #[arg(long, value_parser = crate::loop_args::parse_cpu_latency)]
+    #[arg(long, value_parser = crate::loop_args::parse_cpu_latency, allow_negative_numbers = true)]
     pub cpu_latency_us: Option<crate::loop_args::CpuLatency>,
     /// Run a CPU and memory load on each of the CPUs beside the loops
     /// (started and stopped by the bench).
@@ -67,37 +72,37 @@ pub struct PeerArgs {
     #[arg(long, default_value = "default")]
     pub name: String,
     /// Period, ns.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = 1_000_000, allow_negative_numbers = true)]
     pub period_ns: u64,
     /// Periods, the handshake included.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true)]
     pub cycles: u64,
     /// Deadline after each release, ns.
-    #[arg(long, default_value_t = 500_000)]
+    #[arg(long, default_value_t = 500_000, allow_negative_numbers = true)]
     pub deadline_ns: u64,
     /// Wake-up strategy.
     #[arg(long, default_value = "event")]
     pub wake: WakeStrategy,
     /// Ping payload, bytes.
-    #[arg(long, default_value_t = STATE_BYTES)]
+    #[arg(long, default_value_t = STATE_BYTES, allow_negative_numbers = true)]
     pub ping_bytes: usize,
     /// Pong payload, bytes.
-    #[arg(long, default_value_t = TORQUE_BYTES)]
+    #[arg(long, default_value_t = TORQUE_BYTES, allow_negative_numbers = true)]
     pub pong_bytes: usize,
     /// Pin to this CPU.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub priority: Option<i32>,
     /// PM QoS CPU latency target, µs.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cpu_latency_us: Option<u32>,
     /// Where to write peer.json and the .hgrm files.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Memory the load streams through, MiB.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
     pub load_mb: usize,
 }
 

@@ -10,11 +10,11 @@ mod cmd_run;
 mod cmd_sim;
 #[path = "../common/loop_args.rs"]
 mod loop_args;
+#[path = "../common/parse.rs"]
+mod parse;
 #[path = "../common/process_main.rs"]
 mod process_main;
 mod sizes;
-
-use clap::Parser;
 
 // Counts allocations: `flexloop plant` and `flexloop controller` report
 // those made inside their loops.
@@ -23,7 +23,10 @@ static ALLOC: flexloop_rt::CountingAllocator = flexloop_rt::CountingAllocator;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
+    let cli = match parse::parse_or_exit::<cli::Cli>("") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     let result = match cli.command {
         cli::Command::Run(args) => cmd_run::run(&args),
         cli::Command::Plant(args) => process_main::plant(&args),

@@ -22,7 +22,7 @@ use std::path::Path;
 /// Runs the bench (or the scaling study) as `a` asks and prints or
 /// writes its report.
 pub fn run(a: &BenchOptions) -> Result<()> {
-    let plan = Plan::new(a)?;
+    let plan = Plan::new(a).map_err(crate::BadInput::wrap)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     if let Err(e) = flexloop_ipc::cleanup_stale_nodes() {
         eprintln!("flexloop bench: warning: {e}");
