@@ -6,7 +6,7 @@
 
 use crate::cli::RunArgs;
 use anyhow::{Context, Result, bail};
-use serde_json::{Value, json};
+use serde_json::Value;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -161,158 +161,25 @@ pub fn run(args: &RunArgs) -> Result<()> {
         );
     };
     let controller_json = controller_json.unwrap_or(Value::Null);
-    let mut latency = plant_json["latency_us"]
-        .as_object()
-        .cloned()
-        .unwrap_or_default();
-    if let Some(c) = controller_json["latency_us"].as_object() {
-        latency.extend(c.clone());
-    }
-    let summary = json!({
-        "case": plant_json["case"],
-        "mode": if args.run.lockstep { "lockstep" } else { "real-time" },
-        "rate_hz": plant_json["rate_hz"],
-        "duration_s": plant_json["duration_s"],
-        "cycles": plant_json["cycles"],
-        "deadline_us": plant_json["deadline_us"],
-        "wake": plant_json["wake"],
-        "deadline_misses": plant_json["deadline_misses"],
-        "stale_samples": plant_json["stale_samples"],
-        "skipped_periods": plant_json["skipped_periods"],
-        "safe_mode_entries": plant_json["safe_mode_entries"],
-        "stopped_early": plant_json["stopped_early"],
-        "exit": {
-            "plant": plant_status.to_string(),
-            "controller": controller_status.to_string(),
-        },
-        "counters": {
-            "plant": plant_json["counters"],
-            "controller": controller_json["counters"],
-        },
-        "events": plant_json["events"],
-        "errors": plant_json["errors"],
-        "latency_us": latency,
-        "allocations_in_loop": {
-            "plant": plant_json["allocations_in_loop"],
-            "controller": controller_json["allocations_in_loop"],
-        },
-        "allocations": {
-            "plant": plant_json["allocations"],
-            "controller": controller_json["allocations"],
-        },
-        "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
-    });
+    let summary = flexloop::summary::merge(
+        &plant_json,
+        &controller_json,
+        args.run.lockstep,
+        plant_status,
+        controller_status,
+    );
     flexloop::results::write_json(&dir.join("summary.json"), &summary)?;
     if !args.no_plots {
-        // Every histogram's percentile curve on one chart.
-        let mut curves = Vec::new();
-        for name in latency.keys() {
-            let path = dir.join(format!("{name}.hgrm"));
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            curves.push((name.clone(), flexloop::plots::hgrm_points(&text)));
-        }
         let title = format!("{}, {} Hz", scenario.name, scenario.rate_hz);
-        flexloop::plots::latency_figure(&curves, &title, dir)?;
+        flexloop::summary::latency_chart(&summary, &title, dir)?;
     }
-    print_summary(&summary);
+    flexloop::summary::print(&summary);
     println!("results in {}", dir.display());
     if !plant_status.success() || !controller_status.success() {
-        let first = |kind: &str| {
-            summary["events"]
-                .as_array()
-                .and_then(|e| e.iter().find(|e| e["kind"] == kind))
-                .map(|e| format!("period {} (t = {} s)", e["cycle"], e["t"]))
-        };
-        let seen = match (first("safe_mode"), first("resume")) {
-            (Some(stop), Some(back)) => {
-                format!(
-                    "the plant went to safe mode at {stop} and a controller took over at {back}"
-                )
-            }
-            (Some(stop), None) => {
-                format!("the plant went to safe mode at {stop} and held the arm to the end")
-            }
-            _ => format!(
-                "the plant last accepted a torque for period {}",
-                plant_json["counters"]["last_accepted_cycle"]
-            ),
-        };
         bail!(
-            "the run had a failure: plant {plant_status}, controller {controller_status}; {seen} (messages above; results written)"
+            "{}",
+            flexloop::summary::failure(&summary, plant_status, controller_status)
         );
     }
     Ok(())
-}
-
-fn print_summary(s: &Value) {
-    println!(
-        "{} ({}), {} cycles at {} Hz, wake-up: {}, deadline {} µs",
-        s["case"].as_str().unwrap_or("?"),
-        s["mode"].as_str().unwrap_or("?"),
-        s["cycles"],
-        s["rate_hz"],
-        s["wake"].as_str().unwrap_or("?"),
-        s["deadline_us"]
-    );
-    println!(
-        "deadline misses {}, stale samples {}, skipped periods {}, allocations in loop: plant {}, controller {}",
-        s["deadline_misses"],
-        s["stale_samples"],
-        s["skipped_periods"],
-        s["allocations_in_loop"]["plant"],
-        s["allocations_in_loop"]["controller"]
-    );
-    for who in ["plant", "controller"] {
-        // Where a loop allocated, so that it can be found (0 expected).
-        if let Some([cycle, section]) = s["allocations"][who]["first"]
-            .as_array()
-            .map(|v| [&v[0], &v[1]])
-        {
-            println!("  {who}: first allocation in loop at cycle {cycle}, in {section}");
-        }
-    }
-    let pc = &s["counters"]["plant"];
-    println!(
-        "safe mode entries {}, resumes {}, torques rejected {}, limited {}, out of order {}, repeated {}",
-        s["safe_mode_entries"],
-        pc["resumes"],
-        pc["rejected_torques"],
-        pc["limited_torques"],
-        pc["out_of_order_samples"],
-        pc["repeated_samples"]
-    );
-    let stop = s["events"]
-        .as_array()
-        .and_then(|e| e.iter().find(|e| e["kind"] == "safe_mode"));
-    match stop {
-        Some(e) => println!(
-            "\ntracking (Table 2 quantities; the path was abandoned at t = {:.3} s, safe mode, and the arm held from there)",
-            e["t"].as_f64().unwrap_or(f64::NAN)
-        ),
-        None => println!("\ntracking (Table 2 quantities)"),
-    }
-    match serde_json::from_value::<flexloop::results::TrackingErrors>(s["errors"].clone()) {
-        Ok(e) => crate::cmd_sim::print_errors(&e),
-        Err(e) => println!("(no tracking errors in the summary: {e})"),
-    }
-    println!(
-        "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
-        "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"
-    );
-    if let Some(map) = s["latency_us"].as_object() {
-        for (name, v) in map {
-            let g = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-            println!(
-                "{name:<26}{:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
-                g("p50"),
-                g("p90"),
-                g("p99"),
-                g("p99.9"),
-                g("p99.99"),
-                g("max"),
-                v["count"]
-            );
-        }
-    }
 }

@@ -94,7 +94,7 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
         s.rate_hz,
         s.elements
     );
-    print_errors(&e);
+    flexloop::summary::print_errors(&e);
     if s.robust.enabled {
         println!(
             "robust compensator: Phi up to {:.3e} rad/s^2, boundary layer {:.3e}, |Delta u| up to {:.3e} rad/s^2",
@@ -106,22 +106,6 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
     }
     println!("results in {}", dir.display());
     Ok(())
-}
-
-/// The Table 2 quantities of one run, peak and final per axis.
-pub fn print_errors(e: &TrackingErrors) {
-    println!(
-        "{:<26} {:>30} {:>30}",
-        "", "peak (1, 2, 3 / x, y, z)", "final"
-    );
-    let row = |name: &str, p: &flexloop::results::PeakFinal, prec: usize| {
-        let f = |v: &[f64; 3]| format!("{:>9.prec$} {:>9.prec$} {:>9.prec$}", v[0], v[1], v[2]);
-        println!("{name:<26} {:>30} {:>30}", f(&p.peak), f(&p.r#final));
-    };
-    row("joint pos. error (deg)", &e.joint_pos_deg, 3);
-    row("joint vel. error (deg/s)", &e.joint_vel_deg_s, 3);
-    row("tip pos. error (m)", &e.tip_pos_m, 4);
-    row("tip vel. error (m/s)", &e.tip_vel_m_s, 4);
 }
 
 pub fn run_table2(args: &Table2Args) -> Result<()> {

@@ -1,0 +1,194 @@
+//! The summary of a two-process run: the plant's and the controller's
+//! reports merged into summary.json, the latency chart of every
+//! histogram, and the tables `flexloop run` prints.
+
+use crate::results::{PeakFinal, TrackingErrors};
+use anyhow::{Context, Result};
+use serde_json::{Value, json};
+use std::path::Path;
+use std::process::ExitStatus;
+
+/// summary.json from the two reports (`controller` is `Null` if the
+/// controller wrote none) and the exit statuses.
+pub fn merge(
+    plant_json: &Value,
+    controller_json: &Value,
+    lockstep: bool,
+    plant_status: ExitStatus,
+    controller_status: ExitStatus,
+) -> Value {
+    let mut latency = plant_json["latency_us"]
+        .as_object()
+        .cloned()
+        .unwrap_or_default();
+    if let Some(c) = controller_json["latency_us"].as_object() {
+        latency.extend(c.clone());
+    }
+    json!({
+        "case": plant_json["case"],
+        "mode": if lockstep { "lockstep" } else { "real-time" },
+        "rate_hz": plant_json["rate_hz"],
+        "duration_s": plant_json["duration_s"],
+        "cycles": plant_json["cycles"],
+        "deadline_us": plant_json["deadline_us"],
+        "wake": plant_json["wake"],
+        "deadline_misses": plant_json["deadline_misses"],
+        "stale_samples": plant_json["stale_samples"],
+        "skipped_periods": plant_json["skipped_periods"],
+        "safe_mode_entries": plant_json["safe_mode_entries"],
+        "stopped_early": plant_json["stopped_early"],
+        "exit": {
+            "plant": plant_status.to_string(),
+            "controller": controller_status.to_string(),
+        },
+        "counters": {
+            "plant": plant_json["counters"],
+            "controller": controller_json["counters"],
+        },
+        "events": plant_json["events"],
+        "errors": plant_json["errors"],
+        "latency_us": latency,
+        "allocations_in_loop": {
+            "plant": plant_json["allocations_in_loop"],
+            "controller": controller_json["allocations_in_loop"],
+        },
+        "allocations": {
+            "plant": plant_json["allocations"],
+            "controller": controller_json["allocations"],
+        },
+        "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
+    })
+}
+
+/// Every histogram of `summary` (its .hgrm file in `dir`) as one chart of
+/// percentile curves.
+pub fn latency_chart(summary: &Value, title: &str, dir: &Path) -> Result<()> {
+    let mut curves = Vec::new();
+    for name in summary["latency_us"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(k, _)| k)
+    {
+        let path = dir.join(format!("{name}.hgrm"));
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        curves.push((name.clone(), crate::plots::hgrm_points(&text)));
+    }
+    crate::plots::latency_figure(&curves, title, dir).map(|_| ())
+}
+
+/// What went wrong in a run that did not end well, in one sentence: who
+/// stopped, and what the plant did about it.
+pub fn failure(summary: &Value, plant_status: ExitStatus, controller_status: ExitStatus) -> String {
+    let first = |kind: &str| {
+        summary["events"]
+            .as_array()
+            .and_then(|e| e.iter().find(|e| e["kind"] == kind))
+            .map(|e| format!("period {} (t = {} s)", e["cycle"], e["t"]))
+    };
+    let seen = match (first("safe_mode"), first("resume")) {
+        (Some(stop), Some(back)) => {
+            format!("the plant went to safe mode at {stop} and a controller took over at {back}")
+        }
+        (Some(stop), None) => {
+            format!("the plant went to safe mode at {stop} and held the arm to the end")
+        }
+        _ => format!(
+            "the plant last accepted a torque for period {}",
+            summary["counters"]["plant"]["last_accepted_cycle"]
+        ),
+    };
+    format!(
+        "the run had a failure: plant {plant_status}, controller {controller_status}; {seen} (messages above; results written)"
+    )
+}
+
+/// The Table 2 quantities of one run, peak and final per axis.
+pub fn print_errors(e: &TrackingErrors) {
+    println!(
+        "{:<26} {:>30} {:>30}",
+        "", "peak (1, 2, 3 / x, y, z)", "final"
+    );
+    let row = |name: &str, p: &PeakFinal, prec: usize| {
+        let f = |v: &[f64; 3]| format!("{:>9.prec$} {:>9.prec$} {:>9.prec$}", v[0], v[1], v[2]);
+        println!("{name:<26} {:>30} {:>30}", f(&p.peak), f(&p.r#final));
+    };
+    row("joint pos. error (deg)", &e.joint_pos_deg, 3);
+    row("joint vel. error (deg/s)", &e.joint_vel_deg_s, 3);
+    row("tip pos. error (m)", &e.tip_pos_m, 4);
+    row("tip vel. error (m/s)", &e.tip_vel_m_s, 4);
+}
+
+/// Prints the run's tables: counts, tracking errors, latency.
+pub fn print(s: &Value) {
+    println!(
+        "{} ({}), {} cycles at {} Hz, wake-up: {}, deadline {} µs",
+        s["case"].as_str().unwrap_or("?"),
+        s["mode"].as_str().unwrap_or("?"),
+        s["cycles"],
+        s["rate_hz"],
+        s["wake"].as_str().unwrap_or("?"),
+        s["deadline_us"]
+    );
+    println!(
+        "deadline misses {}, stale samples {}, skipped periods {}, allocations in loop: plant {}, controller {}",
+        s["deadline_misses"],
+        s["stale_samples"],
+        s["skipped_periods"],
+        s["allocations_in_loop"]["plant"],
+        s["allocations_in_loop"]["controller"]
+    );
+    for who in ["plant", "controller"] {
+        // Where a loop allocated, so that it can be found (0 expected).
+        if let Some([cycle, section]) = s["allocations"][who]["first"]
+            .as_array()
+            .map(|v| [&v[0], &v[1]])
+        {
+            println!("  {who}: first allocation in loop at cycle {cycle}, in {section}");
+        }
+    }
+    let pc = &s["counters"]["plant"];
+    println!(
+        "safe mode entries {}, resumes {}, torques rejected {}, limited {}, out of order {}, repeated {}",
+        s["safe_mode_entries"],
+        pc["resumes"],
+        pc["rejected_torques"],
+        pc["limited_torques"],
+        pc["out_of_order_samples"],
+        pc["repeated_samples"]
+    );
+    let stop = s["events"]
+        .as_array()
+        .and_then(|e| e.iter().find(|e| e["kind"] == "safe_mode"));
+    match stop {
+        Some(e) => println!(
+            "\ntracking (Table 2 quantities; the path was abandoned at t = {:.3} s, safe mode, and the arm held from there)",
+            e["t"].as_f64().unwrap_or(f64::NAN)
+        ),
+        None => println!("\ntracking (Table 2 quantities)"),
+    }
+    match serde_json::from_value::<TrackingErrors>(s["errors"].clone()) {
+        Ok(e) => print_errors(&e),
+        Err(e) => println!("(no tracking errors in the summary: {e})"),
+    }
+    println!(
+        "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"
+    );
+    if let Some(map) = s["latency_us"].as_object() {
+        for (name, v) in map {
+            let g = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{name:<26}{:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
+                g("p50"),
+                g("p90"),
+                g("p99"),
+                g("p99.9"),
+                g("p99.99"),
+                g("max"),
+                v["count"]
+            );
+        }
+    }
+}
