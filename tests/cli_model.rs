@@ -159,25 +159,19 @@ fn negative_first_values_are_values_not_flags() {
     );
     let j: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(vector(&j["q"])[..3], [-0.3, 0.5, -1.0]);
-    let mut qd = vec!["-0.1"];
-    qd.extend(["0"; 10]);
-    let qd = qd.join(",");
-    let out = flexloop(&[
+    // A leading minus on --qd too (NE = 1: 11 rates).
+    let qd = format!("-0.1{}", ",0".repeat(10));
+    let args = [
         "model",
         "--elements",
         "1",
         "--q",
-        "-0.3,0.5,-1.0",
+        "-0.3,0,0",
         "--qd",
         &qd,
         "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    ];
+    let j: Value = serde_json::from_slice(&flexloop(&args).stdout).unwrap();
     assert_eq!(vector(&j["qd"])[0], -0.1);
     // A negative value where only positive ones make sense is the
     // command's own one-line refusal, not clap's "unexpected argument".

@@ -10,26 +10,43 @@ use serde_json::Value;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-#[test]
-fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
-    let dir = TempDir::new("lockstep");
-    let inst = instance("lockstep");
-    let out = flexloop(&[
+/// `flexloop run --lockstep` of `case` with `extra` flags into `dir`/run;
+/// it must succeed.
+fn lockstep_run(dir: &TempDir, case: &str, extra: &[&str]) {
+    let inst = instance(case);
+    let out_dir = dir.path("run");
+    let mut args = vec![
         "run",
         "--case",
-        "paper-case3",
+        case,
         "--lockstep",
         "--instance",
         &inst,
         "--out",
-        &dir.path("run"),
+        &out_dir,
         "--no-plots",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = flexloop(&args);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// The `rt` object of `dir`/run/`side`.json.
+fn rt_report(dir: &TempDir, side: &str) -> serde_json::Map<String, Value> {
+    let j: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join(format!("run/{side}.json"))).unwrap())
+            .unwrap();
+    j["rt"].as_object().cloned().unwrap_or_default()
+}
+
+#[test]
+fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
+    let dir = TempDir::new("lockstep");
+    lockstep_run(&dir, "paper-case3", &[]);
     let out = flexloop(&[
         "sim",
         "--case",
@@ -50,11 +67,9 @@ fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
     // The default asks for the real-time setup, PM QoS request included;
     // each part is reported as got or refused, and the run went on.
     for side in ["plant", "controller"] {
-        let j: Value =
-            serde_json::from_slice(&std::fs::read(dir.0.join(format!("run/{side}.json"))).unwrap())
-                .unwrap();
+        let rt = rt_report(&dir, side);
         for part in ["memory_lock", "scheduler", "cpu_latency"] {
-            let got = j["rt"][part].as_str().unwrap_or_default();
+            let got = rt[part].as_str().unwrap_or_default();
             assert!(
                 got != "not requested" && !got.is_empty(),
                 "{side} {part}: {got}"
@@ -66,33 +81,11 @@ fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
 #[test]
 fn no_rt_asks_for_nothing() {
     let dir = TempDir::new("nort");
-    let inst = instance("nort");
-    let out = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--duration",
-        "0.2",
-        "--lockstep",
-        "--no-rt",
-        "--instance",
-        &inst,
-        "--out",
-        &dir.path("run"),
-        "--no-plots",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    lockstep_run(&dir, "paper-case1", &["--duration", "0.2", "--no-rt"]);
     for side in ["plant", "controller"] {
-        let j: Value =
-            serde_json::from_slice(&std::fs::read(dir.0.join(format!("run/{side}.json"))).unwrap())
-                .unwrap();
-        let rt = j["rt"].as_object().unwrap();
+        let rt = rt_report(&dir, side);
         assert!(rt.len() >= 5, "{rt:?}");
-        for (part, got) in rt {
+        for (part, got) in &rt {
             assert_eq!(got, "not requested", "{side} {part}");
         }
     }

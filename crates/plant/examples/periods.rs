@@ -13,27 +13,17 @@
 //! state are the criterion bench's (benches/plant.rs): the scenarios' arm
 //! at the helix's start, joints moving, the static gravity torque held.
 
-use flexloop_control::PaperCase;
-use flexloop_plant::{Integrator, Plant, PlantConfig};
-use nalgebra::{SVector, Vector3};
+use flexloop_plant::Integrator;
 use std::hint::black_box;
 use std::process::ExitCode;
 
+#[path = "../benches/support/started.rs"]
+mod started;
+use started::started;
+
 fn run<const NE: usize, const D: usize, const N: usize>(integrator: Integrator, periods: usize) {
-    let mut plant =
-        Plant::<NE, D, N>::with_integrator(PaperCase::arm(), PlantConfig::default(), integrator)
-            .unwrap();
-    plant.rest_at(&Vector3::new(0.0, 1.0029, -2.1674)).unwrap();
-    let hold = plant.arm().gravity_vector(plant.q());
-    let tau = [hold[0], hold[1], hold[2]];
-    let mut qd = SVector::<f64, D>::zeros();
-    qd[0] = 1.0;
-    qd[1] = -0.5;
-    qd[2] = 1.0;
-    let q = *plant.q();
-    plant.set_state(&q, &qd);
     // The first step starts generalized-α; it is counted in both runs.
-    plant.step(&tau).unwrap();
+    let (mut plant, tau) = started::<NE, D, N>(integrator);
     for _ in 0..periods {
         plant.step(black_box(&tau)).unwrap();
     }
