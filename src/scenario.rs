@@ -8,7 +8,7 @@ use flexloop_control::{
 };
 use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::{ArmParams, ElbowBranch, Hub3};
-use flexloop_node::safety::SafetyConfig;
+use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
 use flexloop_node::{RunConfig, build};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -229,8 +229,15 @@ pub struct PlantSection {
     pub torque_limit: [f64; 3],
     /// A torque beyond this multiple of the limit is rejected as corrupt.
     pub reject_factor: f64,
-    /// Missed periods in a row that put the plant in safe mode.
-    pub watchdog_misses: u32,
+    /// Time without an acceptable torque that puts the plant in safe
+    /// mode, ms (default 20 ms, whatever the rate; converted to periods,
+    /// rounded up, at least 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub watchdog_ms: Option<f64>,
+    /// Instead of `watchdog_ms`: missed periods in a row that put the
+    /// plant in safe mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub watchdog_misses: Option<u32>,
     /// Largest torque change while a controller takes over from safe
     /// mode, N m/s.
     pub resume_rate_nm_s: f64,
@@ -245,8 +252,24 @@ impl Default for PlantSection {
             hub3: "joint-rate".into(),
             torque_limit: SafetyConfig::default().torque_limit,
             reject_factor: SafetyConfig::default().reject_factor,
-            watchdog_misses: SafetyConfig::default().watchdog_misses,
+            watchdog_ms: None,
+            watchdog_misses: None,
             resume_rate_nm_s: SafetyConfig::default().resume_rate,
+        }
+    }
+}
+
+impl PlantSection {
+    /// The watchdog as configured: `watchdog_misses` periods if given,
+    /// else `watchdog_ms` (default 20 ms); both at once is refused.
+    pub fn watchdog_limit(&self) -> Result<WatchdogLimit> {
+        match (self.watchdog_ms, self.watchdog_misses) {
+            (Some(_), Some(_)) => bail!(
+                "set one of `plant.watchdog_ms` (a time) and `plant.watchdog_misses` (periods), not both"
+            ),
+            (_, Some(n)) => Ok(WatchdogLimit::Periods(n)),
+            (Some(ms), None) => Ok(WatchdogLimit::Ms(ms)),
+            (None, None) => Ok(WatchdogLimit::default()),
         }
     }
 }
@@ -409,10 +432,14 @@ impl Scenario {
             }
         };
         let p = &self.plant;
+        let watchdog_misses = p
+            .watchdog_limit()?
+            .periods(period)
+            .map_err(|e| anyhow!(e))?;
         let safety = SafetyConfig {
             torque_limit: p.torque_limit,
             reject_factor: p.reject_factor,
-            watchdog_misses: p.watchdog_misses,
+            watchdog_misses,
             resume_rate: p.resume_rate_nm_s,
             ..SafetyConfig::default()
         };
@@ -549,6 +576,28 @@ mod tests {
             assert_eq!(rc.plant, flexloop_control::PaperCase::arm(), "{name}");
             assert_eq!(rc.period, 1e-3, "{name}");
         }
+    }
+
+    #[test]
+    fn the_watchdog_is_a_time_by_default_or_a_count_of_periods() {
+        let cfg = |extra: &str| {
+            Scenario::from_toml(&format!("name = \"x\"\n{extra}"), "t")
+                .unwrap()
+                .to_config()
+        };
+        assert_eq!(cfg("").unwrap().safety.watchdog_misses, 20);
+        assert_eq!(
+            cfg("rate_hz = 10000.0\n").unwrap().safety.watchdog_misses,
+            200
+        );
+        let ms = "rate_hz = 10000.0\n[plant]\nwatchdog_ms = 5.0\n";
+        assert_eq!(cfg(ms).unwrap().safety.watchdog_misses, 50);
+        let n = "rate_hz = 10000.0\n[plant]\nwatchdog_misses = 7\n";
+        assert_eq!(cfg(n).unwrap().safety.watchdog_misses, 7);
+        let both = "[plant]\nwatchdog_ms = 5.0\nwatchdog_misses = 7\n";
+        assert!(format!("{:#}", cfg(both).unwrap_err()).contains("watchdog_ms"));
+        let zero = "[plant]\nwatchdog_ms = 0.0\n";
+        assert!(format!("{:#}", cfg(zero).unwrap_err()).contains("watchdog_ms"));
     }
 
     #[test]

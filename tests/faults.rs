@@ -561,6 +561,14 @@ fn bad_configuration_is_refused_before_anything_starts() {
             "plant.torque_limit",
         ),
         ("name = \"x\"\n[plant]\nwatchdog_misses = 0\n", "watchdog"),
+        (
+            "name = \"x\"\n[plant]\nwatchdog_ms = 0.0\n",
+            "plant.watchdog_ms",
+        ),
+        (
+            "name = \"x\"\n[plant]\nwatchdog_ms = 5.0\nwatchdog_misses = 5\n",
+            "not both",
+        ),
     ];
     let path = dir.0.join("bad.toml");
     let out_dir = dir.0.join("never");
@@ -593,6 +601,7 @@ fn bad_configuration_is_refused_before_anything_starts() {
     check(&["--rate", "1e7"], "rate", "rate_hz");
     check(&["--inject-plant", "boom=1"], "inject", "boom");
     check(&["--watchdog-misses", "0"], "watchdog", "watchdog");
+    check(&["--watchdog-ms", "-1"], "watchdog time", "watchdog");
 }
 
 /// A state sample of an older layout, as a plant built from an older

@@ -58,8 +58,17 @@ pub struct LoopArgs {
     /// pinning or CPU latency request).
     #[arg(long, conflicts_with_all = ["cpus", "priority", "cpu_latency_us"])]
     pub no_rt: bool,
-    /// Missed periods in a row after which the plant holds the arm itself
-    /// (overrides the scenario's `plant.watchdog_misses`, default 20).
+    /// Time without an acceptable torque after which the plant holds the
+    /// arm itself, ms, whatever the rate (overrides the scenario's
+    /// `plant.watchdog_ms`/`plant.watchdog_misses`) [default: 20].
+    #[arg(
+        long,
+        conflicts_with = "watchdog_misses",
+        allow_negative_numbers = true
+    )]
+    pub watchdog_ms: Option<f64>,
+    /// Instead of `--watchdog-ms`: missed periods in a row after which the
+    /// plant holds the arm itself (overrides the scenario's watchdog).
     #[arg(long)]
     pub watchdog_misses: Option<u32>,
     /// Controller: when the plant is gone, wait for a new one instead of
@@ -114,8 +123,13 @@ impl LoopArgs {
             if let Some(r) = self.rate {
                 s.rate_hz = r;
             }
+            if let Some(ms) = self.watchdog_ms {
+                s.plant.watchdog_ms = Some(ms);
+                s.plant.watchdog_misses = None;
+            }
             if let Some(w) = self.watchdog_misses {
-                s.plant.watchdog_misses = w;
+                s.plant.watchdog_misses = Some(w);
+                s.plant.watchdog_ms = None;
             }
             let cfg = s.to_config()?;
             Ok((s, cfg))
@@ -236,6 +250,9 @@ impl LoopArgs {
         }
         if self.no_rt {
             a.push("--no-rt".into());
+        }
+        if let Some(ms) = self.watchdog_ms {
+            a.extend(["--watchdog-ms".into(), ms.to_string()]);
         }
         if let Some(w) = self.watchdog_misses {
             a.extend(["--watchdog-misses".into(), w.to_string()]);

@@ -6,7 +6,9 @@
 //!   law asks for that; it is corrupt), is rejected and the safe torque
 //!   applied in its place; an accepted one is clamped to the limits.
 //! - [`SafetyConfig::watchdog_misses`] consecutive periods without an
-//!   acceptable torque put the plant in safe mode: [`SafeHold`] holds the
+//!   acceptable torque put the plant in safe mode (configured as a time,
+//!   20 ms by default, or a count: [`WatchdogLimit`], converted to periods
+//!   once, before the loop): [`SafeHold`] holds the
 //!   joints where they were with gravity compensation and critically
 //!   damped joint PD, computed from the plant's own model.
 //! - A fresh torque in safe mode starts the resume: the applied torque
@@ -29,7 +31,9 @@ pub struct SafetyConfig {
     /// A torque beyond this multiple of the limit is corrupt: rejected.
     pub reject_factor: f64,
     /// Consecutive periods without an acceptable torque that put the
-    /// plant in safe mode.
+    /// plant in safe mode (from a [`WatchdogLimit`] and the period:
+    /// [`WatchdogLimit::periods`]; the default, 20, is the default 20 ms
+    /// at 1 kHz).
     pub watchdog_misses: u32,
     /// Largest torque change per second while resuming, N m/s.
     pub resume_rate: f64,
@@ -47,6 +51,55 @@ impl Default for SafetyConfig {
             watchdog_misses: 20,
             resume_rate: 2000.0,
             hold_omega: 10.0,
+        }
+    }
+}
+
+/// How long the plant goes without an acceptable torque before it holds
+/// the arm itself: a time (the default, 20 ms, whatever the rate) or a
+/// count of periods. The loop counts periods: [`WatchdogLimit::periods`]
+/// converts once, at configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WatchdogLimit {
+    /// This long, ms: ceil(time / period) periods, at least 1.
+    Ms(f64),
+    /// This many periods in a row.
+    Periods(u32),
+}
+
+impl Default for WatchdogLimit {
+    fn default() -> Self {
+        Self::Ms(20.0)
+    }
+}
+
+impl WatchdogLimit {
+    /// The periods in a row that trip the watchdog at `period_s`; an error
+    /// names what is out of range (a count of 0, a time that is not
+    /// finite and positive, or one beyond an hour).
+    pub fn periods(&self, period_s: f64) -> Result<u32, String> {
+        match *self {
+            Self::Periods(0) => Err("the watchdog needs at least 1 missed period, got 0".into()),
+            Self::Periods(n) => Ok(n),
+            Self::Ms(ms) => {
+                if !(ms.is_finite() && ms > 0.0 && ms <= 3_600_000.0) {
+                    return Err(format!(
+                        "`plant.watchdog_ms` must be in (0, 3600000] ms, got {ms}"
+                    ));
+                }
+                if !(period_s.is_finite() && period_s > 0.0) {
+                    return Err(format!("the period must be positive, got {period_s} s"));
+                }
+                // Rounded up, less a relative 1e-9: 20 ms at 100 µs is 200
+                // periods, not 201 from the quotient's rounding error.
+                let ratio = ms * 1e-3 / period_s;
+                let n = (ratio * (1.0 - 1e-9)).ceil().max(1.0);
+                Ok(if n >= u32::MAX as f64 {
+                    u32::MAX
+                } else {
+                    n as u32
+                })
+            }
         }
     }
 }
@@ -479,6 +532,28 @@ mod tests {
         .unwrap();
         plant.rest_at(&Vector3::new(0.3, 0.4, -1.0)).unwrap();
         (ArmNe2::new(params).unwrap(), plant)
+    }
+
+    #[test]
+    fn a_watchdog_time_is_the_same_time_at_any_rate() {
+        let ms = WatchdogLimit::default();
+        assert_eq!(ms, WatchdogLimit::Ms(20.0));
+        assert_eq!(ms.periods(1e-4), Ok(200)); // 10 kHz
+        assert_eq!(ms.periods(1.0 / 10_000.0), Ok(200));
+        assert_eq!(ms.periods(1e-3), Ok(20)); // 1 kHz
+        assert_eq!(ms.periods(1.0 / 3000.0), Ok(60));
+        // Rounded up, and never below one period.
+        assert_eq!(WatchdogLimit::Ms(2.5).periods(1e-3), Ok(3));
+        assert_eq!(WatchdogLimit::Ms(0.1).periods(1e-3), Ok(1));
+        assert_eq!(WatchdogLimit::Ms(20.0).periods(0.1), Ok(1));
+        // A count stays a count.
+        assert_eq!(WatchdogLimit::Periods(20).periods(1e-4), Ok(20));
+        assert!(WatchdogLimit::Periods(0).periods(1e-3).is_err());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = WatchdogLimit::Ms(bad).periods(1e-3).unwrap_err();
+            assert!(e.contains("watchdog_ms"), "{e}");
+        }
+        assert_eq!(SafetyConfig::default().watchdog_misses, 20);
     }
 
     #[test]
