@@ -30,7 +30,9 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
     let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     let cycles = v["settings"]["cycles"].as_u64().unwrap();
     assert_eq!(cycles, 300);
-    let sections = v["sections"].as_array().unwrap();
+    let all = v["sections"].as_array().unwrap();
+    // cyclictest's row is there when it is installed (its own tests below).
+    let sections: Vec<&Value> = all.iter().filter(|s| s["kind"] != "cyclictest").collect();
     let kinds: Vec<&str> = sections
         .iter()
         .map(|s| s["kind"].as_str().unwrap())
@@ -46,11 +48,11 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
         ],
         "{v}"
     );
-    let timer = &sections[0];
+    let timer = sections[0];
     // The timer has no handshake period; corrected records can only add.
     assert_eq!(timer["cycles"].as_u64(), Some(cycles - 1));
     assert!(timer["latency_us"]["wakeup"]["count"].as_u64().unwrap() >= cycles - 1);
-    for s in &sections[1..] {
+    for &s in &sections[1..] {
         assert_eq!(s["wake"], "event");
         assert_eq!(s["cycles"].as_u64(), Some(cycles), "{s}");
         // Every period is answered in time (a round trip) or missed.
@@ -81,6 +83,106 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
     ] {
         assert!(dir.0.join("b").join(f).exists(), "{f}");
     }
+}
+
+/// cyclictest on this machine's PATH, if any.
+fn cyclictest() -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join("cyclictest"))
+        .find(|p| p.is_file())
+}
+
+const SHORT: [&str; 7] = [
+    "bench",
+    "--duration",
+    "0.3",
+    "--wake",
+    "event",
+    "--priority",
+    "0",
+];
+
+#[test]
+fn a_bench_without_cyclictest_says_so_in_one_line_and_completes() {
+    // A PATH without cyclictest; flexloop is started by its absolute path
+    // and starts its loops from its own executable.
+    let empty = TempDir::new("bench-no-cyclictest");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args(SHORT)
+        .env("PATH", &empty.0)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains("cyclictest"))
+        .collect();
+    assert_eq!(said.len(), 1, "{stdout}");
+    assert!(said[0].contains("not found on PATH"), "{stdout}");
+    // The bench went on: the floors, the loops and the targets.
+    for row in [
+        "OS timer floor [event] wake-up",
+        "flexloop [event] round trip",
+        "wake-up floor [event]: OS timer floor",
+        "targets",
+    ] {
+        assert!(stdout.contains(row), "`{row}` not in {stdout}");
+    }
+}
+
+#[test]
+fn a_bench_with_cyclictest_shows_its_row_and_takes_the_lower_floor() {
+    if cyclictest().is_none() {
+        println!("skipped: cyclictest is not installed (Debian package rt-tests)");
+        return;
+    }
+    let dir = TempDir::new("bench-cyclictest");
+    let b = dir.path("b");
+    let mut args = SHORT.to_vec();
+    args.extend(["--out", b.as_str()]);
+    let out = flexloop(&args);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("cyclictest [event] wake-up"), "{stdout}");
+    assert!(stdout.contains("1 µs buckets"), "{stdout}");
+    assert!(!stdout.contains("not found on PATH"), "{stdout}");
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.0.join("b/bench.json")).unwrap())
+            .unwrap();
+    let sections = v["sections"].as_array().unwrap();
+    let ct = sections
+        .iter()
+        .find(|s| s["kind"] == "cyclictest")
+        .expect("a cyclictest section");
+    let timer = sections
+        .iter()
+        .find(|s| s["kind"] == "timer-floor")
+        .unwrap();
+    // As many wake-ups as asked for, in the same percentile form.
+    assert_eq!(ct["cycles"].as_u64(), Some(300), "{ct}");
+    assert_eq!(ct["latency_us"]["wakeup"]["count"].as_u64(), Some(300));
+    assert!(ct["rt"]["command"].as_str().unwrap().contains("-l300"));
+    // The floor the wake-ups are compared with is the lower by p99.
+    let p99 = |s: &Value| s["latency_us"]["wakeup"]["p99"].as_f64().unwrap();
+    let lower = if p99(ct) < p99(timer) {
+        "cyclictest"
+    } else {
+        "timer-floor"
+    };
+    let floors = v["wake_up_floors"].as_array().unwrap();
+    assert_eq!(floors.len(), 1, "{floors:?}");
+    assert_eq!(floors[0]["floor"], lower, "{floors:?}");
+    assert!(stdout.contains("wake-up floor [event]: "), "{stdout}");
 }
 
 #[test]

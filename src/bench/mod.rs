@@ -7,6 +7,7 @@
 //! [`run_load`] is the CPU and memory load `--load` runs beside them.
 
 mod children;
+pub mod cyclictest;
 pub mod peer;
 pub mod pingpong;
 mod plan;

@@ -46,6 +46,8 @@ impl Pct {
 pub enum Kind {
     /// The bare periodic timer thread.
     TimerFloor,
+    /// cyclictest (rt-tests) with the timer floor's settings.
+    Cyclictest,
     /// Raw iceoryx2 ping-pong between two processes.
     Iceoryx2,
     /// The same ping-pong over a Unix datagram socket.
@@ -61,6 +63,7 @@ impl Kind {
     pub fn label(self) -> &'static str {
         match self {
             Kind::TimerFloor => "OS timer floor",
+            Kind::Cyclictest => "cyclictest",
             Kind::Iceoryx2 => "iceoryx2 ping-pong",
             Kind::Uds => "Unix socket ping-pong",
             Kind::Flexloop => "flexloop",
@@ -118,6 +121,11 @@ impl Section {
         }
     }
 
+    /// A timer floor: flexloop's own or cyclictest.
+    pub fn is_floor(&self) -> bool {
+        matches!(self.kind, Kind::TimerFloor | Kind::Cyclictest)
+    }
+
     /// Its name and wake-up strategy, for a table row.
     pub fn title(&self) -> String {
         match &self.wake {
@@ -153,6 +161,80 @@ pub struct Target {
     pub met: bool,
 }
 
+/// The wake-up floor of strategy `wake`: of the timer floor and
+/// cyclictest measured with it, the one with the lower wake-up p99 (the
+/// timer floor on a tie or without cyclictest).
+pub fn wake_floor<'a>(sections: &'a [Section], wake: &Option<String>) -> Option<&'a Section> {
+    let p99 = |s: &Section| s.wakeup().map_or(f64::INFINITY, |p| p.p99);
+    let mut best: Option<&Section> = None;
+    for s in sections.iter().filter(|s| s.is_floor() && &s.wake == wake) {
+        if best.is_none_or(|b| p99(s) < p99(b)) {
+            best = Some(s);
+        }
+    }
+    best
+}
+
+/// Which floor each strategy's wake-ups are compared with, and why.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FloorChoice {
+    /// Wake-up strategy.
+    pub wake: Option<String>,
+    /// The floor chosen.
+    pub floor: Kind,
+    /// Its wake-up p99, µs.
+    pub p99: f64,
+    /// The other floors' wake-up p99, µs, by kind.
+    pub others_p99: BTreeMap<String, f64>,
+}
+
+/// The floors chosen, one per strategy with a floor.
+pub fn floor_choices(sections: &[Section]) -> Vec<FloorChoice> {
+    let mut out: Vec<FloorChoice> = Vec::new();
+    for s in sections.iter().filter(|s| s.is_floor()) {
+        if out.iter().any(|c| c.wake == s.wake) {
+            continue;
+        }
+        let Some(f) = wake_floor(sections, &s.wake) else {
+            continue;
+        };
+        let others_p99 = sections
+            .iter()
+            .filter(|o| o.is_floor() && o.wake == s.wake && o.kind != f.kind)
+            .filter_map(|o| Some((o.kind.label().to_string(), o.wakeup()?.p99)))
+            .collect();
+        out.push(FloorChoice {
+            wake: s.wake.clone(),
+            floor: f.kind,
+            p99: f.wakeup().map_or(f64::NAN, |p| p.p99),
+            others_p99,
+        });
+    }
+    out
+}
+
+/// One line per choice: which floor, by what p99.
+pub fn floor_lines(choices: &[FloorChoice]) -> String {
+    let mut s = String::new();
+    for c in choices {
+        let wake = c.wake.as_deref().unwrap_or("-");
+        let others: Vec<String> = c
+            .others_p99
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.1}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "wake-up floor [{wake}]: {} (p99 {:.1} µs{}{})",
+            c.floor.label(),
+            c.p99,
+            if others.is_empty() { "" } else { "; " },
+            others.join(", ")
+        );
+    }
+    s
+}
+
 fn ratio_of(what: String, wake: &Option<String>, a: &Pct, b: &Pct) -> Ratio {
     let ratios = PCT_NAMES
         .iter()
@@ -177,7 +259,7 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
         }
     }
     for w in wakes {
-        let timer = find(Kind::TimerFloor, w);
+        let timer = wake_floor(sections, w);
         let Some(iox) = find(Kind::Iceoryx2, w).and_then(Section::round_trip) else {
             continue;
         };
@@ -191,8 +273,9 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
             find(Kind::Flexloop, w).and_then(Section::wakeup),
             timer.and_then(Section::wakeup),
         ) {
+            let floor = timer.map_or("timer floor", |t| t.kind.label());
             out.push(ratio_of(
-                "flexloop plant wake-up / timer floor's".into(),
+                format!("flexloop plant wake-up / {floor}'s"),
                 w,
                 f,
                 t,
@@ -203,19 +286,18 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
 }
 
 /// Issue 5's targets: round trip p50 and p99 within 1.3x the raw
-/// iceoryx2 ping-pong's, plant wake-up p99 within 1.2x the bare timer's,
-/// and no more deadline misses than the timer has wake-ups later than the
-/// deadline; for each wake-up strategy measured.
+/// iceoryx2 ping-pong's, plant wake-up p99 within 1.2x the wake-up
+/// floor's ([`wake_floor`]: the timer floor or cyclictest, whichever has
+/// the lower p99), and no more deadline misses than that floor has
+/// wake-ups later than the deadline; for each wake-up strategy measured.
 pub fn targets(sections: &[Section]) -> Vec<Target> {
     let mut out = Vec::new();
     for f in sections.iter().filter(|s| s.kind == Kind::Flexloop) {
         let wake = f.wake.clone().unwrap_or_default();
-        let Some(timer) = sections
-            .iter()
-            .find(|s| s.kind == Kind::TimerFloor && s.wake == f.wake)
-        else {
+        let Some(timer) = wake_floor(sections, &f.wake) else {
             continue;
         };
+        let floor = timer.kind.label();
         let iox = sections
             .iter()
             .find(|s| s.kind == Kind::Iceoryx2 && s.wake == f.wake)
@@ -235,7 +317,7 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
         if let (Some(a), Some(b)) = (f.wakeup(), timer.wakeup()) {
             let value = a.p99 / b.p99;
             out.push(Target {
-                target: "plant wake-up p99 <= 1.2x bare timer".into(),
+                target: format!("plant wake-up p99 <= 1.2x wake-up floor ({floor})"),
                 wake: wake.clone(),
                 value,
                 limit: 1.2,
@@ -245,7 +327,7 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
         let misses = f.deadline_misses as f64;
         let late = timer.deadline_misses as f64;
         out.push(Target {
-            target: "deadline misses <= timer wake-ups later than the deadline".into(),
+            target: format!("deadline misses <= {floor} wake-ups later than the deadline"),
             wake,
             value: misses,
             limit: late,
@@ -287,7 +369,7 @@ pub fn latency_table(sections: &[Section]) -> String {
         }
     };
     for sec in sections {
-        if sec.kind == Kind::TimerFloor {
+        if sec.is_floor() {
             emit(sec, "wakeup", "wake-up", true);
             continue;
         }
@@ -355,7 +437,7 @@ mod tests {
     fn section(kind: Kind, key: &str, v: f64, misses: u64) -> Section {
         let mut latency_us = BTreeMap::new();
         latency_us.insert(key.to_string(), pct(v));
-        if kind != Kind::TimerFloor {
+        if !matches!(kind, Kind::TimerFloor | Kind::Cyclictest) {
             latency_us.insert("round_trip".into(), pct(v));
         }
         Section {
@@ -393,5 +475,36 @@ mod tests {
         let json = serde_json::to_value(&secs[2]).unwrap();
         assert_eq!(json["kind"], "flexloop");
         assert!(json["latency_us"]["round_trip"]["p99.9"].is_number());
+    }
+
+    #[test]
+    fn the_wake_up_floor_is_the_lower_of_the_timer_and_cyclictest_by_p99() {
+        let mut secs = vec![
+            section(Kind::TimerFloor, "wakeup", 20.0, 5),
+            section(Kind::Cyclictest, "wakeup", 10.0, 1),
+            section(Kind::Iceoryx2, "wakeup", 50.0, 0),
+            section(Kind::Flexloop, "plant_wakeup", 11.0, 1),
+        ];
+        let w = Some("event".to_string());
+        assert_eq!(wake_floor(&secs, &w).unwrap().kind, Kind::Cyclictest);
+        let r = ratios(&secs);
+        let wake = r.iter().find(|r| r.what.contains("wake-up")).unwrap();
+        assert_eq!(wake.what, "flexloop plant wake-up / cyclictest's");
+        assert!((wake.ratios["p99"] - 1.1).abs() < 1e-12);
+        let t = targets(&secs);
+        assert!(t.iter().any(|t| t.target.contains("(cyclictest)") && t.met));
+        let misses = t.iter().find(|t| t.target.starts_with("deadline")).unwrap();
+        assert_eq!((misses.value, misses.limit, misses.met), (1.0, 1.0, true));
+        let c = floor_choices(&secs);
+        assert_eq!(c.len(), 1);
+        assert_eq!((c[0].floor, c[0].p99), (Kind::Cyclictest, 20.0));
+        assert_eq!(c[0].others_p99["OS timer floor"], 40.0);
+        assert!(floor_lines(&c).contains("wake-up floor [event]: cyclictest"));
+        assert!(latency_table(&secs).contains("cyclictest [event] wake-up"));
+        // A slower cyclictest leaves the timer floor the floor.
+        secs[1] = section(Kind::Cyclictest, "wakeup", 30.0, 0);
+        assert_eq!(wake_floor(&secs, &w).unwrap().kind, Kind::TimerFloor);
+        secs.remove(1);
+        assert_eq!(wake_floor(&secs, &w).unwrap().kind, Kind::TimerFloor);
     }
 }

@@ -10,6 +10,7 @@
 //! on one chart.
 
 use super::children::WorkDir;
+use super::cyclictest;
 use super::plan::{BenchOptions, Plan};
 use super::report::{self, Kind, Section};
 use super::runner::{Runner, machine, start_load};
@@ -63,11 +64,32 @@ pub fn run(a: &BenchOptions) -> Result<()> {
     // shared machine the background changes within a minute, and each
     // loop is compared with the floor measured closest to it.
     let mut sections = Vec::new();
+    let mut notes: Vec<String> = Vec::new();
     for &w in &plan.wakes {
         let tag = w.to_string().replace(':', "-");
         let mut timer = runner.timer(&plan, &format!("timer-floor-{tag}"))?;
         timer.wake = Some(w.to_string());
         sections.push(timer);
+        // cyclictest right after the timer floor, with its settings.
+        runner.say("cyclictest");
+        match cyclictest::run(
+            &plan,
+            &work.path,
+            &format!("cyclictest-{tag}"),
+            Some(w.to_string()),
+        )? {
+            cyclictest::Outcome::Row(s) => {
+                if !notes.iter().any(|n| n == cyclictest::BUCKETS_NOTE) {
+                    notes.push(cyclictest::BUCKETS_NOTE.into());
+                }
+                sections.push(s);
+            }
+            cyclictest::Outcome::Missing(line) => {
+                if !notes.contains(&line) {
+                    notes.push(line);
+                }
+            }
+        }
         sections.push(runner.pingpong(&plan, Kind::Iceoryx2, w)?);
         sections.push(runner.pingpong(&plan, Kind::Uds, w)?);
         sections.push(runner.flexloop(&plan, w, false, None, &format!("flexloop-{tag}"))?);
@@ -82,11 +104,14 @@ pub fn run(a: &BenchOptions) -> Result<()> {
     drop(load);
     let ratios = report::ratios(&sections);
     let targets = report::targets(&sections);
+    let floors = report::floor_choices(&sections);
     let out = json!({
         "command": format!("flexloop {}", command.join(" ")),
         "machine": machine(),
         "settings": plan.settings_json(a.load),
         "sections": sections,
+        "wake_up_floors": floors,
+        "notes": notes,
         "ratios": ratios,
         "targets": targets,
     });
@@ -95,6 +120,9 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         percentile_plot(&sections, &plan, a.load, &work.path)?;
     }
     if a.json {
+        for n in &notes {
+            eprintln!("flexloop bench: {n}");
+        }
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
@@ -118,6 +146,11 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         println!("real-time setup: {s}");
     }
     println!("\n{}", report::latency_table(&sections));
+    for n in &notes {
+        println!("{n}");
+    }
+    print!("{}", report::floor_lines(&floors));
+    println!();
     println!("{}", report::ratio_table(&ratios));
     println!("targets\n{}", report::target_table(&targets));
     if let Some(dir) = &a.out {
