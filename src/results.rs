@@ -127,14 +127,36 @@ pub fn latency_map(
         .collect()
 }
 
-/// Writes each histogram's .hgrm into `dir`.
+/// Writes each histogram's .hgrm into `dir`, and its counts in a
+/// mergeable form, `<name>.counts.json` ([`write_counts`]).
 pub fn write_hgrms(dir: &std::path::Path, hs: &[flexloop_rt::LatencyHistogram]) -> Result<()> {
     for h in hs {
         let path = dir.join(format!("{}.hgrm", h.name()));
         std::fs::write(&path, h.to_hgrm())
             .with_context(|| format!("cannot write {}", path.display()))?;
+        write_counts(&dir.join(format!("{}.counts.json", h.name())), h)?;
     }
     Ok(())
+}
+
+/// A histogram's recorded buckets as JSON, `{"unit": "ns", "counts":
+/// [[value, count], ...]}` (HdrHistogram's iter_recorded, 1 ns to 10 s, 3
+/// significant figures): histograms of several runs merge by adding these
+/// counts ([`read_counts`], `LatencyHistogram::add_counts`).
+pub fn write_counts(path: &Path, h: &flexloop_rt::LatencyHistogram) -> Result<()> {
+    let v = serde_json::json!({"unit": "ns", "significant_figures": 3, "counts": h.counts()});
+    std::fs::write(path, serde_json::to_string(&v)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Reads what [`write_counts`] wrote.
+pub fn read_counts(path: &Path) -> Result<Vec<(u64, u64)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    serde_json::from_value(v["counts"].clone())
+        .with_context(|| format!("{} has no counts", path.display()))
 }
 
 /// The RT setup report as JSON.

@@ -49,9 +49,27 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
         "{v}"
     );
     let timer = sections[0];
-    // The timer has no handshake period; corrected records can only add.
-    assert_eq!(timer["cycles"].as_u64(), Some(cycles - 1));
-    assert!(timer["latency_us"]["wakeup"]["count"].as_u64().unwrap() >= cycles - 1);
+    // Five interleaved slices by default, each kind's merged.
+    let rounds = v["settings"]["rounds"].as_u64().unwrap();
+    assert_eq!(rounds, 5);
+    // The timer has no handshake period (one per slice); corrected records
+    // can only add.
+    assert_eq!(timer["cycles"].as_u64(), Some(cycles - rounds));
+    assert!(timer["latency_us"]["wakeup"]["count"].as_u64().unwrap() >= cycles - rounds);
+    // The spread over the slices: lowest and highest per-slice p50 and p99.
+    for &s in &sections {
+        let key = if s["kind"] == "timer-floor" {
+            "wakeup"
+        } else {
+            "round_trip"
+        };
+        let sp = &s["spread"][key];
+        assert_eq!(sp["slices"].as_u64(), Some(rounds), "{s}");
+        for q in ["p50", "p99"] {
+            let (lo, hi) = (sp[q][0].as_f64().unwrap(), sp[q][1].as_f64().unwrap());
+            assert!(lo <= hi, "{q}: {sp}");
+        }
+    }
     for &s in &sections[1..] {
         assert_eq!(s["wake"], "event");
         assert_eq!(s["cycles"].as_u64(), Some(cycles), "{s}");
@@ -62,12 +80,11 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
         for k in ["p50", "p90", "p99", "p99.9", "p99.99", "max"] {
             assert!(s["latency_us"]["round_trip"][k].is_number(), "{k}: {s}");
         }
-        let hgrm = dir
-            .0
-            .join("b")
-            .join(s["dir"].as_str().unwrap())
-            .join("round_trip.hgrm");
-        assert!(hgrm.exists(), "{}", hgrm.display());
+        // The merged histogram, and its mergeable counts.
+        let merged = dir.0.join("b").join(s["dir"].as_str().unwrap());
+        for f in ["round_trip.hgrm", "round_trip.counts.json"] {
+            assert!(merged.join(f).exists(), "{}", merged.join(f).display());
+        }
     }
     assert!(sections[3]["latency_us"]["control_law"].is_object());
     // Ratios: flexloop, null law and Unix socket against iceoryx2, plant
@@ -171,7 +188,12 @@ fn a_bench_with_cyclictest_shows_its_row_and_takes_the_lower_floor() {
     // As many wake-ups as asked for, in the same percentile form.
     assert_eq!(ct["cycles"].as_u64(), Some(300), "{ct}");
     assert_eq!(ct["latency_us"]["wakeup"]["count"].as_u64(), Some(300));
-    assert!(ct["rt"]["command"].as_str().unwrap().contains("-l300"));
+    // In five slices of 60 periods, as every other loop.
+    assert!(
+        ct["rt"]["command"].as_str().unwrap().contains("-l60"),
+        "{ct}"
+    );
+    assert_eq!(ct["spread"]["wakeup"]["slices"].as_u64(), Some(5), "{ct}");
     // The floor the wake-ups are compared with is the lower by p99.
     let p99 = |s: &Value| s["latency_us"]["wakeup"]["p99"].as_f64().unwrap();
     let lower = if p99(ct) < p99(timer) {
@@ -194,6 +216,11 @@ fn bad_bench_options_give_a_one_line_error() {
         (&["bench", "--rate", "0"][..], "--rate"),
         (&["bench", "--payload", "4"][..], "--payload"),
         (&["bench", "--priority", "100"][..], "--priority"),
+        (&["bench", "--rounds", "0"][..], "--rounds"),
+        (
+            &["bench", "--duration", "0.03", "--rounds", "5"][..],
+            "--rounds",
+        ),
     ] {
         let out = flexloop(args);
         assert!(!out.status.success(), "{args:?}");

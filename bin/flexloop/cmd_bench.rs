@@ -55,6 +55,11 @@ pub struct BenchArgs {
     /// Measure cost and the highest rate for NE = 1, 2, 4, 8 instead.
     #[arg(long)]
     pub scaling: bool,
+    /// Cut each loop's duration into this many slices, run round robin
+    /// over the floors and loops (histograms merged, spread reported); 1:
+    /// each loop in one piece, one after the other.
+    #[arg(long, default_value_t = 5)]
+    pub rounds: u32,
 }
 
 /// `flexloop bench-peer` (hidden; started by `flexloop bench`).
@@ -120,6 +125,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         json: a.json,
         out: a.out.clone(),
         scaling: a.scaling,
+        rounds: a.rounds,
     })
 }
 

@@ -85,7 +85,26 @@ pub fn parse(text: &str) -> Result<Histogram> {
     Ok(h)
 }
 
+/// Reads the histogram cyclictest wrote into `root/sub` ([`run`]).
+pub fn read(root: &Path, sub: &str) -> Result<Histogram> {
+    let path = root.join(sub).join("cyclictest.txt");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    parse(&text)
+}
+
 impl Histogram {
+    /// Adds another run's wake-ups.
+    pub fn merge(&mut self, other: &Histogram) {
+        let mut all: BTreeMap<u64, u64> = self.buckets.iter().copied().collect();
+        for &(v, n) in &other.buckets {
+            *all.entry(v).or_default() += n;
+        }
+        self.buckets = all.into_iter().collect();
+        self.overflows += other.overflows;
+        self.max_us = self.max_us.max(other.max_us);
+    }
+
     /// Wake-ups counted, the overflows included.
     pub fn count(&self) -> u64 {
         self.buckets.iter().map(|b| b.1).sum::<u64>() + self.overflows
@@ -225,6 +244,7 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<
             "overflows": h.overflows,
         }),
         dir: sub.to_string(),
+        spread: BTreeMap::new(),
     }))
 }
 
@@ -249,6 +269,13 @@ mod tests {
         assert_eq!(p.count, 11);
         assert_eq!(h.later_than(12.0), 4);
         assert_eq!(h.later_than(500.0), 1);
+        let mut two = h.clone();
+        two.merge(&parse("000011 000003\n000040 000001\n# Max Latencies: 00041\n").unwrap());
+        assert_eq!(
+            two.buckets,
+            vec![(10, 2), (11, 8), (12, 2), (30, 1), (40, 1)]
+        );
+        assert_eq!((two.count(), two.max_us), (15, 250));
         assert!(parse("# Histogram\n000001 000002\n").is_err());
         assert!(parse("# Max Latencies: 00010\nfoo bar\n").is_err());
     }

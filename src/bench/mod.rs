@@ -8,6 +8,7 @@
 
 mod children;
 pub mod cyclictest;
+mod interleave;
 pub mod peer;
 pub mod pingpong;
 mod plan;

@@ -34,6 +34,8 @@ pub struct BenchOptions {
     pub out: Option<PathBuf>,
     /// The scaling study instead.
     pub scaling: bool,
+    /// Slices each loop's duration is cut into, run round robin.
+    pub rounds: u32,
 }
 
 /// The validated settings of a bench run.
@@ -61,6 +63,8 @@ pub struct Plan {
     pub priority: Option<i32>,
     /// PM QoS CPU latency target every loop holds, µs; None: no request.
     pub cpu_latency_us: Option<u32>,
+    /// Slices per loop, run round robin over the loops.
+    pub rounds: u32,
 }
 
 impl Plan {
@@ -113,6 +117,17 @@ impl Plan {
                 a.rate
             );
         }
+        if !(1..=100).contains(&a.rounds) {
+            bail!("--rounds must be 1 to 100, got {}", a.rounds);
+        }
+        if cycles / u64::from(a.rounds) < 10 {
+            bail!(
+                "--rounds {}: slices of {} s at {} Hz give fewer than 10 periods each",
+                a.rounds,
+                a.duration / f64::from(a.rounds),
+                a.rate
+            );
+        }
         Ok(Self {
             rate: a.rate,
             duration: a.duration,
@@ -125,7 +140,19 @@ impl Plan {
             cpus,
             priority: (a.priority > 0).then_some(a.priority),
             cpu_latency_us: a.cpu_latency_us,
+            rounds: a.rounds,
         })
+    }
+
+    /// One slice of each loop: the duration and periods divided by the
+    /// rounds.
+    pub fn slice(&self) -> Self {
+        let mut p = self.clone();
+        let r = u64::from(self.rounds.max(1));
+        p.cycles = self.cycles / r;
+        p.duration = p.cycles as f64 / self.rate;
+        p.rounds = 1;
+        p
     }
 
     /// The same plan at another rate, its deadline half the period.
@@ -150,6 +177,8 @@ impl Plan {
             "cpus": self.cpus,
             "priority": self.priority,
             "cpu_latency_us": self.cpu_latency_us,
+            "rounds": self.rounds,
+            "slice_cycles": self.cycles / u64::from(self.rounds.max(1)),
             "load": load,
             "case": "paper-case3",
         })

@@ -97,6 +97,22 @@ pub struct Section {
     pub rt: serde_json::Value,
     /// Where its .hgrm files are (relative to the output directory).
     pub dir: String,
+    /// With interleaved slices: the spread of each histogram's per-slice
+    /// percentiles.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub spread: BTreeMap<String, Spread>,
+}
+
+/// How one histogram's percentiles varied over the slices it was merged
+/// from, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// Slices merged.
+    pub slices: usize,
+    /// Lowest and highest per-slice p50.
+    pub p50: [f64; 2],
+    /// Lowest and highest per-slice p99.
+    pub p99: [f64; 2],
 }
 
 impl Section {
@@ -382,6 +398,45 @@ pub fn latency_table(sections: &[Section]) -> String {
     s
 }
 
+/// The spread over slices: per row, the lowest and highest per-slice p50
+/// and p99 (empty without slices).
+pub fn spread_table(sections: &[Section]) -> String {
+    let mut s = String::new();
+    let mut rows = Vec::new();
+    for sec in sections {
+        let keys: &[(&str, &str)] = if sec.is_floor() {
+            &[("wakeup", "wake-up")]
+        } else if sec.kind == Kind::Flexloop {
+            &[("round_trip", "round trip"), ("plant_wakeup", "wake-up")]
+        } else {
+            &[("round_trip", "round trip")]
+        };
+        for (key, label) in keys {
+            if let Some(sp) = sec.spread.get(*key) {
+                rows.push((format!("{} {label}", sec.title()), *sp));
+            }
+        }
+    }
+    let Some(n) = rows.first().map(|r| r.1.slices) else {
+        return s;
+    };
+    let _ = writeln!(
+        s,
+        "{:<56} {:>17} {:>17}",
+        format!("spread over {n} slices (µs)"),
+        "p50 low-high",
+        "p99 low-high"
+    );
+    for (name, sp) in rows {
+        let _ = writeln!(
+            s,
+            "{name:<56} {:>8.1}-{:<8.1} {:>8.1}-{:<8.1}",
+            sp.p50[0], sp.p50[1], sp.p99[0], sp.p99[1]
+        );
+    }
+    s
+}
+
 /// The ratio table.
 pub fn ratio_table(ratios: &[Ratio]) -> String {
     let mut s = String::new();
@@ -450,6 +505,7 @@ mod tests {
             latency_us,
             rt: serde_json::Value::Null,
             dir: String::new(),
+            spread: BTreeMap::new(),
         }
     }
 

@@ -32,6 +32,7 @@ fn section_from(kind: Kind, wake: Option<WakeStrategy>, v: &Value, dir: &str) ->
         latency_us,
         rt: v["rt"].clone(),
         dir: dir.to_string(),
+        spread: BTreeMap::new(),
     })
 }
 
@@ -83,14 +84,19 @@ impl Runner {
     }
 
     /// A raw ping-pong.
-    pub fn pingpong(&mut self, plan: &Plan, kind: Kind, wake: WakeStrategy) -> Result<Section> {
+    pub fn pingpong(
+        &mut self,
+        plan: &Plan,
+        kind: Kind,
+        wake: WakeStrategy,
+        sub: &str,
+    ) -> Result<Section> {
         let (tag, ping, pong) = match kind {
             Kind::Iceoryx2 => ("iceoryx2", "iox-ping", "iox-pong"),
             _ => ("uds", "uds-ping", "uds-pong"),
         };
         self.say(&format!("{} [{wake}]", kind.label()));
-        let sub = format!("{tag}-{wake}").replace(':', "-");
-        let dir = self.root.join(&sub);
+        let dir = self.root.join(sub);
         let name = self.unique(tag);
         let mut kids = Children(vec![spawn(&plan.peer_words(
             pong,
@@ -120,7 +126,7 @@ impl Runner {
             );
         }
         pong_status?;
-        section_from(kind, Some(wake), &read_json(&dir.join("peer.json"))?, &sub)
+        section_from(kind, Some(wake), &read_json(&dir.join("peer.json"))?, sub)
     }
 
     /// `flexloop run` with the bench's settings; `scenario` replaces the

@@ -11,11 +11,13 @@
 
 use super::children::WorkDir;
 use super::cyclictest;
+use super::interleave;
 use super::plan::{BenchOptions, Plan};
 use super::report::{self, Kind, Section};
 use super::runner::{Runner, machine, start_load};
 use crate::results::write_json;
 use anyhow::{Context, Result};
+use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::Path;
@@ -60,46 +62,80 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         }
         return Ok(());
     }
-    // Each strategy's loops right after a timer floor of their own: on a
-    // shared machine the background changes within a minute, and each
-    // loop is compared with the floor measured closest to it.
-    let mut sections = Vec::new();
+    // Every floor and loop in slices, round robin (each round: every
+    // wake-up strategy, each of its floors and loops for a slice): on a
+    // shared machine the background changes within a minute, and so all
+    // of them see the same minutes. Each kind's slices are merged.
+    let slice = plan.slice();
+    let kinds = [
+        Kind::TimerFloor,
+        Kind::Cyclictest,
+        Kind::Iceoryx2,
+        Kind::Uds,
+        Kind::Flexloop,
+        Kind::FlexloopNullLaw,
+    ];
     let mut notes: Vec<String> = Vec::new();
-    for &w in &plan.wakes {
-        let tag = w.to_string().replace(':', "-");
-        let mut timer = runner.timer(&plan, &format!("timer-floor-{tag}"))?;
-        timer.wake = Some(w.to_string());
-        sections.push(timer);
-        // cyclictest right after the timer floor, with its settings.
-        runner.say("cyclictest");
-        match cyclictest::run(
-            &plan,
-            &work.path,
-            &format!("cyclictest-{tag}"),
-            Some(w.to_string()),
-        )? {
-            cyclictest::Outcome::Row(s) => {
-                if !notes.iter().any(|n| n == cyclictest::BUCKETS_NOTE) {
-                    notes.push(cyclictest::BUCKETS_NOTE.into());
+    let mut cyclictest_off = false;
+    let mut slices: Vec<(Kind, WakeStrategy, Vec<Section>)> = Vec::new();
+    let started = std::time::Instant::now();
+    for round in 0..plan.rounds {
+        for &w in &plan.wakes {
+            let tag = w.to_string().replace(':', "-");
+            for kind in kinds {
+                let sub = if plan.rounds > 1 {
+                    format!("slices/{round}/{}-{tag}", interleave::tag(kind))
+                } else {
+                    format!("slices/{}-{tag}", interleave::tag(kind))
+                };
+                if plan.rounds > 1 {
+                    runner.say(&format!("round {}/{}", round + 1, plan.rounds));
                 }
-                sections.push(s);
-            }
-            cyclictest::Outcome::Missing(line) => {
-                if !notes.contains(&line) {
-                    notes.push(line);
+                let sec = match kind {
+                    Kind::TimerFloor => {
+                        let mut t = runner.timer(&slice, &sub)?;
+                        t.wake = Some(w.to_string());
+                        t
+                    }
+                    Kind::Cyclictest => {
+                        if cyclictest_off {
+                            continue;
+                        }
+                        runner.say("cyclictest");
+                        match cyclictest::run(&slice, &work.path, &sub, Some(w.to_string()))? {
+                            cyclictest::Outcome::Row(s) => s,
+                            cyclictest::Outcome::Missing(line) => {
+                                notes.push(line);
+                                cyclictest_off = true;
+                                continue;
+                            }
+                        }
+                    }
+                    Kind::Iceoryx2 | Kind::Uds => runner.pingpong(&slice, kind, w, &sub)?,
+                    Kind::Flexloop | Kind::FlexloopNullLaw => {
+                        runner.flexloop(&slice, w, kind == Kind::FlexloopNullLaw, None, &sub)?
+                    }
+                };
+                match slices.iter_mut().find(|s| s.0 == kind && s.1 == w) {
+                    Some(s) => s.2.push(sec),
+                    None => slices.push((kind, w, vec![sec])),
                 }
             }
         }
-        sections.push(runner.pingpong(&plan, Kind::Iceoryx2, w)?);
-        sections.push(runner.pingpong(&plan, Kind::Uds, w)?);
-        sections.push(runner.flexloop(&plan, w, false, None, &format!("flexloop-{tag}"))?);
-        sections.push(runner.flexloop(
-            &plan,
-            w,
-            true,
-            None,
-            &format!("flexloop-null-law-{tag}"),
-        )?);
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    if slices.iter().any(|s| s.0 == Kind::Cyclictest) {
+        notes.push(cyclictest::BUCKETS_NOTE.into());
+    }
+    let mut sections = Vec::new();
+    for &w in &plan.wakes {
+        let tag = w.to_string().replace(':', "-");
+        for kind in kinds {
+            if let Some((_, _, s)) = slices.iter().find(|s| s.0 == kind && s.1 == w) {
+                let sub = format!("{}-{tag}", interleave::tag(kind));
+                sections.push(interleave::merge(&work.path, s, &sub)?);
+            }
+        }
     }
     drop(load);
     let ratios = report::ratios(&sections);
@@ -112,6 +148,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         "sections": sections,
         "wake_up_floors": floors,
         "notes": notes,
+        "measured_s": wall_s,
         "ratios": ratios,
         "targets": targets,
     });
@@ -127,10 +164,15 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         return Ok(());
     }
     println!(
-        "flexloop bench: {} Hz, {} s per loop ({} periods), deadline {} µs, payload {}/{} B, CPUs {},{}, {}{}",
+        "flexloop bench: {} Hz, {} s per loop ({} periods{}), deadline {} µs, payload {}/{} B, CPUs {},{}, {}{}; {:.0} s measuring",
         plan.rate,
         plan.duration,
         plan.cycles,
+        if plan.rounds > 1 {
+            format!(" in {} interleaved slices of {}", plan.rounds, slice.cycles)
+        } else {
+            String::new()
+        },
         plan.deadline_ns as f64 / 1e3,
         plan.ping_bytes,
         plan.pong_bytes,
@@ -139,6 +181,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         plan.priority
             .map_or("normal scheduling".into(), |p| format!("SCHED_FIFO {p}")),
         if a.load { ", with load" } else { "" },
+        wall_s,
     );
     if let Some(s) = sections[0].rt.get("scheduler").and_then(Value::as_str)
         && s.starts_with("REFUSED")
@@ -151,6 +194,10 @@ pub fn run(a: &BenchOptions) -> Result<()> {
     }
     print!("{}", report::floor_lines(&floors));
     println!();
+    let spread = report::spread_table(&sections);
+    if !spread.is_empty() {
+        println!("{spread}");
+    }
     println!("{}", report::ratio_table(&ratios));
     println!("targets\n{}", report::target_table(&targets));
     if let Some(dir) = &a.out {

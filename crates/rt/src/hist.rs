@@ -81,6 +81,25 @@ impl LatencyHistogram {
         }
     }
 
+    /// Every recorded bucket as (value, count), value in ns (the bucket's
+    /// highest equivalent value), ascending: a mergeable form, which
+    /// [`LatencyHistogram::add_counts`] records back into the same buckets.
+    /// Allocates: after the loop only.
+    pub fn counts(&self) -> Vec<(u64, u64)> {
+        self.h
+            .iter_recorded()
+            .map(|v| (v.value_iterated_to(), v.count_at_value()))
+            .collect()
+    }
+
+    /// Adds (value ns, count) pairs, as [`LatencyHistogram::counts`] gives
+    /// them (saturating at the bounds): merges another histogram's counts.
+    pub fn add_counts(&mut self, counts: &[(u64, u64)]) {
+        for &(v, n) in counts {
+            self.h.saturating_record_n(v.clamp(1, MAX_NS), n);
+        }
+    }
+
     /// HdrHistogram's percentile-distribution text (.hgrm), values in µs,
     /// as HistogramLogProcessor prints it. Allocates: after the loop only.
     pub fn to_hgrm(&self) -> String {
@@ -143,6 +162,29 @@ mod tests {
         // Three significant figures: within 0.5 % of the true median.
         assert!((p.p50 - 500.0).abs() < 2.5, "{p:?}");
         assert!(p.max >= 9.9e6, "saturated at 10 s: {p:?}");
+    }
+
+    #[test]
+    fn counts_merge_into_the_same_histogram() {
+        let (mut a, mut b, mut both) = (
+            LatencyHistogram::new("a"),
+            LatencyHistogram::new("b"),
+            LatencyHistogram::new("both"),
+        );
+        for v in 1..=500u64 {
+            a.record(v * 997);
+            both.record(v * 997);
+        }
+        for v in 1..=300u64 {
+            b.record(v * 5003 + 17);
+            both.record(v * 5003 + 17);
+        }
+        let mut merged = LatencyHistogram::new("m");
+        merged.add_counts(&a.counts());
+        merged.add_counts(&b.counts());
+        assert_eq!(merged.percentiles(), both.percentiles());
+        assert_eq!(merged.counts(), both.counts());
+        assert_eq!(merged.count(), 800);
     }
 
     #[test]
