@@ -13,7 +13,7 @@ pub struct BenchOptions {
     pub rate: f64,
     /// Length of each measured loop, s.
     pub duration: f64,
-    /// Wake-up strategy: spin, event, hybrid, hybrid:<spin ns>, or all.
+    /// Wake-up strategy: spin, event, hybrid, `hybrid:<spin ns>`, or all.
     pub wake: String,
     /// Deadline after each release, µs (default: half the period).
     pub deadline_us: Option<f64>,
