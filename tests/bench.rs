@@ -154,6 +154,36 @@ fn a_bench_without_cyclictest_says_so_in_one_line_and_completes() {
 }
 
 #[test]
+fn a_failing_cyclictest_is_one_line_and_the_bench_completes() {
+    // A `cyclictest` on PATH that refuses, as one without permission would.
+    use std::os::unix::fs::PermissionsExt;
+    let fake = TempDir::new("bench-bad-cyclictest");
+    let exe = fake.0.join("cyclictest");
+    std::fs::write(
+        &exe,
+        "#!/bin/sh\nprintf 'unable to set priority\\n' >&2\nexit 1\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flexloop"))
+        .args(SHORT)
+        .args(["--json"])
+        .env("PATH", &fake.0)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let said: Vec<&str> = err.lines().filter(|l| l.contains("cyclictest")).collect();
+    assert_eq!(said.len(), 1, "{err}");
+    assert!(said[0].contains("unable to set priority"), "{err}");
+    let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    let sections = v["sections"].as_array().unwrap();
+    assert!(sections.iter().all(|s| s["kind"] != "cyclictest"), "{v}");
+    assert_eq!(v["wake_up_floors"][0]["floor"], "timer-floor", "{v}");
+    assert_eq!(v["targets"].as_array().unwrap().len(), 4);
+}
+
+#[test]
 fn a_bench_with_cyclictest_shows_its_row_and_takes_the_lower_floor() {
     if cyclictest().is_none() {
         println!("skipped: cyclictest is not installed (Debian package rt-tests)");

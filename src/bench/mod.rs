@@ -20,8 +20,9 @@ mod session;
 pub use plan::{BenchOptions, Plan};
 pub use session::run;
 
-/// Seconds each loop runs by default: 15 loops with `--wake all` (about
-/// 45 s with start-up), within the minute the issue asks for.
+/// Seconds each loop runs by default, all its slices together: 18 loops
+/// with `--wake all` (with cyclictest), in 5 slices each, took 60 s with
+/// start-up on the 2-core VM, `--wake event` 17 s (docs/performance.md).
 pub const DEFAULT_DURATION_S: f64 = 2.5;
 /// Seconds a peer waits for its partner.
 const LIVENESS_S: f64 = 5.0;

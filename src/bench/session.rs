@@ -105,8 +105,12 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                         match cyclictest::run(&slice, &work.path, &sub, Some(w.to_string()))? {
                             cyclictest::Outcome::Row(s) => s,
                             cyclictest::Outcome::Missing(line) => {
+                                // Not installed, or failed in a later
+                                // slice: no row at all, rather than one of
+                                // fewer slices than the others.
                                 notes.push(line);
                                 cyclictest_off = true;
+                                slices.retain(|s| s.0 != Kind::Cyclictest);
                                 continue;
                             }
                         }
