@@ -80,6 +80,9 @@ pub fn run(a: &BenchOptions) -> Result<()> {
     let mut slices: Vec<(Kind, WakeStrategy, Vec<Section>)> = Vec::new();
     let started = std::time::Instant::now();
     for round in 0..plan.rounds {
+        if plan.rounds > 1 {
+            runner.say(&format!("round {}/{}", round + 1, plan.rounds));
+        }
         for &w in &plan.wakes {
             let tag = w.to_string().replace(':', "-");
             for kind in kinds {
@@ -88,9 +91,6 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                 } else {
                     format!("slices/{}-{tag}", interleave::tag(kind))
                 };
-                if plan.rounds > 1 {
-                    runner.say(&format!("round {}/{}", round + 1, plan.rounds));
-                }
                 let sec = match kind {
                     Kind::TimerFloor => {
                         let mut t = runner.timer(&slice, &sub)?;
