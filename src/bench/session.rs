@@ -10,11 +10,14 @@
 //! on one chart.
 
 use super::children::WorkDir;
+use super::cyclictest;
+use super::interleave;
 use super::plan::{BenchOptions, Plan};
 use super::report::{self, Kind, Section};
 use super::runner::{Runner, machine, start_load};
 use crate::results::write_json;
 use anyhow::{Context, Result};
+use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::Path;
@@ -59,34 +62,97 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         }
         return Ok(());
     }
-    // Each strategy's loops right after a timer floor of their own: on a
-    // shared machine the background changes within a minute, and each
-    // loop is compared with the floor measured closest to it.
+    // Every floor and loop in slices, round robin (each round: every
+    // wake-up strategy, each of its floors and loops for a slice): on a
+    // shared machine the background changes within a minute, and so all
+    // of them see the same minutes. Each kind's slices are merged.
+    let slice = plan.slice();
+    let kinds = [
+        Kind::TimerFloor,
+        Kind::Cyclictest,
+        Kind::Iceoryx2,
+        Kind::Uds,
+        Kind::Flexloop,
+        Kind::FlexloopNullLaw,
+    ];
+    let mut notes: Vec<String> = Vec::new();
+    let mut cyclictest_off = false;
+    let mut slices: Vec<(Kind, WakeStrategy, Vec<Section>)> = Vec::new();
+    let started = std::time::Instant::now();
+    for round in 0..plan.rounds {
+        if plan.rounds > 1 {
+            runner.say(&format!("round {}/{}", round + 1, plan.rounds));
+        }
+        for &w in &plan.wakes {
+            let tag = w.to_string().replace(':', "-");
+            for kind in kinds {
+                let sub = if plan.rounds > 1 {
+                    format!("slices/{round}/{}-{tag}", interleave::tag(kind))
+                } else {
+                    format!("slices/{}-{tag}", interleave::tag(kind))
+                };
+                let sec = match kind {
+                    Kind::TimerFloor => {
+                        let mut t = runner.timer(&slice, &sub)?;
+                        t.wake = Some(w.to_string());
+                        t
+                    }
+                    Kind::Cyclictest => {
+                        if cyclictest_off {
+                            continue;
+                        }
+                        runner.say("cyclictest");
+                        match cyclictest::run(&slice, &work.path, &sub, Some(w.to_string()))? {
+                            cyclictest::Outcome::Row(s) => s,
+                            cyclictest::Outcome::Missing(line) => {
+                                // Not installed, or failed in a later
+                                // slice: no row at all, rather than one of
+                                // fewer slices than the others.
+                                notes.push(line);
+                                cyclictest_off = true;
+                                slices.retain(|s| s.0 != Kind::Cyclictest);
+                                continue;
+                            }
+                        }
+                    }
+                    Kind::Iceoryx2 | Kind::Uds => runner.pingpong(&slice, kind, w, &sub)?,
+                    Kind::Flexloop | Kind::FlexloopNullLaw => {
+                        runner.flexloop(&slice, w, kind == Kind::FlexloopNullLaw, None, &sub)?
+                    }
+                };
+                match slices.iter_mut().find(|s| s.0 == kind && s.1 == w) {
+                    Some(s) => s.2.push(sec),
+                    None => slices.push((kind, w, vec![sec])),
+                }
+            }
+        }
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    if slices.iter().any(|s| s.0 == Kind::Cyclictest) {
+        notes.push(cyclictest::BUCKETS_NOTE.into());
+    }
     let mut sections = Vec::new();
     for &w in &plan.wakes {
         let tag = w.to_string().replace(':', "-");
-        let mut timer = runner.timer(&plan, &format!("timer-floor-{tag}"))?;
-        timer.wake = Some(w.to_string());
-        sections.push(timer);
-        sections.push(runner.pingpong(&plan, Kind::Iceoryx2, w)?);
-        sections.push(runner.pingpong(&plan, Kind::Uds, w)?);
-        sections.push(runner.flexloop(&plan, w, false, None, &format!("flexloop-{tag}"))?);
-        sections.push(runner.flexloop(
-            &plan,
-            w,
-            true,
-            None,
-            &format!("flexloop-null-law-{tag}"),
-        )?);
+        for kind in kinds {
+            if let Some((_, _, s)) = slices.iter().find(|s| s.0 == kind && s.1 == w) {
+                let sub = format!("{}-{tag}", interleave::tag(kind));
+                sections.push(interleave::merge(&work.path, s, &sub)?);
+            }
+        }
     }
     drop(load);
     let ratios = report::ratios(&sections);
     let targets = report::targets(&sections);
+    let floors = report::floor_choices(&sections);
     let out = json!({
         "command": format!("flexloop {}", command.join(" ")),
         "machine": machine(),
         "settings": plan.settings_json(a.load),
         "sections": sections,
+        "wake_up_floors": floors,
+        "notes": notes,
+        "measured_s": wall_s,
         "ratios": ratios,
         "targets": targets,
     });
@@ -95,14 +161,22 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         percentile_plot(&sections, &plan, a.load, &work.path)?;
     }
     if a.json {
+        for n in &notes {
+            eprintln!("flexloop bench: {n}");
+        }
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
     println!(
-        "flexloop bench: {} Hz, {} s per loop ({} periods), deadline {} µs, payload {}/{} B, CPUs {},{}, {}{}",
+        "flexloop bench: {} Hz, {} s per loop ({} periods{}), deadline {} µs, payload {}/{} B, CPUs {},{}, {}{}; {:.0} s measuring",
         plan.rate,
         plan.duration,
         plan.cycles,
+        if plan.rounds > 1 {
+            format!(" in {} interleaved slices of {}", plan.rounds, slice.cycles)
+        } else {
+            String::new()
+        },
         plan.deadline_ns as f64 / 1e3,
         plan.ping_bytes,
         plan.pong_bytes,
@@ -111,6 +185,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         plan.priority
             .map_or("normal scheduling".into(), |p| format!("SCHED_FIFO {p}")),
         if a.load { ", with load" } else { "" },
+        wall_s,
     );
     if let Some(s) = sections[0].rt.get("scheduler").and_then(Value::as_str)
         && s.starts_with("REFUSED")
@@ -118,6 +193,15 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         println!("real-time setup: {s}");
     }
     println!("\n{}", report::latency_table(&sections));
+    for n in &notes {
+        println!("{n}");
+    }
+    print!("{}", report::floor_lines(&floors));
+    println!();
+    let spread = report::spread_table(&sections);
+    if !spread.is_empty() {
+        println!("{spread}");
+    }
     println!("{}", report::ratio_table(&ratios));
     println!("targets\n{}", report::target_table(&targets));
     if let Some(dir) = &a.out {
