@@ -3,6 +3,7 @@
 //! `flexloop-node`; the binaries in `bin/` parse arguments and print;
 //! everything else they run lives here.
 
+pub mod analysis;
 pub mod bench;
 pub mod plots;
 pub mod process;
