@@ -301,12 +301,14 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
     out
 }
 
-/// Issue 5's targets: round trip p50 and p99 within 1.3x the raw
-/// iceoryx2 ping-pong's, plant wake-up p99 within 1.2x the wake-up
-/// floor's ([`wake_floor`]: the timer floor or cyclictest, whichever has
+/// The targets (issue 14's, tighter than issue 5's 1.3x and 1.2x now
+/// that the floors hold the PM QoS request): round trip p50 and p99
+/// within [`ROUND_TRIP_LIMIT`] of the raw iceoryx2 ping-pong's, plant
+/// wake-up p99 within [`WAKEUP_LIMIT`] of the wake-up floor's ([`wake_floor`]: the timer floor or cyclictest, whichever has
 /// the lower p99), and no more deadline misses than that floor has
 /// wake-ups later than the deadline; for each wake-up strategy measured.
 pub fn targets(sections: &[Section]) -> Vec<Target> {
+    let (rt, wk) = (ROUND_TRIP_LIMIT, WAKEUP_LIMIT);
     let mut out = Vec::new();
     for f in sections.iter().filter(|s| s.kind == Kind::Flexloop) {
         let wake = f.wake.clone().unwrap_or_default();
@@ -322,22 +324,22 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
             for (name, x, y) in [("p50", a.p50, b.p50), ("p99", a.p99, b.p99)] {
                 let value = x / y;
                 out.push(Target {
-                    target: format!("round trip {name} <= 1.3x raw iceoryx2 ping-pong"),
+                    target: format!("round trip {name} <= {rt}x raw iceoryx2 ping-pong"),
                     wake: wake.clone(),
                     value,
-                    limit: 1.3,
-                    met: value <= 1.3,
+                    limit: rt,
+                    met: value <= rt,
                 });
             }
         }
         if let (Some(a), Some(b)) = (f.wakeup(), timer.wakeup()) {
             let value = a.p99 / b.p99;
             out.push(Target {
-                target: format!("plant wake-up p99 <= 1.2x wake-up floor ({floor})"),
+                target: format!("plant wake-up p99 <= {wk}x wake-up floor ({floor})"),
                 wake: wake.clone(),
                 value,
-                limit: 1.2,
-                met: value <= 1.2,
+                limit: wk,
+                met: value <= wk,
             });
         }
         let misses = f.deadline_misses as f64;
@@ -352,6 +354,11 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
     }
     out
 }
+
+/// Round trip against the raw iceoryx2 ping-pong's, as a ratio.
+pub const ROUND_TRIP_LIMIT: f64 = 1.1;
+/// Plant wake-up p99 against the wake-up floor's, as a ratio.
+pub const WAKEUP_LIMIT: f64 = 1.1;
 
 fn row(out: &mut String, name: &str, values: [f64; 6], tail: &str) {
     let _ = write!(out, "{name:<56}");
@@ -514,12 +521,12 @@ mod tests {
         let timer = section(Kind::TimerFloor, "wakeup", 10.0, 2);
         let secs = vec![
             timer,
-            section(Kind::Iceoryx2, "wakeup", 50.0, 0),
+            section(Kind::Iceoryx2, "wakeup", 57.0, 0),
             section(Kind::Flexloop, "plant_wakeup", 60.0, 3),
         ];
         let r = ratios(&secs);
         assert_eq!(r.len(), 2);
-        assert!((r[0].ratios["p50"] - 1.2).abs() < 1e-12);
+        assert!((r[0].ratios["p50"] - 60.0 / 57.0).abs() < 1e-12);
         assert!((r[1].ratios["p99"] - 6.0).abs() < 1e-12);
         let t = targets(&secs);
         assert_eq!(t.len(), 4);
