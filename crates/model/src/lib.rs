@@ -6,6 +6,7 @@
 mod arm;
 pub mod beam;
 mod measurement;
+pub mod mesh;
 mod params;
 pub mod rigid;
 
@@ -14,5 +15,6 @@ pub use arm::{
     cantilever_frequencies, generalized_frequencies, symmetric_eigenvalues,
 };
 pub use measurement::Measurement;
+pub use mesh::{MeshError, MeshMap};
 pub use params::{ArmParams, Hub3, ParamError};
 pub use rigid::{ElbowBranch, IkError, RigidArm};
