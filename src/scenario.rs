@@ -9,15 +9,20 @@ use flexloop_control::{
 use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::{ArmParams, ElbowBranch, Hub3};
 use flexloop_node::safety::SafetyConfig;
-use flexloop_node::{RunConfig, build};
+use flexloop_node::{RunConfig, build, with_meshes};
+use flexloop_plant::Integrator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The paper's three cases, built in (the same text as `scenarios/*.toml`).
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 4] = [
     ("paper-case1", include_str!("../scenarios/paper-case1.toml")),
     ("paper-case2", include_str!("../scenarios/paper-case2.toml")),
     ("paper-case3", include_str!("../scenarios/paper-case3.toml")),
+    (
+        "paper-case3-fine",
+        include_str!("../scenarios/paper-case3-fine.toml"),
+    ),
 ];
 
 /// A run's description as written in TOML. Every table and key is
@@ -30,8 +35,9 @@ pub struct Scenario {
     /// One line for humans.
     #[serde(default)]
     pub description: String,
-    /// Elements per flexible link: 1, 2, 4 or 8 (the plant and the
-    /// controller's model alike).
+    /// Elements per flexible link: 1, 2, 4 or 8, for the plant and the
+    /// controller's model alike unless `plant.elements` or
+    /// `controller.elements` says otherwise.
     #[serde(default = "default_elements")]
     pub elements: usize,
     /// Control rate, Hz.
@@ -71,6 +77,9 @@ fn default_duration() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSection {
+    /// Elements per link of the computed model (default: the top-level
+    /// `elements`); the plant's count must be a multiple of it.
+    pub elements: Option<usize>,
     /// Scale of every mass and inertia in the controller's model.
     pub mass_scale: f64,
     /// Scale of both EI in the controller's model.
@@ -89,6 +98,7 @@ pub struct ControllerSection {
 impl Default for ControllerSection {
     fn default() -> Self {
         Self {
+            elements: None,
             mass_scale: 1.0,
             stiffness_scale: 1.0,
             switch_time_s: None,
@@ -214,6 +224,19 @@ impl Default for RobustSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSection {
+    /// Elements per link of the emulated arm (default: the top-level
+    /// `elements`).
+    pub elements: Option<usize>,
+    /// "generalized-alpha" (default; implicit, for the joint-rate hub 3)
+    /// or "rk4" (explicit, as fine as the stiffest mode needs).
+    pub integrator: String,
+    /// Generalized-alpha's spectral radius at infinite frequency, [0, 1]
+    /// (default from `Integrator::generalized_alpha()`).
+    pub rho_inf: Option<f64>,
+    /// Generalized-alpha's implicit steps per control period.
+    pub steps_per_period: Option<usize>,
+    /// Generalized-alpha's Newton iterations per step.
+    pub newton_iterations: Option<usize>,
     /// RK4 substeps per period (default: sized from the stiffest mode).
     pub substeps: Option<usize>,
     /// Stiffness-proportional damping of the plant, s (the paper: 0).
@@ -239,6 +262,11 @@ pub struct PlantSection {
 impl Default for PlantSection {
     fn default() -> Self {
         Self {
+            elements: None,
+            integrator: Integrator::generalized_alpha().name().into(),
+            rho_inf: None,
+            steps_per_period: None,
+            newton_iterations: None,
             substeps: None,
             damping_beta: 0.0,
             control: "sampled".into(),
@@ -251,7 +279,76 @@ impl Default for PlantSection {
     }
 }
 
+impl PlantSection {
+    /// The integrator the section names, with its settings; a setting of
+    /// the other scheme is refused rather than ignored.
+    pub fn integrator(&self) -> Result<Integrator> {
+        let Integrator::GeneralizedAlpha {
+            rho_inf,
+            steps_per_period,
+            newton_iterations,
+        } = Integrator::generalized_alpha()
+        else {
+            unreachable!("generalized_alpha() is generalized-alpha")
+        };
+        match self.integrator.as_str() {
+            "rk4" => {
+                for (key, set) in [
+                    ("rho_inf", self.rho_inf.is_some()),
+                    ("steps_per_period", self.steps_per_period.is_some()),
+                    ("newton_iterations", self.newton_iterations.is_some()),
+                ] {
+                    if set {
+                        bail!(
+                            "`plant.{key}` is a setting of `plant.integrator = \"generalized-alpha\"`, not of \"rk4\""
+                        );
+                    }
+                }
+                Ok(Integrator::Rk4)
+            }
+            "generalized-alpha" => {
+                if self.substeps.is_some() {
+                    bail!(
+                        "`plant.substeps` is a setting of `plant.integrator = \"rk4\"`; generalized-alpha takes `plant.steps_per_period`"
+                    );
+                }
+                let rho_inf = self.rho_inf.unwrap_or(rho_inf);
+                if !(0.0..=1.0).contains(&rho_inf) {
+                    bail!("`plant.rho_inf` must be in [0, 1], got {rho_inf}");
+                }
+                let steps = self.steps_per_period.unwrap_or(steps_per_period);
+                if !(1..=1000).contains(&steps) {
+                    bail!("`plant.steps_per_period` must be 1 to 1000, got {steps}");
+                }
+                let newton = self.newton_iterations.unwrap_or(newton_iterations);
+                if !(1..=flexloop_plant::MAX_NEWTON_ITERATIONS).contains(&newton) {
+                    bail!(
+                        "`plant.newton_iterations` must be 1 to {}, got {newton}",
+                        flexloop_plant::MAX_NEWTON_ITERATIONS
+                    );
+                }
+                Ok(Integrator::GeneralizedAlpha {
+                    rho_inf,
+                    steps_per_period: steps,
+                    newton_iterations: newton,
+                })
+            }
+            other => bail!(
+                "`plant.integrator` must be \"generalized-alpha\" or \"rk4\", got \"{other}\""
+            ),
+        }
+    }
+}
+
 impl Scenario {
+    /// Elements per link of the plant and of the controller's model.
+    pub fn meshes(&self) -> (usize, usize) {
+        (
+            self.plant.elements.unwrap_or(self.elements),
+            self.controller.elements.unwrap_or(self.elements),
+        )
+    }
+
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Self> {
         let (_, text) = PRESETS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
@@ -306,6 +403,8 @@ impl Scenario {
         if ![1, 2, 4, 8].contains(&self.elements) {
             bail!("`elements` must be 1, 2, 4 or 8, got {}", self.elements);
         }
+        let plant_elements = self.plant.elements.unwrap_or(self.elements);
+        let controller_elements = self.controller.elements.unwrap_or(self.elements);
         if !(self.rate_hz.is_finite() && (1.0..=100_000.0).contains(&self.rate_hz)) {
             bail!(
                 "`rate_hz` must be between 1 and 100000, got {}",
@@ -417,13 +516,16 @@ impl Scenario {
             ..SafetyConfig::default()
         };
         safety.validate().map_err(|e| anyhow!(e))?;
+        let integrator = self.plant.integrator()?;
         let cfg = RunConfig {
             continuous,
-            elements: self.elements,
+            plant_elements,
+            controller_elements,
             period,
             cycles,
             plant,
             substeps: self.plant.substeps,
+            integrator,
             controller,
             safety,
         };
@@ -454,13 +556,24 @@ fn key_at(text: &str, at: usize) -> Option<String> {
 /// singular trajectory, arm parameters) is refused here, before any
 /// process starts, with the scenario key that holds it.
 pub fn check(cfg: &RunConfig) -> Result<()> {
-    let built = match cfg.elements {
-        1 => build::<1, 11, 8>(cfg).map(drop),
-        2 => build::<2, 19, 16>(cfg).map(drop),
-        4 => build::<4, 35, 32>(cfg).map(drop),
-        8 => build::<8, 67, 64>(cfg).map(drop),
-        n => bail!("`elements` must be 1, 2, 4 or 8, got {n}"),
-    };
+    cfg.validate()?;
+    fn built<
+        const CNE: usize,
+        const CD: usize,
+        const CN: usize,
+        const PNE: usize,
+        const PD: usize,
+        const PN: usize,
+    >(
+        cfg: &RunConfig,
+    ) -> Result<()> {
+        build::<CNE, CD, CN, PNE, PD, PN>(cfg).map(drop)
+    }
+    let built = with_meshes!(
+        cfg.controller_elements,
+        cfg.plant_elements,
+        built(cfg)
+    );
     built.map_err(|e| match e.downcast_ref::<ConfigError>() {
         Some(c) => anyhow!(scenario_key_message(c, &cfg.controller)),
         None => e,
@@ -528,7 +641,11 @@ mod tests {
         assert_eq!(c3.controller.model, arm.scaled(0.75, 1.25));
         assert!(c1.controller.robust.is_none() && c2.controller.robust.is_none());
         assert!(c3.controller.robust.is_some());
-        assert_eq!((c3.cycles, c3.elements), (3000, 2));
+        assert_eq!(
+            (c3.cycles, c3.plant_elements, c3.controller_elements),
+            (3000, 2, 2)
+        );
+        assert_eq!(c3.integrator, Integrator::generalized_alpha());
         assert!(Scenario::preset("paper-case4").is_err());
     }
 

@@ -3,7 +3,8 @@
 
 use anyhow::{Context, Result, anyhow};
 use flexloop_control::Command;
-use flexloop_node::{RunConfig, Sample, build, fill_sample};
+use flexloop_model::Measurement;
+use flexloop_node::{RunConfig, Sample, build, fill_sample, with_meshes};
 
 /// What an offline run produced.
 #[derive(Debug, Clone)]
@@ -18,7 +19,8 @@ pub struct SimOutput {
     pub layer_width: f64,
     /// OR of every step's flags.
     pub flags: u32,
-    /// Plant RK4 substeps per period.
+    /// Plant integration steps per period (RK4 substeps or implicit
+    /// steps).
     pub substeps: usize,
     /// The plant's estimated stiffest frequency, rad/s.
     pub omega_max: f64,
@@ -26,21 +28,37 @@ pub struct SimOutput {
 
 /// Runs a scenario offline. `progress` is called with the fraction done
 /// (a few dozen times per run).
+/// The controller's model and the plant may have different meshes (the
+/// plant's a multiple of the controller's): the controller then reads the
+/// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
-    match cfg.elements {
-        1 => simulate_sized::<1, 11, 8>(cfg, progress),
-        2 => simulate_sized::<2, 19, 16>(cfg, progress),
-        4 => simulate_sized::<4, 35, 32>(cfg, progress),
-        8 => simulate_sized::<8, 67, 64>(cfg, progress),
-        n => Err(anyhow!("unsupported element count {n}")),
-    }
+    cfg.validate()?;
+    with_meshes!(
+        cfg.controller_elements,
+        cfg.plant_elements,
+        simulate_sized(cfg, progress)
+    )
 }
 
-fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
+fn simulate_sized<
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
     cfg: &RunConfig,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
-    let (mut ctrl, mut plant) = build::<NE, D, N>(cfg)?;
+    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    // What the controller senses of the plant (its own nodes).
+    let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
+        let mut c = Measurement::<CD>::zeros();
+        map.measurement(&m.q, &m.qd, m.tip, m.tip_vel, &mut c)
+            .map_err(|e| anyhow!("{e}"))?;
+        Ok(c)
+    };
     let mut out = SimOutput {
         samples: vec![Sample::default(); cfg.cycles],
         phi_max: 0.0,
@@ -56,13 +74,13 @@ fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
         // compute it the same way, so both see bit-identical t.
         let t = k as f64 * cfg.period;
         let m = plant.measurement();
-        let cmd = ctrl.step(t, &m);
+        let cmd = ctrl.step(t, &sensed(&m)?);
         let r = ctrl.trajectory().at(t).context("reference")?;
         let applied = Command {
             torque: cfg.safety.clamp(&cmd.torque),
             ..cmd
         };
-        fill_sample::<NE, D, N>(t, &m, &r, &applied, &mut out.samples[k]);
+        fill_sample::<PNE, PD, PN>(t, &m, &r, &applied, &mut out.samples[k]);
         if cmd.phi > out.phi_max {
             out.phi_max = cmd.phi;
             out.layer_width = ctrl.compensator().map_or(0.0, |c| c.layer_width(cmd.phi));
@@ -73,7 +91,11 @@ fn simulate_sized<const NE: usize, const D: usize, const N: usize>(
         // The actuator limits, as the plant process applies them.
         let limit = |c: [f64; 3]| cfg.safety.clamp(&c);
         let stepped = if cfg.continuous {
-            plant.step_continuous(t, &mut |ts, ms| limit(ctrl.step(ts, ms).torque))
+            plant.step_continuous(t, &mut |ts, ms| {
+                // Cannot fail: the map was built for this plant's size.
+                let c = sensed(ms).unwrap_or_else(|_| Measurement::zeros());
+                limit(ctrl.step(ts, &c).torque)
+            })
         } else {
             plant.step(&limit(cmd.torque))
         };

@@ -49,6 +49,9 @@ pub fn write_outputs(
         "description": s.description,
         "mode": "offline",
         "elements_per_link": s.elements,
+        "plant_elements": s.meshes().0,
+        "controller_elements": s.meshes().1,
+        "plant_integrator": s.plant.integrator,
         "rate_hz": s.rate_hz,
         "duration_s": s.duration_s,
         "cycles": out.samples.len(),
@@ -87,12 +90,12 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from("results").join(&s.name));
     let (out, e) = run_and_write(&s, &dir, !args.no_plots)?;
     println!(
-        "{}: {} ({} cycles at {} Hz, NE = {})",
+        "{}: {} ({} cycles at {} Hz, {})",
         s.name,
         s.description,
         out.samples.len(),
         s.rate_hz,
-        s.elements
+        mesh_line(&s)
     );
     print_errors(&e);
     if s.robust.enabled {
@@ -180,4 +183,16 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
     } else {
         anyhow::bail!("the reproduction fails a check of Table 2's shape (see above)")
     }
+}
+
+/// "NE = 2" for equal meshes, else "plant NE = 8, controller NE = 2",
+/// with the plant's integrator.
+pub fn mesh_line(s: &Scenario) -> String {
+    let (p, c) = s.meshes();
+    let ne = if p == c {
+        format!("NE = {p}")
+    } else {
+        format!("plant NE = {p}, controller NE = {c}")
+    };
+    format!("{ne}, plant {}", s.plant.integrator)
 }

@@ -71,21 +71,29 @@ pub struct StepCosts {
 /// inputs of the criterion benches (benches/control.rs): the paper's start
 /// state, moving.
 pub fn measure_costs(cfg: &RunConfig, budget: Duration) -> Result<StepCosts> {
-    match cfg.elements {
-        1 => costs_sized::<1, 11, 8>(cfg, budget),
-        2 => costs_sized::<2, 19, 16>(cfg, budget),
-        4 => costs_sized::<4, 35, 32>(cfg, budget),
-        8 => costs_sized::<8, 67, 64>(cfg, budget),
-        n => Err(anyhow!("unsupported element count {n}")),
-    }
+    flexloop_node::with_meshes!(
+        cfg.controller_elements,
+        cfg.plant_elements,
+        costs_sized(cfg, budget)
+    )
 }
 
-fn costs_sized<const NE: usize, const D: usize, const N: usize>(
+fn costs_sized<
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
     cfg: &RunConfig,
     budget: Duration,
 ) -> Result<StepCosts> {
-    let (mut ctrl, mut plant) = build::<NE, D, N>(cfg)?;
-    let mut m = plant.measurement();
+    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    let pm = plant.measurement();
+    let mut m = flexloop_model::Measurement::<CD>::zeros();
+    map.measurement(&pm.q, &pm.qd, pm.tip, pm.tip_vel, &mut m)
+        .map_err(|e| anyhow!("{e}"))?;
     m.qd[0] = 1.0;
     let timed = |f: &mut dyn FnMut()| {
         let mut h = LatencyHistogram::new("cost");
@@ -117,7 +125,7 @@ fn costs_sized<const NE: usize, const D: usize, const N: usize>(
         return Err(anyhow!("the plant step failed: {e}"));
     }
     Ok(StepCosts {
-        elements: NE,
+        elements: PNE,
         control_step,
         plant_period,
         substeps: plant.substeps(),

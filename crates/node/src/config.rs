@@ -6,25 +6,31 @@
 use crate::inject::FaultSpec;
 use crate::safety::SafetyConfig;
 use anyhow::{Context, Result, anyhow};
-use flexloop_control::{Controller, ControllerConfig};
+use flexloop_control::{Controller, ControllerConfig, Helix};
 use flexloop_ipc::WakeStrategy;
-use flexloop_model::ArmParams;
-use flexloop_plant::{Plant, PlantConfig};
+use flexloop_model::{ArmParams, Hub3, MeshMap, RigidArm};
+use flexloop_plant::{Integrator, Plant, PlantConfig};
 use flexloop_rt::RtRequest;
 
 /// A scenario turned into the configurations the crates take.
 #[derive(Debug, Clone, Copy)]
 pub struct RunConfig {
-    /// Elements per link.
-    pub elements: usize,
+    /// Elements per link of the plant (the emulated arm).
+    pub plant_elements: usize,
+    /// Elements per link of the controller's computed model: the plant's
+    /// or a whole fraction of it (the controller senses the plant's state
+    /// at its own nodes, [`MeshMap`]).
+    pub controller_elements: usize,
     /// Control period, s.
     pub period: f64,
     /// Number of control periods.
     pub cycles: usize,
     /// The plant's parameters (Table 1 plus damping).
     pub plant: ArmParams,
-    /// Plant substeps override.
+    /// Plant RK4 substeps override (RK4 only).
     pub substeps: Option<usize>,
+    /// The plant's integration scheme.
+    pub integrator: Integrator,
     /// The controller.
     pub controller: ControllerConfig,
     /// Evaluate the control law at every integrator stage (continuous
@@ -61,26 +67,145 @@ pub struct LoopSettings {
     pub null_law: bool,
 }
 
-/// The controller and plant of a run, built and placed at rest at the
-/// trajectory's start (links at their static deflection). The offline
-/// simulation and both loops start from here, so they start alike.
-pub fn build<const NE: usize, const D: usize, const N: usize>(
+impl RunConfig {
+    /// Checks what no crate checks alone: that the meshes divide and that
+    /// the plant's integrator suits its arm. Messages name the scenario
+    /// keys.
+    pub fn validate(&self) -> Result<()> {
+        for (key, ne) in [
+            ("plant.elements", self.plant_elements),
+            ("controller.elements", self.controller_elements),
+        ] {
+            if ![1, 2, 4, 8].contains(&ne) {
+                return Err(anyhow!("`{key}` must be 1, 2, 4 or 8, got {ne}"));
+            }
+        }
+        if self.plant_elements % self.controller_elements != 0 {
+            return Err(anyhow!(
+                "`plant.elements` = {} is not a multiple of `controller.elements` = {}: the controller senses the plant at its own nodes, which must be nodes of the plant's mesh",
+                self.plant_elements,
+                self.controller_elements
+            ));
+        }
+        if matches!(self.integrator, Integrator::GeneralizedAlpha { .. })
+            && self.plant.hub3 == Hub3::Coupled
+        {
+            return Err(anyhow!(
+                "`plant.integrator = \"generalized-alpha\"` does not work with `plant.hub3 = \"coupled\"` (it diverges at NE = 8): set `plant.integrator = \"rk4\"` or `plant.hub3 = \"joint-rate\"`"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Coordinates of the plant's state (3 + 8 NE): what the plant
+    /// publishes and the controller expects.
+    pub fn plant_coords(&self) -> usize {
+        flexloop_model::mesh::coords_of(self.plant_elements)
+    }
+}
+
+/// The task's reference: the helix of the controller's configuration on
+/// the rigid arm of its model (the same one [`Controller::new`] builds,
+/// independent of the mesh). The plant's loop records against it.
+pub fn reference_helix(cfg: &RunConfig) -> Result<Helix> {
+    Helix::new(
+        cfg.controller.trajectory,
+        RigidArm::from_params(&cfg.controller.model),
+    )
+    .map_err(|e| anyhow!("{e}"))
+}
+
+/// The plant of a run at its mesh (`NE` must be `cfg.plant_elements`),
+/// placed at rest at the trajectory's start (links at their static
+/// deflection).
+pub fn build_plant<const NE: usize, const D: usize, const N: usize>(
     cfg: &RunConfig,
-) -> Result<(Controller<NE, D, N>, Plant<NE, D, N>)> {
-    // Kept typed: the scenario check names the key behind a ConfigError.
-    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(anyhow::Error::new)?;
-    let mut plant = Plant::<NE, D, N>::new(
+    helix: &Helix,
+) -> Result<Plant<NE, D, N>> {
+    cfg.validate()?;
+    if NE != cfg.plant_elements {
+        return Err(anyhow!(
+            "a plant of {NE} elements built for a run of {}",
+            cfg.plant_elements
+        ));
+    }
+    let mut plant = Plant::<NE, D, N>::with_integrator(
         cfg.plant,
         PlantConfig {
             period: cfg.period,
             substeps: cfg.substeps,
         },
+        cfg.integrator,
     )
     .map_err(|e| anyhow!("{e}"))?;
-    let start = ctrl
-        .trajectory()
+    let start = helix
         .at(0.0)
         .context("the trajectory's start has no inverse kinematics")?;
     plant.rest_at(&start.q).map_err(|e| anyhow!("{e}"))?;
-    Ok((ctrl, plant))
+    Ok(plant)
+}
+
+/// The controller of a run at its mesh (`NE` must be
+/// `cfg.controller_elements`) and the map from the plant's coordinates to
+/// its own. A `ConfigError` stays typed (the scenario check names the key
+/// behind it).
+pub fn build_controller<const NE: usize, const D: usize, const N: usize>(
+    cfg: &RunConfig,
+) -> Result<(Controller<NE, D, N>, MeshMap<D>)> {
+    cfg.validate()?;
+    if NE != cfg.controller_elements {
+        return Err(anyhow!(
+            "a controller of {NE} elements built for a run of {}",
+            cfg.controller_elements
+        ));
+    }
+    let map = MeshMap::<D>::new(cfg.plant_elements, NE).map_err(|e| anyhow!("{e}"))?;
+    let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(anyhow::Error::new)?;
+    Ok((ctrl, map))
+}
+
+/// The controller (mesh `CNE`, with its map from the plant's
+/// coordinates) and the plant (mesh `PNE`) of a run, the plant placed at
+/// rest at the trajectory's start (links at their static deflection). The
+/// offline simulation and both loops start from here, so they start
+/// alike.
+#[allow(clippy::type_complexity)]
+pub fn build<
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
+    cfg: &RunConfig,
+) -> Result<(Controller<CNE, CD, CN>, MeshMap<CD>, Plant<PNE, PD, PN>)> {
+    let (ctrl, map) = build_controller::<CNE, CD, CN>(cfg)?;
+    let plant = build_plant::<PNE, PD, PN>(cfg, ctrl.trajectory())?;
+    Ok((ctrl, map, plant))
+}
+
+/// Calls `$f::<CNE, CD, CN, PNE, PD, PN>($args)` for the run's two meshes
+/// (controller, plant): every pair of 1, 2, 4, 8 elements where the
+/// plant's count is a multiple of the controller's. Another pair is an
+/// `anyhow` error.
+#[macro_export]
+macro_rules! with_meshes {
+    ($controller:expr, $plant:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        match ($controller, $plant) {
+            (1, 1) => $f::<1, 11, 8, 1, 11, 8>($($arg),*),
+            (1, 2) => $f::<1, 11, 8, 2, 19, 16>($($arg),*),
+            (1, 4) => $f::<1, 11, 8, 4, 35, 32>($($arg),*),
+            (1, 8) => $f::<1, 11, 8, 8, 67, 64>($($arg),*),
+            (2, 2) => $f::<2, 19, 16, 2, 19, 16>($($arg),*),
+            (2, 4) => $f::<2, 19, 16, 4, 35, 32>($($arg),*),
+            (2, 8) => $f::<2, 19, 16, 8, 67, 64>($($arg),*),
+            (4, 4) => $f::<4, 35, 32, 4, 35, 32>($($arg),*),
+            (4, 8) => $f::<4, 35, 32, 8, 67, 64>($($arg),*),
+            (8, 8) => $f::<8, 67, 64, 8, 67, 64>($($arg),*),
+            (c, p) => Err(::anyhow::anyhow!(
+                "unsupported meshes: controller {c}, plant {p} elements per link"
+            )),
+        }
+    };
 }

@@ -5,14 +5,14 @@
 //! ([`Controller::hold`]), and declares the plant gone after the
 //! liveness time.
 
-use crate::config::{LoopSettings, RunConfig};
+use crate::config::{LoopSettings, RunConfig, build_controller};
 use crate::inject::Injector;
 use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
 use crate::sleep_ns;
 use anyhow::{Result, anyhow, bail};
 use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{ControllerPorts, monotonic_ns};
-use flexloop_model::Measurement;
+use flexloop_model::{Measurement, MeshMap};
 use flexloop_msgs::{PLANT_DONE, PLANT_STOPPED, PlantState, TorqueCommand};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
@@ -28,7 +28,8 @@ const WAIT_SLICE_NS: u64 = 100_000_000;
 /// Runs the controller until the plant's last period is answered, the
 /// plant is gone, or a signal stops it.
 pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerOutput> {
-    match cfg.elements {
+    cfg.validate()?;
+    match cfg.controller_elements {
         1 => ControllerLoop::<1, 11, 8>::new(cfg, set)?.run(),
         2 => ControllerLoop::<2, 19, 16>::new(cfg, set)?.run(),
         4 => ControllerLoop::<4, 35, 32>::new(cfg, set)?.run(),
@@ -37,15 +38,16 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
     }
 }
 
-/// A state is acceptable if its values are finite and within physical
-/// range: angles and deflections of at most 1e3 (rad or m), rates of at
-/// most 1e6, the tip within 1e3 m.
-fn state_is_plausible<const D: usize>(st: &PlantState) -> bool {
+/// A state of `n` coordinates is acceptable if its values are finite and
+/// within physical range: angles and deflections of at most 1e3 (rad or
+/// m), rates of at most 1e6, the tip within 1e3 m.
+fn state_is_plausible(st: &PlantState, n: usize) -> bool {
     let ok = |v: &[f64], lim: f64| v.iter().all(|x| x.is_finite() && x.abs() <= lim);
+    let n = n.min(st.q.len());
     st.t.is_finite()
         && ok(&st.hold_q, 1e3)
-        && ok(&st.q[..D], 1e3)
-        && ok(&st.qd[..D], 1e6)
+        && ok(&st.q[..n], 1e3)
+        && ok(&st.qd[..n], 1e6)
         && ok(&st.tip, 1e3)
         && ok(&st.tip_vel, 1e6)
 }
@@ -67,6 +69,11 @@ enum Received {
 struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
     set: &'a LoopSettings,
     ctrl: Controller<NE, D, N>,
+    /// The plant's coordinates to the controller's (its nodes among the
+    /// plant's).
+    map: MeshMap<D>,
+    /// Coordinates in the plant's state (its mesh, from the run).
+    plant_coords: usize,
     ports: ControllerPorts,
     /// State latency, control law, total.
     hist: [LatencyHistogram; 3],
@@ -87,7 +94,7 @@ struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
 
 impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE, D, N> {
     fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
-        let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(|e| anyhow!("{e}"))?;
+        let (ctrl, map) = build_controller::<NE, D, N>(cfg).map_err(|e| anyhow!("{e}"))?;
         let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
         // After the ports: see the plant's loop.
         flexloop_rt::install_stop_handler();
@@ -101,6 +108,8 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         Ok(Self {
             set,
             ctrl,
+            map,
+            plant_coords: cfg.plant_coords(),
             ports,
             hist,
             inj,
@@ -199,13 +208,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         }
         self.last = Some((st.epoch, st.seq));
         self.n.last_state = Some((st.epoch, st.seq, st.t));
-        if st.n_coords as usize != D {
+        if st.n_coords as usize != self.plant_coords {
             bail!(
-                "the plant sends {} coordinates, this controller expects {D} (different NE)",
-                st.n_coords
+                "the plant sends {} coordinates, this run's plant has {} (a different `plant.elements`)",
+                st.n_coords,
+                self.plant_coords
             );
         }
-        if !state_is_plausible::<D>(&st) {
+        if !state_is_plausible(&st, self.plant_coords) {
             // Not answered: the plant's watchdog takes over if it lasts.
             self.n.rejected_states += 1;
             return Ok(Received::Skip);
@@ -262,10 +272,12 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
     /// where the arm was stopped: hold it there instead of running on
     /// along the path.
     fn law(&mut self, st: &PlantState) -> Command {
-        self.m.q.copy_from_slice(&st.q[..D]);
-        self.m.qd.copy_from_slice(&st.qd[..D]);
-        self.m.tip = st.tip;
-        self.m.tip_vel = st.tip_vel;
+        // What a drive senses: joints, the end point, and the deflections
+        // at this model's nodes. Cannot fail: n_coords was checked against
+        // the map's plant size (on failure the law sees the last values).
+        let _ = self
+            .map
+            .measurement(&st.q, &st.qd, st.tip, st.tip_vel, &mut self.m);
         if self.set.null_law {
             Command {
                 torque: [0.0; 3],

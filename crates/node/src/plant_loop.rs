@@ -8,7 +8,7 @@
 //! The plant and controller code is the offline simulation's; only the
 //! transport differs, so a lockstep run reproduces it bit for bit.
 
-use crate::config::{LoopSettings, RunConfig, build};
+use crate::config::{LoopSettings, RunConfig, build_plant, reference_helix};
 use crate::inject::{Fault, Injector};
 use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
 use crate::record::{Sample, fill_sample};
@@ -45,7 +45,10 @@ const HANDSHAKE_RETRY_NS: u64 = 10_000_000;
 /// Runs the plant emulator for `cfg.cycles` periods, or until a SIGINT or
 /// SIGTERM (then `stopped_early`, with what was recorded).
 pub fn run_plant(cfg: &RunConfig, set: &LoopSettings) -> Result<PlantOutput> {
-    match cfg.elements {
+    // Only the plant's mesh matters here: the controller's is the other
+    // process's (it maps the published state to its own nodes).
+    cfg.validate()?;
+    match cfg.plant_elements {
         1 => PlantLoop::<1, 11, 8>::new(cfg, set)?.run(),
         2 => PlantLoop::<2, 19, 16>::new(cfg, set)?.run(),
         4 => PlantLoop::<4, 35, 32>::new(cfg, set)?.run(),
@@ -85,8 +88,9 @@ struct PlantLoop<'a, const NE: usize, const D: usize, const N: usize> {
 impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N> {
     fn new(cfg: &'a RunConfig, set: &'a LoopSettings) -> Result<Self> {
         const { assert!(D <= MAX_COORDS) };
-        // The controller built here only supplies the reference.
-        let (ctrl, plant) = build::<NE, D, N>(cfg)?;
+        // The reference alone (no controller): the record's q_des, tip_des.
+        let helix = reference_helix(cfg)?;
+        let plant = build_plant::<NE, D, N>(cfg, &helix)?;
         let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
         // After the ports: iceoryx2 installs signal handlers of its own
         // while creating them, which would swallow SIGINT/SIGTERM.
@@ -104,7 +108,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             cfg,
             set,
             plant,
-            helix: *ctrl.trajectory(),
+            helix,
             ports,
             period_ns: (cfg.period * 1e9).round() as u64,
             epoch,

@@ -6,12 +6,14 @@
 
 use flexloop_control::{Command, PaperCase};
 use flexloop_ipc::WakeStrategy;
+use flexloop_model::Measurement;
 use flexloop_node::inject::FaultSpec;
 use flexloop_node::safety::SafetyConfig;
 use flexloop_node::{
     ControllerEnd, ControllerOutput, LoopSettings, PlantOutput, RunConfig, Sample, build,
     fill_sample, run_controller, run_plant,
 };
+use flexloop_plant::Integrator;
 use flexloop_rt::{CountingAllocator, RtRequest};
 use std::sync::Mutex;
 
@@ -21,14 +23,16 @@ static A: CountingAllocator = CountingAllocator;
 /// One test at a time: each holds the system-wide CPU latency request.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// Paper case 3 at NE = 2, 1 kHz, for `cycles` periods.
+/// Paper case 3 at NE = 2 (RK4 plant), 1 kHz, for `cycles` periods.
 fn case3(cycles: usize) -> RunConfig {
     RunConfig {
-        elements: 2,
+        plant_elements: 2,
+        controller_elements: 2,
         period: 1e-3,
         cycles,
         plant: PaperCase::arm(),
         substeps: None,
+        integrator: Integrator::Rk4,
         controller: PaperCase::MassLowStiffHighRobust.config(),
         continuous: false,
         safety: SafetyConfig::default(),
@@ -80,16 +84,29 @@ fn run_both(
 
 /// The reference: the same plant and controller stepped in turn, with the
 /// plant's actuator limits, recorded as the loop records.
-fn stepped_in_turn(cfg: &RunConfig) -> Vec<Sample> {
-    let (mut ctrl, mut plant) = build::<2, 19, 16>(cfg).unwrap();
+/// The controller at its mesh senses the plant at its own nodes.
+fn stepped_in_turn<
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
+    cfg: &RunConfig,
+) -> Vec<Sample> {
+    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg).unwrap();
     let mut out = vec![Sample::default(); cfg.cycles];
+    let mut mc = Measurement::<CD>::zeros();
     for (k, rec) in out.iter_mut().enumerate() {
         let t = k as f64 * cfg.period;
         let m = plant.measurement();
-        let cmd = ctrl.step(t, &m);
+        map.measurement(&m.q, &m.qd, m.tip, m.tip_vel, &mut mc)
+            .unwrap();
+        let cmd = ctrl.step(t, &mc);
         let torque = cfg.safety.clamp(&cmd.torque);
         let r = ctrl.trajectory().at(t).unwrap();
-        fill_sample::<2, 19, 16>(t, &m, &r, &Command { torque, ..cmd }, rec);
+        fill_sample::<PNE, PD, PN>(t, &m, &r, &Command { torque, ..cmd }, rec);
         plant.step(&torque).unwrap();
     }
     out
@@ -107,11 +124,53 @@ fn lockstep_loops_allocate_nothing_and_equal_the_two_stepped_in_turn() {
     assert_eq!(plant.counters.deadline_misses, 0);
     // Stage I and the switch into stage II at 1 s are both in the run.
     assert!(plant.samples.iter().any(|s| s.stage == 2));
-    let reference = stepped_in_turn(&cfg);
+    let reference = stepped_in_turn::<2, 19, 16, 2, 19, 16>(&cfg);
     for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
         assert_eq!(a, b, "period {k} differs");
     }
     assert_eq!(plant.samples.len(), reference.len());
+}
+
+#[test]
+fn unequal_meshes_in_lockstep_allocate_nothing_and_equal_the_two_stepped_in_turn() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // The plant at NE = 8 with generalized-alpha, the controller at NE = 2:
+    // the plant publishes 67 coordinates, the controller reads its 19.
+    let cfg = RunConfig {
+        plant_elements: 8,
+        integrator: Integrator::generalized_alpha(),
+        ..case3(300)
+    };
+    let (plant, ctrl) = run_both(&cfg, &settings("meshes", true), || {});
+    assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    assert_eq!(ctrl.counters.answered, 300);
+    let reference = stepped_in_turn::<2, 19, 16, 8, 67, 64>(&cfg);
+    assert_eq!(plant.samples.len(), reference.len());
+    for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
+        assert_eq!(a, b, "period {k} differs");
+    }
+    // The record is the plant's: 64 flexible coordinates.
+    assert_eq!(plant.samples[0].n_flex, 64);
+}
+
+#[test]
+fn meshes_that_do_not_divide_and_the_coupled_hub_with_generalized_alpha_are_refused() {
+    let cfg = RunConfig {
+        plant_elements: 2,
+        controller_elements: 8,
+        ..case3(10)
+    };
+    let e = format!("{:#}", cfg.validate().unwrap_err());
+    assert!(e.contains("plant.elements") && e.contains("controller.elements"), "{e}");
+    let mut cfg = RunConfig {
+        integrator: Integrator::generalized_alpha(),
+        ..case3(10)
+    };
+    cfg.plant.hub3 = flexloop_model::Hub3::Coupled;
+    let e = format!("{:#}", cfg.validate().unwrap_err());
+    assert!(e.contains("plant.integrator") && e.contains("plant.hub3"), "{e}");
+    assert!(run_plant(&cfg, &settings("refused", true)).is_err());
 }
 
 #[test]
