@@ -25,6 +25,13 @@ pub const PRESETS: [(&str, &str); 4] = [
     ),
 ];
 
+/// The case a command runs when none is named: paper case 3 on the finest
+/// plant that runs at least 4x faster than real time on the project's VM
+/// (plant NE = 8 with generalized-alpha, about 90 µs per 1 ms period),
+/// controller model NE = 2 (docs/results.md, "A plant finer than the
+/// model").
+pub const DEFAULT_CASE: &str = "paper-case3-fine";
+
 /// A run's description as written in TOML. Every table and key is
 /// optional except where noted; unknown keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -359,12 +366,12 @@ impl Scenario {
     }
 
     /// The scenario a command names: a file if given, else a built-in case,
-    /// else paper case 3 (the default of every command).
+    /// else [`DEFAULT_CASE`] (the default of every command).
     pub fn choose(case: Option<&str>, file: Option<&Path>) -> Result<Self> {
         match (case, file) {
             (_, Some(path)) => Self::from_file(path),
             (Some(name), None) => Self::preset(name),
-            (None, None) => Self::preset("paper-case3"),
+            (None, None) => Self::preset(DEFAULT_CASE),
         }
     }
 
@@ -666,6 +673,60 @@ mod tests {
             assert_eq!(rc.plant, flexloop_control::PaperCase::arm(), "{name}");
             assert_eq!(rc.period, 1e-3, "{name}");
         }
+    }
+
+    #[test]
+    fn meshes_and_integrator_keys() {
+        let fine = Scenario::preset("paper-case3-fine")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        let c3 = Scenario::preset("paper-case3")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        assert_eq!((fine.plant_elements, fine.controller_elements), (8, 2));
+        assert_eq!(fine.integrator, Integrator::generalized_alpha());
+        // Case 3's errors, unchanged: only the plant's mesh differs.
+        assert_eq!(fine.controller, c3.controller);
+        assert_eq!(fine.plant, c3.plant);
+        assert_eq!(
+            Scenario::choose(None, None).unwrap().name,
+            "paper-case3-fine"
+        );
+        let cfg = |extra: &str| Scenario::from_toml(&format!("name = \"x\"\n{extra}"), "t")?.to_config();
+        let c = cfg("elements = 4\n[plant]\nelements = 8\n").unwrap();
+        assert_eq!((c.plant_elements, c.controller_elements), (8, 4));
+        let c = cfg("elements = 8\n[controller]\nelements = 1\n").unwrap();
+        assert_eq!((c.plant_elements, c.controller_elements), (8, 1));
+        let err = |extra: &str| format!("{:#}", cfg(extra).unwrap_err());
+        for bad in [
+            "[plant]\nelements = 2\n[controller]\nelements = 8\n",
+            "[plant]\nelements = 1\n",
+        ] {
+            let e = err(bad);
+            assert!(e.contains("plant.elements") && e.contains("controller.elements"), "{e}");
+        }
+        assert!(err("[plant]\nelements = 3\n").contains("plant.elements"));
+        let c = cfg("[plant]\nintegrator = \"rk4\"\nsubsteps = 20\n").unwrap();
+        assert_eq!((c.integrator, c.substeps), (Integrator::Rk4, Some(20)));
+        let c = cfg("[plant]\nrho_inf = 0.5\nsteps_per_period = 4\n").unwrap();
+        assert_eq!(
+            c.integrator,
+            Integrator::GeneralizedAlpha {
+                rho_inf: 0.5,
+                steps_per_period: 4,
+                newton_iterations: 2
+            }
+        );
+        assert!(err("[plant]\nintegrator = \"rk4\"\nrho_inf = 0.5\n").contains("plant.rho_inf"));
+        assert!(err("[plant]\nsubsteps = 20\n").contains("plant.substeps"));
+        assert!(err("[plant]\nrho_inf = 1.5\n").contains("plant.rho_inf"));
+        assert!(err("[plant]\nintegrator = \"euler\"\n").contains("plant.integrator"));
+        let e = err("[plant]\nhub3 = \"coupled\"\n");
+        assert!(e.contains("plant.integrator") && e.contains("plant.hub3"), "{e}");
+        assert_eq!(e.lines().count(), 1);
+        assert!(cfg("[plant]\nhub3 = \"coupled\"\nintegrator = \"rk4\"\n").is_ok());
     }
 
     #[test]

@@ -47,6 +47,9 @@ pub struct Table2 {
     pub paper: [TrackingErrors; 3],
     /// The shape checks the reproduction must pass.
     pub checks: Vec<Check>,
+    /// The meshes and the plant's integrator, in words
+    /// ("plant NE = 8, model NE = 2, plant generalized-alpha").
+    pub meshes: String,
 }
 
 /// One property of the table that must hold.
@@ -102,6 +105,7 @@ impl Table2 {
             ours,
             paper: PAPER,
             checks,
+            meshes: String::new(),
         }
     }
 
@@ -123,7 +127,7 @@ impl Table2 {
                 s += "\n";
             }
         }
-        s += "\nOurs, then the paper's in parentheses.\n\n";
+        s += &format!("\nOurs ({}), then the paper's in parentheses.\n\n", self.meshes);
         for c in &self.checks {
             s += &format!(
                 "- {}: {:.4} ({})\n",
@@ -161,17 +165,44 @@ pub fn rows() -> [Row; 4] {
     ]
 }
 
-/// Runs the three built-in cases; `each` sees every run as it finishes.
+/// Runs the three built-in cases as written (plant and model NE = 2);
+/// `each` sees every run as it finishes.
 pub fn run(
     progress: &mut dyn FnMut(&str, f64),
     each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
 ) -> Result<Table2> {
+    run_on(2, progress, each)
+}
+
+/// Runs the three built-in cases on a plant of `plant_elements` per link
+/// (a multiple of the cases' model NE = 2; 2 is the cases as written),
+/// the controller's model unchanged.
+pub fn run_on(
+    plant_elements: usize,
+    progress: &mut dyn FnMut(&str, f64),
+    each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
+) -> Result<Table2> {
     let mut ours = Vec::new();
+    let mut meshes = String::new();
     for name in CASES {
-        let s = Scenario::preset(name)?;
+        let mut s = Scenario::preset(name)?;
+        let model = s.meshes().1;
+        if plant_elements != s.meshes().0 {
+            s.plant.elements = Some(plant_elements);
+            s.controller.elements = Some(model);
+        }
+        let (p, c) = s.meshes();
+        meshes = if p == c {
+            format!("NE = {p}, plant {}", s.plant.integrator)
+        } else {
+            format!("plant NE = {p}, model NE = {c}, plant {}", s.plant.integrator)
+        };
         let out = simulate(&s.to_config()?, &mut |f| progress(name, f))?;
         each(&s, &out)?;
         ours.push(TrackingErrors::of(&out.samples));
     }
-    Ok(Table2::new([ours[0], ours[1], ours[2]]))
+    Ok(Table2 {
+        meshes,
+        ..Table2::new([ours[0], ours[1], ours[2]])
+    })
 }

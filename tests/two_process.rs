@@ -64,6 +64,84 @@ fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
 }
 
 #[test]
+fn unequal_meshes_in_lockstep_equal_the_offline_simulation_and_allocate_nothing() {
+    // paper-case3-fine (the default case): the plant at NE = 8 publishes 67
+    // coordinates, the controller at NE = 2 reads its nodes among them.
+    let dir = TempDir::new("fine");
+    let inst = instance("fine");
+    let out = flexloop(&[
+        "run",
+        "--case",
+        "paper-case3-fine",
+        "--lockstep",
+        "--duration",
+        "1.5",
+        "--instance",
+        &inst,
+        "--out",
+        &dir.path("run"),
+        "--no-plots",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let scenario = dir.0.join("s.toml");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-case3-fine.toml"),
+    )
+    .unwrap()
+    .replace("duration_s = 3.0", "duration_s = 1.5");
+    std::fs::write(&scenario, text).unwrap();
+    let out = flexloop(&[
+        "sim",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--out",
+        &dir.path("sim"),
+        "--no-plots",
+    ]);
+    assert!(out.status.success());
+    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("sim/trajectory.csv")).unwrap();
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "lockstep trajectory differs from the offline one");
+    let s: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["case"], "paper-case3-fine");
+    assert_eq!(s["cycles"], 1500);
+    for who in ["plant", "controller"] {
+        assert_eq!(
+            s["allocations_in_loop"][who], 0,
+            "{who}: {}",
+            s["allocations"][who]
+        );
+    }
+    // The record is the plant's state: 64 flexible coordinates per row.
+    let (head, _) = csv(dir.0.join("run/trajectory.csv"));
+    assert!(
+        head.iter().any(|h| h == "qf64") && !head.iter().any(|h| h == "qf65"),
+        "{head:?}"
+    );
+    // Meshes that do not divide are refused before anything starts.
+    let bad = dir.0.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "name = \"bad\"\n[plant]\nelements = 2\n[controller]\nelements = 8\n",
+    )
+    .unwrap();
+    let out = flexloop(&["run", "--scenario", bad.to_str().unwrap(), "--lockstep"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("plant.elements") && err.contains("controller.elements"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}
+
+#[test]
 fn no_rt_asks_for_nothing() {
     let dir = TempDir::new("nort");
     let inst = instance("nort");

@@ -14,7 +14,8 @@ use std::path::PathBuf;
 /// Settings of a two-process run.
 #[derive(Debug, Clone, Args)]
 pub struct LoopArgs {
-    /// A built-in case: paper-case1, paper-case2 or paper-case3 (default).
+    /// A built-in case: paper-case1, paper-case2, paper-case3 or
+    /// paper-case3-fine (default: plant NE = 8, model NE = 2).
     #[arg(long, conflicts_with = "scenario")]
     pub case: Option<String>,
     /// A scenario TOML file instead of a built-in case.

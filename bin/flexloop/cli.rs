@@ -63,7 +63,9 @@ pub enum Command {
     #[command(after_help = "Example:\n  flexloop sim --case paper-case2 --out results/sim-case2")]
     Sim(SimArgs),
     /// Run the paper's three cases and print our Table 2 beside the paper's.
-    #[command(after_help = "Example:\n  flexloop table2 --out results/table2")]
+    #[command(
+        after_help = "Example:\n  flexloop table2 --out results/table2\n  flexloop table2 --plant-elements 8 --out results/table2-fine"
+    )]
     Table2(Table2Args),
     /// The paper's section 3.1: is the closed-loop frequency matrix
     /// W - H dW positive definite along the trajectory for a computed model
@@ -75,7 +77,8 @@ pub enum Command {
 /// `flexloop sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
-    /// A built-in case: paper-case1, paper-case2 or paper-case3 (default).
+    /// A built-in case: paper-case1, paper-case2, paper-case3 or
+    /// paper-case3-fine (default: plant NE = 8, model NE = 2).
     #[arg(long, conflicts_with = "scenario")]
     pub case: Option<String>,
     /// A scenario TOML file instead of a built-in case.
@@ -148,6 +151,10 @@ pub struct Table2Args {
     /// Output directory (default: results/table2).
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
+    /// Elements per link of the plant (the emulated arm) in every case; the
+    /// controller's model keeps the cases' NE = 2. 2 (default) or 4 or 8.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    pub plant_elements: usize,
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,

@@ -133,14 +133,15 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join("table2"));
     let mut progress = |name: &str, f: f64| progress_printer(&format!("simulating {name}"))(f);
-    let table = flexloop::table2::run(&mut progress, &mut |s, out| {
+    let table = flexloop::table2::run_on(args.plant_elements, &mut progress, &mut |s, out| {
         write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ())
     })?;
     write_json(&dir.join("table2.json"), &table)?;
     std::fs::write(dir.join("table2.md"), table.to_markdown())
         .with_context(|| format!("cannot write {}", dir.join("table2.md").display()))?;
     println!(
-        "Table 2: joint and tip errors, ours (paper's in parentheses); 3 s runs, 1 kHz, NE = 2"
+        "Table 2: joint and tip errors, ours (paper's in parentheses); 3 s runs, 1 kHz, {}",
+        table.meshes
     );
     print!("{:<24}{:<5}", "", "");
     for c in 1..=3 {
