@@ -9,7 +9,7 @@ use clap::{Args, Parser, Subcommand};
     name = "flexloop",
     version,
     about,
-    after_help = "Example:\n  flexloop run            # the main job: paper case 3, 1 kHz, 3 s\n  flexloop table2         # the paper's Table 2, offline"
+    after_help = "Example:\n  flexloop run            # the main job: paper case 3 on an NE = 8 plant, 1 kHz, 3 s\n  flexloop table2         # the paper's Table 2, offline"
 )]
 pub struct Cli {
     /// What to do.
