@@ -249,7 +249,8 @@ pub struct PlantSection {
     /// Stiffness-proportional damping of the plant, s (the paper: 0).
     pub damping_beta: f64,
     /// "sampled" (default): torque computed once per period and held;
-    /// "continuous": the law evaluated at every integrator stage.
+    /// "continuous": the law evaluated at every integrator stage (RK4; with
+    /// generalized-alpha at the start of each implicit step, held over it).
     pub control: String,
     /// Hub 3's inertia, for the plant and the controller's model alike:
     /// "joint-rate" (default; the form the paper's results point to) or

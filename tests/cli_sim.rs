@@ -55,6 +55,39 @@ fn sim_writes_summary_csv_and_plots() {
 }
 
 #[test]
+fn the_default_case_runs_a_fine_plant_under_the_coarse_model() {
+    let dir = TempDir::new("default");
+    let out_dir = dir.0.join("default");
+    let out = flexloop(&["sim", "--no-plots", "--out", out_dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("plant NE = 8, controller NE = 2, plant generalized-alpha"),
+        "{text}"
+    );
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["case"], "paper-case3-fine");
+    assert_eq!(summary["plant_elements"], 8);
+    assert_eq!(summary["controller_elements"], 2);
+    assert_eq!(summary["plant_integrator"], "generalized-alpha");
+    // The record holds the plant's 64 flexible coordinates.
+    let csv = std::fs::read_to_string(out_dir.join("trajectory.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(head.contains(&"qf64") && !head.contains(&"qf65"));
+    assert_eq!(csv.lines().count(), 3001);
+    // Case 3's tracking, on the finer plant: the peak tip error stays
+    // within a tenth of NE = 2's 1.10 cm.
+    let peak = summary["errors"]["tip_pos_m"]["peak"].as_array().unwrap();
+    let worst = peak.iter().map(|v| v.as_f64().unwrap()).fold(0.0, f64::max);
+    assert!((worst - 0.0110).abs() < 0.0011, "{worst}");
+}
+
+#[test]
 fn bad_scenarios_are_one_line_errors_naming_the_key() {
     let dir = TempDir::new("bad");
     for (text, needle) in [
@@ -74,6 +107,12 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
         ),
         ("name = \"x\"\nrate_hz = 0.0\n", "rate_hz"),
         ("name = [\n", "line"),
+        (
+            "name = \"x\"\n[plant]\nelements = 4\n[controller]\nelements = 8\n",
+            "controller.elements",
+        ),
+        ("name = \"x\"\n[plant]\nhub3 = \"coupled\"\n", "plant.hub3"),
+        ("name = \"x\"\n[plant]\nintegrator = \"euler\"\n", "plant.integrator"),
     ] {
         let out = dir.sim(text);
         assert_eq!(out.status.code(), Some(2), "{text}");

@@ -13,8 +13,11 @@ fn scenario(extra: &str) -> Scenario {
 fn exact_inversion_in_continuous_time_tracks_the_joints_exactly() {
     // Eq. (8) with no model error: e'' + Gv e' + Gp e = 0 from e(0) = 0, so
     // the joints follow the helix; only the integration error is left.
+    // RK4: the law is evaluated at each of its stages (generalized-alpha,
+    // the default, has no stages and holds the law over each implicit
+    // step, which is not continuous time).
     let s = scenario(
-        "duration_s = 0.4\n[controller]\nswitch_time_s = 1e9\n[plant]\ncontrol = \"continuous\"\n",
+        "duration_s = 0.4\n[controller]\nswitch_time_s = 1e9\n[plant]\ncontrol = \"continuous\"\nintegrator = \"rk4\"\n",
     );
     let out = simulate(&s.to_config().unwrap(), &mut |_| {}).unwrap();
     let e = TrackingErrors::of(&out.samples);
