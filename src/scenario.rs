@@ -577,11 +577,7 @@ pub fn check(cfg: &RunConfig) -> Result<()> {
     ) -> Result<()> {
         build::<CNE, CD, CN, PNE, PD, PN>(cfg).map(drop)
     }
-    let built = with_meshes!(
-        cfg.controller_elements,
-        cfg.plant_elements,
-        built(cfg)
-    );
+    let built = with_meshes!(cfg.controller_elements, cfg.plant_elements, built(cfg));
     built.map_err(|e| match e.downcast_ref::<ConfigError>() {
         Some(c) => anyhow!(scenario_key_message(c, &cfg.controller)),
         None => e,
@@ -695,7 +691,8 @@ mod tests {
             Scenario::choose(None, None).unwrap().name,
             "paper-case3-fine"
         );
-        let cfg = |extra: &str| Scenario::from_toml(&format!("name = \"x\"\n{extra}"), "t")?.to_config();
+        let cfg =
+            |extra: &str| Scenario::from_toml(&format!("name = \"x\"\n{extra}"), "t")?.to_config();
         let c = cfg("elements = 4\n[plant]\nelements = 8\n").unwrap();
         assert_eq!((c.plant_elements, c.controller_elements), (8, 4));
         let c = cfg("elements = 8\n[controller]\nelements = 1\n").unwrap();
@@ -706,7 +703,10 @@ mod tests {
             "[plant]\nelements = 1\n",
         ] {
             let e = err(bad);
-            assert!(e.contains("plant.elements") && e.contains("controller.elements"), "{e}");
+            assert!(
+                e.contains("plant.elements") && e.contains("controller.elements"),
+                "{e}"
+            );
         }
         assert!(err("[plant]\nelements = 3\n").contains("plant.elements"));
         let c = cfg("[plant]\nintegrator = \"rk4\"\nsubsteps = 20\n").unwrap();
@@ -725,7 +725,10 @@ mod tests {
         assert!(err("[plant]\nrho_inf = 1.5\n").contains("plant.rho_inf"));
         assert!(err("[plant]\nintegrator = \"euler\"\n").contains("plant.integrator"));
         let e = err("[plant]\nhub3 = \"coupled\"\n");
-        assert!(e.contains("plant.integrator") && e.contains("plant.hub3"), "{e}");
+        assert!(
+            e.contains("plant.integrator") && e.contains("plant.hub3"),
+            "{e}"
+        );
         assert_eq!(e.lines().count(), 1);
         assert!(cfg("[plant]\nhub3 = \"coupled\"\nintegrator = \"rk4\"\n").is_ok());
     }

@@ -127,7 +127,10 @@ impl Table2 {
                 s += "\n";
             }
         }
-        s += &format!("\nOurs ({}), then the paper's in parentheses.\n\n", self.meshes);
+        s += &format!(
+            "\nOurs ({}), then the paper's in parentheses.\n\n",
+            self.meshes
+        );
         for c in &self.checks {
             s += &format!(
                 "- {}: {:.4} ({})\n",
@@ -195,7 +198,10 @@ pub fn run_on(
         meshes = if p == c {
             format!("NE = {p}, plant {}", s.plant.integrator)
         } else {
-            format!("plant NE = {p}, model NE = {c}, plant {}", s.plant.integrator)
+            format!(
+                "plant NE = {p}, model NE = {c}, plant {}",
+                s.plant.integrator
+            )
         };
         let out = simulate(&s.to_config()?, &mut |f| progress(name, f))?;
         each(&s, &out)?;

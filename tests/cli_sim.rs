@@ -112,7 +112,10 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
             "controller.elements",
         ),
         ("name = \"x\"\n[plant]\nhub3 = \"coupled\"\n", "plant.hub3"),
-        ("name = \"x\"\n[plant]\nintegrator = \"euler\"\n", "plant.integrator"),
+        (
+            "name = \"x\"\n[plant]\nintegrator = \"euler\"\n",
+            "plant.integrator",
+        ),
     ] {
         let out = dir.sim(text);
         assert_eq!(out.status.code(), Some(2), "{text}");

@@ -57,7 +57,11 @@ fn table2_on_a_finer_plant_keeps_the_shape_and_barely_moves() {
     })
     .unwrap();
     assert_eq!(seen, [((8, 2), 64, 0); 3]);
-    assert!(fine.meshes.contains("plant NE = 8, model NE = 2"), "{}", fine.meshes);
+    assert!(
+        fine.meshes.contains("plant NE = 8, model NE = 2"),
+        "{}",
+        fine.meshes
+    );
     for c in &fine.checks {
         assert!(c.pass, "{}: {}", c.what, c.value);
     }

@@ -60,7 +60,7 @@ pub const fn coords_of(ne: usize) -> usize {
 /// coarse mesh (`None` if the meshes do not divide or `i` is out of
 /// range).
 pub const fn fine_index(fine: usize, coarse: usize, i: usize) -> Option<usize> {
-    if coarse == 0 || fine % coarse != 0 || i >= coords_of(coarse) {
+    if coarse == 0 || !fine.is_multiple_of(coarse) || i >= coords_of(coarse) {
         return None;
     }
     if i < 3 {
@@ -251,7 +251,12 @@ mod tests {
         let mut back = [0.0; 19];
         map.gather(qf.as_slice(), &mut back).unwrap();
         for i in 0..19 {
-            assert!((back[i] - qc[i]).abs() < 1e-15, "{i}: {} vs {}", back[i], qc[i]);
+            assert!(
+                (back[i] - qc[i]).abs() < 1e-15,
+                "{i}: {} vs {}",
+                back[i],
+                qc[i]
+            );
         }
         let tc = coarse.tip_position(&SVector::from(back));
         let tf = fine.tip_position(&qf);

@@ -80,7 +80,7 @@ impl RunConfig {
                 return Err(anyhow!("`{key}` must be 1, 2, 4 or 8, got {ne}"));
             }
         }
-        if self.plant_elements % self.controller_elements != 0 {
+        if !self.plant_elements.is_multiple_of(self.controller_elements) {
             return Err(anyhow!(
                 "`plant.elements` = {} is not a multiple of `controller.elements` = {}: the controller senses the plant at its own nodes, which must be nodes of the plant's mesh",
                 self.plant_elements,

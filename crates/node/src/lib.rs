@@ -8,9 +8,7 @@ mod plant_loop;
 pub mod record;
 pub mod safety;
 
-pub use config::{
-    LoopSettings, RunConfig, build, build_controller, build_plant, reference_helix,
-};
+pub use config::{LoopSettings, RunConfig, build, build_controller, build_plant, reference_helix};
 pub use controller_loop::run_controller;
 pub use outputs::{
     ControllerCounters, ControllerEnd, ControllerOutput, Event, LoopAllocations, MAX_EVENTS,

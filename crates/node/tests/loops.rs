@@ -162,14 +162,20 @@ fn meshes_that_do_not_divide_and_the_coupled_hub_with_generalized_alpha_are_refu
         ..case3(10)
     };
     let e = format!("{:#}", cfg.validate().unwrap_err());
-    assert!(e.contains("plant.elements") && e.contains("controller.elements"), "{e}");
+    assert!(
+        e.contains("plant.elements") && e.contains("controller.elements"),
+        "{e}"
+    );
     let mut cfg = RunConfig {
         integrator: Integrator::generalized_alpha(),
         ..case3(10)
     };
     cfg.plant.hub3 = flexloop_model::Hub3::Coupled;
     let e = format!("{:#}", cfg.validate().unwrap_err());
-    assert!(e.contains("plant.integrator") && e.contains("plant.hub3"), "{e}");
+    assert!(
+        e.contains("plant.integrator") && e.contains("plant.hub3"),
+        "{e}"
+    );
     assert!(run_plant(&cfg, &settings("refused", true)).is_err());
 }
 
