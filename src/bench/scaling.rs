@@ -64,6 +64,10 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     for ne in [1usize, 2, 4, 8] {
         let mut sc = Scenario::preset("paper-case3")?;
         sc.elements = ne;
+        // The study docs/performance.md reports is RK4's (its cost grows
+        // as NE^4); generalized-alpha, the scenarios' default now, is
+        // measured by the plant crate's criterion bench.
+        sc.plant.integrator = "rk4".into();
         sc.rate_hz = plan.rate;
         sc.duration_s = plan.duration;
         let cfg = sc.to_config()?;
