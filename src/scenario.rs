@@ -9,16 +9,28 @@ use flexloop_control::{
 use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::{ArmParams, ElbowBranch, Hub3};
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
-use flexloop_node::{RunConfig, build};
+use flexloop_node::{RunConfig, build, with_meshes};
+use flexloop_plant::Integrator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The paper's three cases, built in (the same text as `scenarios/*.toml`).
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 4] = [
     ("paper-case1", include_str!("../scenarios/paper-case1.toml")),
     ("paper-case2", include_str!("../scenarios/paper-case2.toml")),
     ("paper-case3", include_str!("../scenarios/paper-case3.toml")),
+    (
+        "paper-case3-fine",
+        include_str!("../scenarios/paper-case3-fine.toml"),
+    ),
 ];
+
+/// The case a command runs when none is named: paper case 3 on the finest
+/// plant that runs at least 4x faster than real time on the project's VM
+/// (plant NE = 8 with generalized-alpha, about 90 µs per 1 ms period),
+/// controller model NE = 2 (docs/results.md, "A plant finer than the
+/// model").
+pub const DEFAULT_CASE: &str = "paper-case3-fine";
 
 /// A run's description as written in TOML. Every table and key is
 /// optional except where noted; unknown keys are errors.
@@ -30,8 +42,9 @@ pub struct Scenario {
     /// One line for humans.
     #[serde(default)]
     pub description: String,
-    /// Elements per flexible link: 1, 2, 4 or 8 (the plant and the
-    /// controller's model alike).
+    /// Elements per flexible link: 1, 2, 4 or 8, for the plant and the
+    /// controller's model alike unless `plant.elements` or
+    /// `controller.elements` says otherwise.
     #[serde(default = "default_elements")]
     pub elements: usize,
     /// Control rate, Hz.
@@ -71,6 +84,9 @@ fn default_duration() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSection {
+    /// Elements per link of the computed model (default: the top-level
+    /// `elements`); the plant's count must be a multiple of it.
+    pub elements: Option<usize>,
     /// Scale of every mass and inertia in the controller's model.
     pub mass_scale: f64,
     /// Scale of both EI in the controller's model.
@@ -89,6 +105,7 @@ pub struct ControllerSection {
 impl Default for ControllerSection {
     fn default() -> Self {
         Self {
+            elements: None,
             mass_scale: 1.0,
             stiffness_scale: 1.0,
             switch_time_s: None,
@@ -214,12 +231,26 @@ impl Default for RobustSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSection {
+    /// Elements per link of the emulated arm (default: the top-level
+    /// `elements`).
+    pub elements: Option<usize>,
+    /// "generalized-alpha" (default; implicit, for the joint-rate hub 3)
+    /// or "rk4" (explicit, as fine as the stiffest mode needs).
+    pub integrator: String,
+    /// Generalized-alpha's spectral radius at infinite frequency, [0, 1]
+    /// (default from `Integrator::generalized_alpha()`).
+    pub rho_inf: Option<f64>,
+    /// Generalized-alpha's implicit steps per control period.
+    pub steps_per_period: Option<usize>,
+    /// Generalized-alpha's Newton iterations per step.
+    pub newton_iterations: Option<usize>,
     /// RK4 substeps per period (default: sized from the stiffest mode).
     pub substeps: Option<usize>,
     /// Stiffness-proportional damping of the plant, s (the paper: 0).
     pub damping_beta: f64,
     /// "sampled" (default): torque computed once per period and held;
-    /// "continuous": the law evaluated at every integrator stage.
+    /// "continuous": the law evaluated at every integrator stage (RK4; with
+    /// generalized-alpha at the start of each implicit step, held over it).
     pub control: String,
     /// Hub 3's inertia, for the plant and the controller's model alike:
     /// "joint-rate" (default; the form the paper's results point to) or
@@ -246,6 +277,11 @@ pub struct PlantSection {
 impl Default for PlantSection {
     fn default() -> Self {
         Self {
+            elements: None,
+            integrator: Integrator::generalized_alpha().name().into(),
+            rho_inf: None,
+            steps_per_period: None,
+            newton_iterations: None,
             substeps: None,
             damping_beta: 0.0,
             control: "sampled".into(),
@@ -272,9 +308,76 @@ impl PlantSection {
             (None, None) => Ok(WatchdogLimit::default()),
         }
     }
+
+    /// The integrator the section names, with its settings; a setting of
+    /// the other scheme is refused rather than ignored.
+    pub fn integrator(&self) -> Result<Integrator> {
+        let Integrator::GeneralizedAlpha {
+            rho_inf,
+            steps_per_period,
+            newton_iterations,
+        } = Integrator::generalized_alpha()
+        else {
+            unreachable!("generalized_alpha() is generalized-alpha")
+        };
+        match self.integrator.as_str() {
+            "rk4" => {
+                for (key, set) in [
+                    ("rho_inf", self.rho_inf.is_some()),
+                    ("steps_per_period", self.steps_per_period.is_some()),
+                    ("newton_iterations", self.newton_iterations.is_some()),
+                ] {
+                    if set {
+                        bail!(
+                            "`plant.{key}` is a setting of `plant.integrator = \"generalized-alpha\"`, not of \"rk4\""
+                        );
+                    }
+                }
+                Ok(Integrator::Rk4)
+            }
+            "generalized-alpha" => {
+                if self.substeps.is_some() {
+                    bail!(
+                        "`plant.substeps` is a setting of `plant.integrator = \"rk4\"`; generalized-alpha takes `plant.steps_per_period`"
+                    );
+                }
+                let rho_inf = self.rho_inf.unwrap_or(rho_inf);
+                if !(0.0..=1.0).contains(&rho_inf) {
+                    bail!("`plant.rho_inf` must be in [0, 1], got {rho_inf}");
+                }
+                let steps = self.steps_per_period.unwrap_or(steps_per_period);
+                if !(1..=1000).contains(&steps) {
+                    bail!("`plant.steps_per_period` must be 1 to 1000, got {steps}");
+                }
+                let newton = self.newton_iterations.unwrap_or(newton_iterations);
+                if !(1..=flexloop_plant::MAX_NEWTON_ITERATIONS).contains(&newton) {
+                    bail!(
+                        "`plant.newton_iterations` must be 1 to {}, got {newton}",
+                        flexloop_plant::MAX_NEWTON_ITERATIONS
+                    );
+                }
+                Ok(Integrator::GeneralizedAlpha {
+                    rho_inf,
+                    steps_per_period: steps,
+                    newton_iterations: newton,
+                })
+            }
+            other => bail!(
+                "`plant.integrator` must be \"generalized-alpha\" or \"rk4\", got \"{other}\""
+            ),
+        }
+    }
 }
 
 impl Scenario {
+    /// Elements per link of the plant and of the controller's model.
+    pub fn meshes(&self) -> (usize, usize) {
+        (
+            self.plant.elements.unwrap_or(self.elements),
+            self.controller.elements.unwrap_or(self.elements),
+        )
+    }
+
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Self> {
         let (_, text) = PRESETS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
@@ -285,12 +388,12 @@ impl Scenario {
     }
 
     /// The scenario a command names: a file if given, else a built-in case,
-    /// else paper case 3 (the default of every command).
+    /// else [`DEFAULT_CASE`] (the default of every command).
     pub fn choose(case: Option<&str>, file: Option<&Path>) -> Result<Self> {
         match (case, file) {
             (_, Some(path)) => Self::from_file(path),
             (Some(name), None) => Self::preset(name),
-            (None, None) => Self::preset("paper-case3"),
+            (None, None) => Self::preset(DEFAULT_CASE),
         }
     }
 
@@ -329,6 +432,8 @@ impl Scenario {
         if ![1, 2, 4, 8].contains(&self.elements) {
             bail!("`elements` must be 1, 2, 4 or 8, got {}", self.elements);
         }
+        let plant_elements = self.plant.elements.unwrap_or(self.elements);
+        let controller_elements = self.controller.elements.unwrap_or(self.elements);
         if !(self.rate_hz.is_finite() && (1.0..=100_000.0).contains(&self.rate_hz)) {
             bail!(
                 "`rate_hz` must be between 1 and 100000, got {}",
@@ -444,13 +549,16 @@ impl Scenario {
             ..SafetyConfig::default()
         };
         safety.validate().map_err(|e| anyhow!(e))?;
+        let integrator = self.plant.integrator()?;
         let cfg = RunConfig {
             continuous,
-            elements: self.elements,
+            plant_elements,
+            controller_elements,
             period,
             cycles,
             plant,
             substeps: self.plant.substeps,
+            integrator,
             controller,
             safety,
         };
@@ -481,13 +589,20 @@ fn key_at(text: &str, at: usize) -> Option<String> {
 /// singular trajectory, arm parameters) is refused here, before any
 /// process starts, with the scenario key that holds it.
 pub fn check(cfg: &RunConfig) -> Result<()> {
-    let built = match cfg.elements {
-        1 => build::<1, 11, 8>(cfg).map(drop),
-        2 => build::<2, 19, 16>(cfg).map(drop),
-        4 => build::<4, 35, 32>(cfg).map(drop),
-        8 => build::<8, 67, 64>(cfg).map(drop),
-        n => bail!("`elements` must be 1, 2, 4 or 8, got {n}"),
-    };
+    cfg.validate()?;
+    fn built<
+        const CNE: usize,
+        const CD: usize,
+        const CN: usize,
+        const PNE: usize,
+        const PD: usize,
+        const PN: usize,
+    >(
+        cfg: &RunConfig,
+    ) -> Result<()> {
+        build::<CNE, CD, CN, PNE, PD, PN>(cfg).map(drop)
+    }
+    let built = with_meshes!(cfg.controller_elements, cfg.plant_elements, built(cfg));
     built.map_err(|e| match e.downcast_ref::<ConfigError>() {
         Some(c) => anyhow!(scenario_key_message(c, &cfg.controller)),
         None => e,
@@ -555,7 +670,11 @@ mod tests {
         assert_eq!(c3.controller.model, arm.scaled(0.75, 1.25));
         assert!(c1.controller.robust.is_none() && c2.controller.robust.is_none());
         assert!(c3.controller.robust.is_some());
-        assert_eq!((c3.cycles, c3.elements), (3000, 2));
+        assert_eq!(
+            (c3.cycles, c3.plant_elements, c3.controller_elements),
+            (3000, 2, 2)
+        );
+        assert_eq!(c3.integrator, Integrator::generalized_alpha());
         assert!(Scenario::preset("paper-case4").is_err());
     }
 
@@ -598,6 +717,67 @@ mod tests {
         assert!(format!("{:#}", cfg(both).unwrap_err()).contains("watchdog_ms"));
         let zero = "[plant]\nwatchdog_ms = 0.0\n";
         assert!(format!("{:#}", cfg(zero).unwrap_err()).contains("watchdog_ms"));
+    }
+
+    #[test]
+    fn meshes_and_integrator_keys() {
+        let fine = Scenario::preset("paper-case3-fine")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        let c3 = Scenario::preset("paper-case3")
+            .unwrap()
+            .to_config()
+            .unwrap();
+        assert_eq!((fine.plant_elements, fine.controller_elements), (8, 2));
+        assert_eq!(fine.integrator, Integrator::generalized_alpha());
+        // Case 3's errors, unchanged: only the plant's mesh differs.
+        assert_eq!(fine.controller, c3.controller);
+        assert_eq!(fine.plant, c3.plant);
+        assert_eq!(
+            Scenario::choose(None, None).unwrap().name,
+            "paper-case3-fine"
+        );
+        let cfg =
+            |extra: &str| Scenario::from_toml(&format!("name = \"x\"\n{extra}"), "t")?.to_config();
+        let c = cfg("elements = 4\n[plant]\nelements = 8\n").unwrap();
+        assert_eq!((c.plant_elements, c.controller_elements), (8, 4));
+        let c = cfg("elements = 8\n[controller]\nelements = 1\n").unwrap();
+        assert_eq!((c.plant_elements, c.controller_elements), (8, 1));
+        let err = |extra: &str| format!("{:#}", cfg(extra).unwrap_err());
+        for bad in [
+            "[plant]\nelements = 2\n[controller]\nelements = 8\n",
+            "[plant]\nelements = 1\n",
+        ] {
+            let e = err(bad);
+            assert!(
+                e.contains("plant.elements") && e.contains("controller.elements"),
+                "{e}"
+            );
+        }
+        assert!(err("[plant]\nelements = 3\n").contains("plant.elements"));
+        let c = cfg("[plant]\nintegrator = \"rk4\"\nsubsteps = 20\n").unwrap();
+        assert_eq!((c.integrator, c.substeps), (Integrator::Rk4, Some(20)));
+        let c = cfg("[plant]\nrho_inf = 0.5\nsteps_per_period = 4\n").unwrap();
+        assert_eq!(
+            c.integrator,
+            Integrator::GeneralizedAlpha {
+                rho_inf: 0.5,
+                steps_per_period: 4,
+                newton_iterations: 2
+            }
+        );
+        assert!(err("[plant]\nintegrator = \"rk4\"\nrho_inf = 0.5\n").contains("plant.rho_inf"));
+        assert!(err("[plant]\nsubsteps = 20\n").contains("plant.substeps"));
+        assert!(err("[plant]\nrho_inf = 1.5\n").contains("plant.rho_inf"));
+        assert!(err("[plant]\nintegrator = \"euler\"\n").contains("plant.integrator"));
+        let e = err("[plant]\nhub3 = \"coupled\"\n");
+        assert!(
+            e.contains("plant.integrator") && e.contains("plant.hub3"),
+            "{e}"
+        );
+        assert_eq!(e.lines().count(), 1);
+        assert!(cfg("[plant]\nhub3 = \"coupled\"\nintegrator = \"rk4\"\n").is_ok());
     }
 
     #[test]
