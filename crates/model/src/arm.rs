@@ -22,7 +22,7 @@ use crate::rigid::{ElbowBranch, IkError, RigidArm};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
-use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{ArrayStorage, Cholesky, Matrix3, SMatrix, SVector, Vector3};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -88,6 +88,19 @@ pub struct FlexArm<const NE: usize, const D: usize, const N: usize> {
     params: ArmParams,
     rigid: RigidArm,
     links: [LinkInertia<NE>; 2],
+    /// The constant part of M: the hub inertias on the joint diagonal and
+    /// the links' assembled element mass matrices (int N N^T dm) on the
+    /// flexible block. `dynamics_into` starts from a copy of it and adds
+    /// only the configuration-dependent frame terms.
+    mass_const: SMatrix<f64, D, D>,
+}
+
+/// An R x C matrix of zeros, built without nalgebra's element-by-element
+/// iterator (a `fill(0.0)` of a 19 x 19 matrix cost ~1400 instructions
+/// through it).
+#[inline]
+fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
+    SMatrix::from_data(ArrayStorage([[0.0; R]; C]))
 }
 
 /// The arm with one element per link (D = 11).
@@ -158,13 +171,41 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         let () = Self::SIZES_AGREE;
         params.validate()?;
         let [_, a2, a3] = params.lengths;
+        let links = [
+            LinkInertia::new(params.rho_a[0], params.ei[0], a2, 0.0),
+            LinkInertia::new(params.rho_a[1], params.ei[1], a3, params.payload_mass),
+        ];
+        // Hub 3 as a rigid body turning with frame 3 (added per state, with
+        // the frame), or (JointRate) as a constant inertia on q3 alone.
+        let hub3_rate = match params.hub3 {
+            Hub3::Coupled => 0.0,
+            Hub3::JointRate => params.hub_inertia[2],
+        };
+        let mut m = zeros::<D, D>();
+        m[(0, 0)] = params.hub_inertia[0];
+        m[(1, 1)] = params.hub_inertia[1];
+        m[(2, 2)] = hub3_rate;
+        for (link, &off) in links.iter().zip(Self::OFF.iter()) {
+            for (e, me) in link.element_mass.iter().enumerate() {
+                for plane in 0..2 {
+                    for (a, row) in me.iter().enumerate() {
+                        let Some(i) = dof_index(e, a, plane) else {
+                            continue;
+                        };
+                        for (b, val) in row.iter().enumerate() {
+                            if let Some(k) = dof_index(e, b, plane) {
+                                m[(off + i, off + k)] += val;
+                            }
+                        }
+                    }
+                }
+            }
+        }
         Ok(Self {
             params,
             rigid: RigidArm::from_params(&params),
-            links: [
-                LinkInertia::new(params.rho_a[0], params.ei[0], a2, 0.0),
-                LinkInertia::new(params.rho_a[1], params.ei[1], a3, params.payload_mass),
-            ],
+            links,
+            mass_const: m,
         })
     }
 
@@ -234,8 +275,8 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     pub fn dynamics_into(&self, q: &SVector<f64, D>, qd: &SVector<f64, D>, out: &mut Dynamics<D>) {
         let f = self.frames(q);
         let (qs, qds) = (q.as_slice(), qd.as_slice());
-        let mut mq = SVector::<f64, D>::zeros();
-        let mut mqd = SVector::<f64, D>::zeros();
+        let mut mq = zeros::<D, 1>();
+        let mut mqd = zeros::<D, 1>();
         for (link, &off) in self.links.iter().zip(Self::OFF.iter()) {
             link.add_mass_times(qs, off, mq.as_mut_slice());
             link.add_mass_times(qds, off, mqd.as_mut_slice());
@@ -247,18 +288,15 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         ];
         let cols2 = [(V3::zeros(), f.om2_q1), (V3::zeros(), EZ)];
         let idx2 = [0, 1];
-        // Hub 3 as a rigid body turning with frame 3, or (JointRate) as a
-        // constant inertia on q3 alone.
-        let (hub3, hub3_rate) = match self.params.hub3 {
-            Hub3::Coupled => (self.params.hub_inertia[2], 0.0),
-            Hub3::JointRate => (0.0, self.params.hub_inertia[2]),
+        // Hub 3 as a rigid body turning with frame 3 (JointRate: a constant
+        // inertia on q3 alone, in `mass_const`).
+        let hub3 = match self.params.hub3 {
+            Hub3::Coupled => self.params.hub_inertia[2],
+            Hub3::JointRate => 0.0,
         };
 
-        // Mass matrix.
-        out.mass.fill(0.0);
-        out.mass[(0, 0)] += self.params.hub_inertia[0];
-        out.mass[(1, 1)] += self.params.hub_inertia[1];
-        out.mass[(2, 2)] += hub3_rate;
+        // Mass matrix: the constant part, then the frame terms.
+        out.mass = self.mass_const;
         self.add_link_mass(0, &st[0], 0.0, &cols2, &idx2, mq, &mut out.mass);
         self.add_link_mass(1, &st[1], hub3, &f.cols3, &f.idx3, mq, &mut out.mass);
 
@@ -284,7 +322,7 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         let u3_dot = -om_a.cross(&u3) + at * (beta2.cross(&f.e) + om2.cross(&e_dot));
         let alpha3 = u3_dot + om3.cross(&u3);
 
-        out.coriolis.fill(0.0);
+        out.coriolis = zeros();
         let h = out.coriolis.as_mut_slice();
         let (fo, mo) = field_force(
             &self.links[0],
@@ -314,7 +352,7 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         project(&f.cols3, &f.idx3, &fo, &mo, h);
 
         // Gravity: the same projection of a uniform field g z0 (Omega = 0).
-        out.gravity.fill(0.0);
+        out.gravity = zeros();
         let c = out.gravity.as_mut_slice();
         let g = self.params.gravity;
         let zero = V3::zeros();
@@ -346,8 +384,9 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         project(&f.cols3, &f.idx3, &fo, &mo, c);
     }
 
-    /// Adds link `j`'s kinetic-energy matrix, projected through its frame
-    /// columns, to `m`.
+    /// Adds link `j`'s configuration-dependent kinetic-energy terms,
+    /// projected through its frame columns, to `m` (its element mass
+    /// matrices are in `mass_const`).
     #[allow(clippy::too_many_arguments)]
     fn add_link_mass(
         &self,
@@ -386,20 +425,6 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
                     m[(iv, ia)] += vv;
                     m[(ia, iw)] += vw;
                     m[(iw, ia)] += vw;
-                }
-            }
-        }
-        for (e, me) in link.element_mass.iter().enumerate() {
-            for plane in 0..2 {
-                for (a, row) in me.iter().enumerate() {
-                    let Some(i) = dof_index(e, a, plane) else {
-                        continue;
-                    };
-                    for (b, val) in row.iter().enumerate() {
-                        if let Some(k) = dof_index(e, b, plane) {
-                            m[(off + i, off + k)] += val;
-                        }
-                    }
                 }
             }
         }
