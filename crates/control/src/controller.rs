@@ -8,7 +8,7 @@ use core::fmt;
 use flexloop_model::{
     ArmParams, Dynamics, FlexArm, Measurement, ParamError, generalized_frequencies,
 };
-use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Gains: stage I joint gains (eq. 4) and stage II tip gains (eq. 5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -394,19 +394,12 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         let q = SVector::<f64, D>::from(m.q);
         let qd = SVector::<f64, D>::from(m.qd);
         self.model.dynamics_into(&q, &qd, &mut self.scratch);
-        let dy = &self.scratch;
+        let dy = &mut self.scratch;
         // b = h + c + [0; K q_f + beta K q_f']
         let mut b = dy.coriolis + dy.gravity;
         self.model.add_elastic_forces(&q, &qd, &mut b);
-        let mff: SMatrix<f64, N, N> = dy.mass.fixed_view::<N, N>(3, 3).into_owned();
-        // The paper's M_rf (N x n): the lower-left block of M.
-        let mrf: SMatrix<f64, N, 3> = dy.mass.fixed_view::<N, 3>(3, 0).into_owned();
-        let bf: SVector<f64, N> = b.fixed_rows::<N>(3).into_owned();
-        let chol = Cholesky::new(mff)?;
-        let x_m = chol.solve(&mrf);
-        let x_b = chol.solve(&bf);
-        let m_tilde = dy.mass.fixed_view::<3, 3>(0, 0) - mrf.transpose() * x_m;
-        let eta = b.fixed_rows::<3>(0) - mrf.transpose() * x_b;
+        // The scratch M is consumed by the elimination.
+        let (m_tilde, eta) = condense(&mut dy.mass.data.0, &mut b.data.0[0])?;
         let g = &self.cfg.gains;
         let e = Vector3::new(m.q[0], m.q[1], m.q[2]) - r.q;
         let ed = Vector3::new(m.qd[0], m.qd[1], m.qd[2]) - r.qd;
@@ -437,5 +430,109 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
             f[i] = -g.gp_tip[i] * (m.tip[i] - self.tip_final[i]) - g.gv_tip[i] * vel[i];
         }
         self.jt_final * f + self.gravity_final
+    }
+}
+
+/// The joint-space model of eq. 7 from M and b = h + c + [0; K q_f + ...]:
+/// M~ = M_rr - M_fr^T M_ff^-1 M_fr and eta = b_r - M_fr^T M_ff^-1 b_f, the
+/// Schur complement of M_ff and the same reduction of b.
+///
+/// One symmetric (LDL^T, right-looking) elimination of the N flexible
+/// pivots of M, in place, with b carried along as an extra column: after
+/// the last flexible pivot the joint block of `m` is M~ and the joint part
+/// of `b` is eta. Nothing is solved backwards and M_ff^-1 is never formed;
+/// only the lower triangle (flexible pivots first, joints last) is updated,
+/// ~N^3/6 + 3 N^2 multiply-adds (~1300 at N = 16), where a Cholesky
+/// factorisation of M_ff plus four forward and back substitutions did
+/// about twice as many.
+///
+/// `m` is column-major (`m[column][row]`, nalgebra's storage), `D = 3 + N`;
+/// it is overwritten. `None` if a pivot is not positive (M_ff not positive
+/// definite, or NaN).
+fn condense<const D: usize>(
+    m: &mut [[f64; D]; D],
+    b: &mut [f64; D],
+) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+    for k in 3..D {
+        let (head, tail) = m.split_at_mut(k);
+        let Some((col_k, rest)) = tail.split_first_mut() else {
+            break;
+        };
+        let pivot = col_k[k];
+        if !(pivot > 0.0) {
+            return None;
+        }
+        let inv = 1.0 / pivot;
+        // Flexible columns j > k: rows j..D, then the joint rows 0..3.
+        for (dj, col_j) in rest.iter_mut().enumerate() {
+            let j = k + 1 + dj;
+            let f = col_k[j] * inv;
+            for i in j..D {
+                col_j[i] -= f * col_k[i];
+            }
+            for i in 0..3 {
+                col_j[i] -= f * col_k[i];
+            }
+        }
+        // Joint columns: the joint rows i >= j.
+        for (j, col_j) in head[..3].iter_mut().enumerate() {
+            let f = col_k[j] * inv;
+            for i in j..3 {
+                col_j[i] -= f * col_k[i];
+            }
+        }
+        let f = b[k] * inv;
+        for i in k + 1..D {
+            b[i] -= f * col_k[i];
+        }
+        for i in 0..3 {
+            b[i] -= f * col_k[i];
+        }
+    }
+    let lower = |i: usize, j: usize| m[i.min(j)][i.max(j)];
+    Some((Matrix3::from_fn(lower), Vector3::new(b[0], b[1], b[2])))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Cholesky;
+
+    /// The elimination against the explicit formula with nalgebra's
+    /// Cholesky solve, on a symmetric positive definite M with coupling.
+    #[test]
+    fn condense_is_the_schur_complement() {
+        const D: usize = 11;
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let a = SMatrix::<f64, D, D>::from_fn(|_, _| next());
+        let m = a * a.transpose() + SMatrix::<f64, D, D>::identity() * 0.5;
+        let b = SVector::<f64, D>::from_fn(|_, _| next());
+        let mff: SMatrix<f64, 8, 8> = m.fixed_view::<8, 8>(3, 3).into_owned();
+        let mrf: SMatrix<f64, 8, 3> = m.fixed_view::<8, 3>(3, 0).into_owned();
+        let bf: SVector<f64, 8> = b.fixed_rows::<8>(3).into_owned();
+        let chol = Cholesky::new(mff).unwrap();
+        let want_m = m.fixed_view::<3, 3>(0, 0) - mrf.transpose() * chol.solve(&mrf);
+        let want_eta = b.fixed_rows::<3>(0) - mrf.transpose() * chol.solve(&bf);
+        let (mut mm, mut bb) = (m, b);
+        let (got_m, got_eta) = condense(&mut mm.data.0, &mut bb.data.0[0]).unwrap();
+        assert!(
+            (got_m - want_m).amax() < 1e-12 * want_m.amax(),
+            "{got_m} {want_m}"
+        );
+        assert!((got_eta - want_eta).amax() < 1e-12 * want_eta.amax());
+        assert_eq!(got_m, got_m.transpose());
+        // A flexible block that is not positive definite is refused.
+        let mut bad = m;
+        bad[(5, 5)] = -1.0;
+        let mut bb = b;
+        assert!(condense(&mut bad.data.0.clone(), &mut bb.data.0[0]).is_none());
+        bad[(5, 5)] = f64::NAN;
+        assert!(condense(&mut bad.data.0, &mut bb.data.0[0]).is_none());
     }
 }
