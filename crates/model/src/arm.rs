@@ -278,8 +278,7 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         let mut mq = zeros::<D, 1>();
         let mut mqd = zeros::<D, 1>();
         for (link, &off) in self.links.iter().zip(Self::OFF.iter()) {
-            link.add_mass_times(qs, off, mq.as_mut_slice());
-            link.add_mass_times(qds, off, mqd.as_mut_slice());
+            link.add_mass_times_pair(qs, qds, off, mq.as_mut_slice(), mqd.as_mut_slice());
         }
         let (mq, mqd) = (mq.as_slice(), mqd.as_slice());
         let st = [
@@ -355,32 +354,11 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         out.gravity = zeros();
         let c = out.gravity.as_mut_slice();
         let g = self.params.gravity;
-        let zero = V3::zeros();
         let ag2 = f.om2_q1 * g;
-        let (fo, mo) = field_force(
-            &self.links[0],
-            &st[0],
-            &ag2,
-            &zero,
-            &zero,
-            mq,
-            mqd,
-            Self::OFF[0],
-            c,
-        );
+        let (fo, mo) = gravity_force(&self.links[0], &st[0], &ag2, Self::OFF[0], c);
         project(&cols2, &idx2, &fo, &mo, c);
         let ag3 = at * ag2;
-        let (fo, mo) = field_force(
-            &self.links[1],
-            &st[1],
-            &ag3,
-            &zero,
-            &zero,
-            mq,
-            mqd,
-            Self::OFF[1],
-            c,
-        );
+        let (fo, mo) = gravity_force(&self.links[1], &st[1], &ag3, Self::OFF[1], c);
         project(&f.cols3, &f.idx3, &fo, &mo, c);
     }
 
@@ -867,6 +845,28 @@ fn field_force<const NE: usize>(
         }
     }
     (force, moment)
+}
+
+/// [`field_force`] of a uniform field alone (beta = Omega = 0: gravity),
+/// without the terms that vanish: F = alpha m, Mo = s1 x alpha, and
+/// int N^T alpha dm. The same values as `field_force` with zero beta and
+/// Omega, in a third of the work.
+fn gravity_force<const NE: usize>(
+    link: &LinkInertia<NE>,
+    st: &LinkState,
+    alpha: &V3,
+    off: usize,
+    out: &mut [f64],
+) -> (V3, V3) {
+    for n in 0..NE {
+        for k in 0..2 {
+            let iv = off + 4 * n + k;
+            let n1 = link.node_n1[n][k];
+            out[iv] += alpha[1] * n1;
+            out[iv + 2] += alpha[2] * n1;
+        }
+    }
+    (alpha * link.mass, st.s1.cross(alpha))
 }
 
 /// Adds the frame columns' share of a resultant (F, Mo) to `out`.

@@ -154,6 +154,37 @@ impl<const NE: usize> LinkInertia<NE> {
         }
     }
 
+    /// [`Self::add_mass_times`] of two vectors in one pass over the
+    /// element matrices: `out_a += M_e a`, `out_b += M_e b`.
+    #[inline]
+    pub fn add_mass_times_pair(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        off: usize,
+        out_a: &mut [f64],
+        out_b: &mut [f64],
+    ) {
+        for (e, me) in self.element_mass.iter().enumerate() {
+            for plane in 0..2 {
+                for (r, row) in me.iter().enumerate() {
+                    let Some(i) = dof_index(e, r, plane) else {
+                        continue;
+                    };
+                    let (mut acc_a, mut acc_b) = (0.0, 0.0);
+                    for (c, m) in row.iter().enumerate() {
+                        if let Some(j) = dof_index(e, c, plane) {
+                            acc_a += m * a[off + j];
+                            acc_b += m * b[off + j];
+                        }
+                    }
+                    out_a[off + i] += acc_a;
+                    out_b[off + i] += acc_b;
+                }
+            }
+        }
+    }
+
     /// Adds `K q` of this link to `out` (layout as [`Self::add_mass_times`]).
     #[inline]
     pub fn add_stiffness_times(&self, q: &[f64], off: usize, out: &mut [f64]) {
