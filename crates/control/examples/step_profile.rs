@@ -42,18 +42,17 @@ fn state(ctrl: &Controller<NE, D, N>, t: f64, i: usize) -> Measurement<D> {
     m
 }
 
-fn main() {
-    let mut args = std::env::args().skip(1);
-    let what = args.next().unwrap_or_else(|| "stage1".into());
-    let count: usize = args.next().map_or(1000, |s| s.parse().expect("COUNT"));
+/// Runs `what` (`stage1`, `stage2` or `dynamics`) `count` times; returns
+/// a checksum of the results. `None` for an unknown `what`.
+pub fn run(what: &str, count: usize) -> Option<f64> {
     let mut ctrl = Controller::<NE, D, N>::new(PaperCase::MassLowStiffHighRobust.config())
         .expect("case 3 validates");
     // States prepared before the counted loop, so that the loop is the
-    // calls alone (plus a copy).
+    // calls alone (plus a copy); the same work whatever `count` is.
     let t0 = if what == "stage2" { 2.0 } else { 0.2 };
     let states: Vec<Measurement<D>> = (0..1000).map(|i| state(&ctrl, t0, i)).collect();
     let mut acc = 0.0;
-    match what.as_str() {
+    match what {
         "stage1" | "stage2" => {
             for i in 0..count {
                 let t = t0 + (i % 1000) as f64 * 1e-4;
@@ -71,7 +70,19 @@ fn main() {
                 acc += out.mass[(0, 0)] + out.coriolis[0] + out.gravity[1];
             }
         }
-        other => panic!("unknown mode `{other}`: stage1, stage2 or dynamics"),
+        _ => return None,
     }
+    Some(acc)
+}
+
+#[allow(dead_code)]
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let what = args.next().unwrap_or_else(|| "stage1".into());
+    let count: usize = args.next().map_or(1000, |s| s.parse().expect("COUNT"));
+    let Some(acc) = run(&what, count) else {
+        eprintln!("unknown mode `{what}`: stage1, stage2 or dynamics");
+        std::process::exit(2);
+    };
     println!("{what} x {count}: checksum {acc:e}");
 }
