@@ -466,6 +466,13 @@ fn condense<const D: usize>(
         // Flexible columns j > k: rows j..D, then the joint rows 0..3.
         for (dj, col_j) in rest.iter_mut().enumerate() {
             let j = k + 1 + dj;
+            // M is sparse in its flexible block: link 2's inner nodes do
+            // not couple to link 3, nor the v and w planes through the
+            // element mass matrices. A zero multiplier leaves column j as
+            // it is.
+            if col_k[j] == 0.0 {
+                continue;
+            }
             let f = col_k[j] * inv;
             for i in j..D {
                 col_j[i] -= f * col_k[i];
