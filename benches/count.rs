@@ -46,6 +46,12 @@ fn main() {
         std::hint::black_box(acc);
         return;
     }
+    // `cargo bench` passes --bench; anything else (a test harness run) is
+    // not a measurement.
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("instruction counts: run `cargo bench --bench count`");
+        return;
+    }
     let workloads = [
         ("stage1", "Controller::step, case 3, stage I, NE = 2"),
         ("stage2", "Controller::step, case 3, stage II, NE = 2"),
