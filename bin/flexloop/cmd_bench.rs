@@ -63,8 +63,11 @@ pub struct BenchArgs {
     /// Cut each loop's duration into this many slices, run round robin
     /// over the floors and loops (histograms merged, spread reported); 1:
     /// each loop in one piece, one after the other.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, allow_negative_numbers = true)]
     pub rounds: u32,
+    /// Plant integrators the scaling study measures, in turn.
+    #[arg(long, value_delimiter = ',', default_value = "rk4,generalized-alpha")]
+    pub integrator: Vec<String>,
 }
 
 /// `flexloop bench-peer` (hidden; started by `flexloop bench`).
@@ -130,6 +133,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         json: a.json,
         out: a.out.clone(),
         scaling: a.scaling,
+        integrators: a.integrator.clone(),
         rounds: a.rounds,
     })
 }

@@ -36,6 +36,8 @@ pub struct BenchOptions {
     pub scaling: bool,
     /// Slices each loop's duration is cut into, run round robin.
     pub rounds: u32,
+    /// The plant integrators the scaling study measures, in turn.
+    pub integrators: Vec<String>,
 }
 
 /// The validated settings of a bench run.
@@ -65,6 +67,8 @@ pub struct Plan {
     pub cpu_latency_us: Option<u32>,
     /// Slices per loop, run round robin over the loops.
     pub rounds: u32,
+    /// The plant integrators of the scaling study (scenario names).
+    pub integrators: Vec<String>,
 }
 
 impl Plan {
@@ -109,6 +113,16 @@ impl Plan {
                 a.priority
             );
         }
+        let integrators = a.integrators.clone();
+        if integrators.is_empty() {
+            bail!("--integrator needs at least one of rk4, generalized-alpha");
+        }
+        if let Some(bad) = integrators
+            .iter()
+            .find(|i| !["rk4", "generalized-alpha"].contains(&i.as_str()))
+        {
+            bail!("--integrator takes rk4 or generalized-alpha, got `{bad}`");
+        }
         let cycles = (a.duration * a.rate).round() as u64;
         if cycles < 10 {
             bail!(
@@ -140,6 +154,7 @@ impl Plan {
             cpus,
             priority: (a.priority > 0).then_some(a.priority),
             cpu_latency_us: a.cpu_latency_us,
+            integrators,
             rounds: a.rounds,
         })
     }

@@ -61,17 +61,19 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     };
     let mut floors: BTreeMap<u64, Section> = BTreeMap::new();
     let mut rows = Vec::new();
-    for ne in [1usize, 2, 4, 8] {
+    // Each integrator's rows over the same floors (one per rate).
+    for (integrator, ne) in plan
+        .integrators
+        .iter()
+        .flat_map(|i| [1usize, 2, 4, 8].map(|ne| (i, ne)))
+    {
         let mut sc = Scenario::preset("paper-case3")?;
         sc.elements = ne;
-        // The study docs/performance.md reports is RK4's (its cost grows
-        // as NE^4); generalized-alpha, the scenarios' default now, is
-        // measured by the plant crate's criterion bench.
-        sc.plant.integrator = "rk4".into();
+        sc.plant.integrator = integrator.clone();
         sc.rate_hz = plan.rate;
         sc.duration_s = plan.duration;
         let cfg = sc.to_config()?;
-        runner.say(&format!("costs at NE = {ne}"));
+        runner.say(&format!("costs at NE = {ne}, {integrator}"));
         let costs = pinned_costs(plan.cpus[0], &cfg, Duration::from_millis(400))?;
         let mut tried = Vec::new();
         let mut best: Option<f64> = None;
@@ -93,10 +95,12 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
                     "error": format!("not run: control step + plant period take {busy_us:.0} µs, more than the period")}));
                 break;
             }
-            let path = runner.root.join(format!("scaling/ne{ne}-{key}.toml"));
+            let path = runner
+                .root
+                .join(format!("scaling/{integrator}-ne{ne}-{key}.toml"));
             std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))?;
             std::fs::write(&path, toml::to_string(&s).context("scenario to TOML")?)?;
-            let sub = format!("scaling/ne{ne}-{key}");
+            let sub = format!("scaling/{integrator}-ne{ne}-{key}");
             let mut result = runner.flexloop(&p, wake, false, Some(&path), &sub);
             // A failure is confirmed by a second run: one stall of the VM
             // should not decide the rate.
@@ -129,6 +133,7 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
             }
         }
         rows.push(json!({
+            "integrator": integrator,
             "elements": ne,
             "control_step_us": pct_json(&costs.control_step),
             "plant_period_us": pct_json(&costs.plant_period),
@@ -159,7 +164,8 @@ pub fn print(report: &Value) {
         s["wake"].as_str().unwrap_or("?")
     );
     println!(
-        "{:>3} {:>9} {:>16} {:>16} {:>16} {:>16} {:>14}",
+        "{:<18} {:>3} {:>9} {:>16} {:>16} {:>16} {:>16} {:>14}",
+        "integrator",
         "NE",
         "substeps",
         "control p50 µs",
@@ -174,7 +180,8 @@ pub fn print(report: &Value) {
             .as_f64()
             .map_or("none passed".to_string(), |v| format!("{v}"));
         println!(
-            "{:>3} {:>9} {:>16.1} {:>16.1} {:>16.1} {:>16.1} {:>14}",
+            "{:<18} {:>3} {:>9} {:>16.1} {:>16.1} {:>16.1} {:>16.1} {:>14}",
+            r["integrator"].as_str().unwrap_or("?"),
             r["elements"].to_string(),
             r["plant_substeps"].to_string(),
             g("control_step_us", "p50"),
@@ -207,28 +214,49 @@ pub fn print(report: &Value) {
                 ),
             })
             .collect();
-        println!("NE = {}: {}", r["elements"], parts.join("; "));
+        println!(
+            "{} NE = {}: {}",
+            r["integrator"].as_str().unwrap_or("?"),
+            r["elements"],
+            parts.join("; ")
+        );
     }
     println!("\nrule: {}", s["rule"].as_str().unwrap_or(""));
 }
 
-/// Draws the study's figure into `root`.
+/// Draws the study's figure into `root`, one per integrator: the first
+/// as `scaling.png`/`.svg`, each further one in a folder of its name.
 pub fn plot(s: &Value, root: &Path) -> Result<()> {
-    let rows: Vec<crate::plots::ScalingPoint> = s["rows"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .map(|r| crate::plots::ScalingPoint {
-            elements: r["elements"].as_u64().unwrap_or(0) as usize,
-            control_step_us: r["control_step_us"]["p50"].as_f64().unwrap_or(f64::NAN),
-            plant_period_us: r["plant_period_us"]["p50"].as_f64().unwrap_or(f64::NAN),
-            max_rate_hz: r["max_rate_hz"].as_f64(),
-        })
-        .collect();
-    let title = format!(
-        "cost at {} Hz, highest rate with the {} wake-up",
-        s["cost_rate_hz"],
-        s["wake"].as_str().unwrap_or("?")
-    );
-    crate::plots::scaling_figure(&rows, &title, root).map(|_| ())
+    let rows = s["rows"].as_array().cloned().unwrap_or_default();
+    let mut integrators: Vec<&str> = Vec::new();
+    for r in &rows {
+        let i = r["integrator"].as_str().unwrap_or("?");
+        if !integrators.contains(&i) {
+            integrators.push(i);
+        }
+    }
+    for (n, integrator) in integrators.iter().enumerate() {
+        let points: Vec<crate::plots::ScalingPoint> = rows
+            .iter()
+            .filter(|r| r["integrator"].as_str().unwrap_or("?") == *integrator)
+            .map(|r| crate::plots::ScalingPoint {
+                elements: r["elements"].as_u64().unwrap_or(0) as usize,
+                control_step_us: r["control_step_us"]["p50"].as_f64().unwrap_or(f64::NAN),
+                plant_period_us: r["plant_period_us"]["p50"].as_f64().unwrap_or(f64::NAN),
+                max_rate_hz: r["max_rate_hz"].as_f64(),
+            })
+            .collect();
+        let title = format!(
+            "{integrator} plant: cost at {} Hz, highest rate with the {} wake-up",
+            s["cost_rate_hz"],
+            s["wake"].as_str().unwrap_or("?")
+        );
+        let dir = if n == 0 {
+            root.to_path_buf()
+        } else {
+            root.join(integrator)
+        };
+        crate::plots::scaling_figure(&points, &title, &dir)?;
+    }
+    Ok(())
 }
