@@ -10,18 +10,10 @@ use serde_json::Value;
 #[test]
 fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
     let dir = TempDir::new("bench");
-    let out = flexloop(&[
-        "bench",
-        "--duration",
-        "0.3",
-        "--wake",
-        "event",
-        "--priority",
-        "0",
-        "--json",
-        "--out",
-        &dir.path("b"),
-    ]);
+    let out_dir = dir.path("b");
+    let mut args = SHORT.to_vec();
+    args.extend(["--json", "--out", &out_dir]);
+    let out = flexloop(&args);
     assert!(
         out.status.success(),
         "{}",

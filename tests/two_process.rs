@@ -35,6 +35,21 @@ fn lockstep_run(dir: &TempDir, case: &str, extra: &[&str]) {
     );
 }
 
+/// `flexloop sim` with `sim` (the case or scenario) into `dir`/sim: its
+/// trajectory must equal the run's byte for byte; the run's summary.
+fn sim_equals_run(dir: &TempDir, sim: &[&str]) -> Value {
+    let out_dir = dir.path("sim");
+    let mut args = vec!["sim"];
+    args.extend_from_slice(sim);
+    args.extend(["--out", &out_dir, "--no-plots"]);
+    assert!(flexloop(&args).status.success());
+    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("sim/trajectory.csv")).unwrap();
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "lockstep trajectory differs from the offline one");
+    serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap()
+}
+
 /// The `rt` object of `dir`/run/`side`.json.
 fn rt_report(dir: &TempDir, side: &str) -> serde_json::Map<String, Value> {
     let j: Value =
@@ -47,21 +62,7 @@ fn rt_report(dir: &TempDir, side: &str) -> serde_json::Map<String, Value> {
 fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
     let dir = TempDir::new("lockstep");
     lockstep_run(&dir, "paper-case3", &[]);
-    let out = flexloop(&[
-        "sim",
-        "--case",
-        "paper-case3",
-        "--out",
-        &dir.path("sim"),
-        "--no-plots",
-    ]);
-    assert!(out.status.success());
-    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
-    let b = std::fs::read(dir.0.join("sim/trajectory.csv")).unwrap();
-    assert_eq!(a.len(), b.len());
-    assert!(a == b, "lockstep trajectory differs from the offline one");
-    let s: Value =
-        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    let s = sim_equals_run(&dir, &["--case", "paper-case3"]);
     assert_eq!(s["mode"], "lockstep");
     assert_eq!(s["deadline_misses"], 0);
     // The default asks for the real-time setup, PM QoS request included;
@@ -83,25 +84,7 @@ fn unequal_meshes_in_lockstep_equal_the_offline_simulation_and_allocate_nothing(
     // paper-case3-fine (the default case): the plant at NE = 8 publishes 67
     // coordinates, the controller at NE = 2 reads its nodes among them.
     let dir = TempDir::new("fine");
-    let inst = instance("fine");
-    let out = flexloop(&[
-        "run",
-        "--case",
-        "paper-case3-fine",
-        "--lockstep",
-        "--duration",
-        "1.5",
-        "--instance",
-        &inst,
-        "--out",
-        &dir.path("run"),
-        "--no-plots",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    lockstep_run(&dir, "paper-case3-fine", &["--duration", "1.5"]);
     let scenario = dir.0.join("s.toml");
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-case3-fine.toml"),
@@ -109,21 +92,7 @@ fn unequal_meshes_in_lockstep_equal_the_offline_simulation_and_allocate_nothing(
     .unwrap()
     .replace("duration_s = 3.0", "duration_s = 1.5");
     std::fs::write(&scenario, text).unwrap();
-    let out = flexloop(&[
-        "sim",
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--out",
-        &dir.path("sim"),
-        "--no-plots",
-    ]);
-    assert!(out.status.success());
-    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
-    let b = std::fs::read(dir.0.join("sim/trajectory.csv")).unwrap();
-    assert_eq!(a.len(), b.len());
-    assert!(a == b, "lockstep trajectory differs from the offline one");
-    let s: Value =
-        serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
+    let s = sim_equals_run(&dir, &["--scenario", scenario.to_str().unwrap()]);
     assert_eq!(s["case"], "paper-case3-fine");
     assert_eq!(s["cycles"], 1500);
     for who in ["plant", "controller"] {
