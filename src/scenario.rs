@@ -646,20 +646,15 @@ fn scenario_key_message(e: &ConfigError, c: &ControllerConfig) -> String {
 mod tests {
     use super::*;
 
+    fn preset_config(name: &str) -> RunConfig {
+        Scenario::preset(name).unwrap().to_config().unwrap()
+    }
+
     #[test]
     fn presets_parse_and_differ_as_the_paper_says() {
-        let c1 = Scenario::preset("paper-case1")
-            .unwrap()
-            .to_config()
-            .unwrap();
-        let c2 = Scenario::preset("paper-case2")
-            .unwrap()
-            .to_config()
-            .unwrap();
-        let c3 = Scenario::preset("paper-case3")
-            .unwrap()
-            .to_config()
-            .unwrap();
+        let c1 = preset_config("paper-case1");
+        let c2 = preset_config("paper-case2");
+        let c3 = preset_config("paper-case3");
         let arm = ArmParams {
             hub3: Hub3::JointRate,
             ..ArmParams::table1()
@@ -721,14 +716,8 @@ mod tests {
 
     #[test]
     fn meshes_and_integrator_keys() {
-        let fine = Scenario::preset("paper-case3-fine")
-            .unwrap()
-            .to_config()
-            .unwrap();
-        let c3 = Scenario::preset("paper-case3")
-            .unwrap()
-            .to_config()
-            .unwrap();
+        let fine = preset_config("paper-case3-fine");
+        let c3 = preset_config("paper-case3");
         assert_eq!((fine.plant_elements, fine.controller_elements), (8, 2));
         assert_eq!(fine.integrator, Integrator::generalized_alpha());
         // Case 3's errors, unchanged: only the plant's mesh differs.
