@@ -159,6 +159,14 @@ pub fn read_counts(path: &Path) -> Result<Vec<(u64, u64)>> {
         .with_context(|| format!("{} has no counts", path.display()))
 }
 
+/// Reads a JSON file that a process wrote (a loop's report); the error
+/// names the file.
+pub fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
+}
+
 /// The RT setup report as JSON.
 pub fn rt_json(r: &flexloop_rt::RtReport) -> serde_json::Value {
     serde_json::json!({

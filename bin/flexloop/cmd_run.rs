@@ -24,15 +24,9 @@ fn spawn(role: &str, args: &[String]) -> Result<Child> {
         .with_context(|| format!("cannot start the {role} process"))
 }
 
-fn read_json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
-}
-
 /// The child's JSON report, if it wrote one this run.
 fn report(dir: &Path, name: &str) -> Option<Value> {
-    read_json(&dir.join(name)).ok()
+    flexloop::results::read_json(&dir.join(name)).ok()
 }
 
 fn check_inject(flag: &str, spec: &Option<String>) -> Result<()> {

@@ -5,18 +5,13 @@ use super::LIVENESS_S;
 use super::children::{Children, spawn, spawn_logged, wait_for};
 use super::plan::Plan;
 use super::report::{Kind, Pct, Section};
+use crate::results::read_json;
 use anyhow::{Context, Result, bail};
 use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-
-fn read_json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
-}
 
 fn section_from(kind: Kind, wake: Option<WakeStrategy>, v: &Value, dir: &str) -> Result<Section> {
     let count = |k: &str| v[k].as_u64().unwrap_or(0);
