@@ -7,6 +7,7 @@ use crate::scenario::Scenario;
 use anyhow::{Result, anyhow};
 use flexloop_control::Helix;
 use flexloop_model::FlexArm;
+use flexloop_node::RunConfig;
 use nalgebra::{DMatrix, SMatrix, SVector};
 use serde::Serialize;
 
@@ -50,11 +51,28 @@ pub fn section_3_1(
     elements: usize,
     samples: usize,
 ) -> Result<Analysis> {
+    let base = Scenario::preset("paper-case1")?.to_config()?;
+    section_3_1_of(&base, mass_scale, stiffness_scale, elements, samples)
+}
+
+/// [`section_3_1`] for the arm (`base.plant`) and helix
+/// (`base.controller.trajectory`) of any run configuration: what
+/// `flexloop sweep` computes for a scenario of its own. The computed model
+/// is `base.plant` scaled, as a scenario's `controller` section scales it;
+/// `base`'s own computed model is not used.
+pub fn section_3_1_of(
+    base: &RunConfig,
+    mass_scale: f64,
+    stiffness_scale: f64,
+    elements: usize,
+    samples: usize,
+) -> Result<Analysis> {
+    let (m, s) = (mass_scale, stiffness_scale);
     match elements {
-        1 => along_path::<1, 11, 8>(mass_scale, stiffness_scale, samples),
-        2 => along_path::<2, 19, 16>(mass_scale, stiffness_scale, samples),
-        4 => along_path::<4, 35, 32>(mass_scale, stiffness_scale, samples),
-        8 => along_path::<8, 67, 64>(mass_scale, stiffness_scale, samples),
+        1 => along_path::<1, 11, 8>(base, m, s, samples),
+        2 => along_path::<2, 19, 16>(base, m, s, samples),
+        4 => along_path::<4, 35, 32>(base, m, s, samples),
+        8 => along_path::<8, 67, 64>(base, m, s, samples),
         n => Err(anyhow!("unsupported element count {n} (use 1, 2, 4 or 8)")),
     }
 }
@@ -103,6 +121,7 @@ fn smallest<const NE: usize, const D: usize, const N: usize>(
 }
 
 fn along_path<const NE: usize, const D: usize, const N: usize>(
+    base: &RunConfig,
     mass_scale: f64,
     stiffness_scale: f64,
     samples: usize,
@@ -110,8 +129,6 @@ fn along_path<const NE: usize, const D: usize, const N: usize>(
     if samples < 2 {
         return Err(anyhow!("at least 2 points along the path are needed"));
     }
-    // The arm and trajectory of the built-in cases.
-    let base = Scenario::preset("paper-case1")?.to_config()?;
     let plant = FlexArm::<NE, D, N>::new(base.plant)?;
     let model = FlexArm::<NE, D, N>::new(base.plant.scaled(mass_scale, stiffness_scale))?;
     let helix =

@@ -11,6 +11,7 @@ pub mod results;
 pub mod scenario;
 pub mod sim;
 pub mod summary;
+pub mod sweep;
 pub mod table2;
 
 /// An error in what the user gave (a scenario, a command-line value), as

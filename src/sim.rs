@@ -5,6 +5,7 @@ use anyhow::{Context, Result, anyhow};
 use flexloop_control::Command;
 use flexloop_model::Measurement;
 use flexloop_node::{RunConfig, Sample, build, fill_sample, with_meshes};
+use flexloop_plant::PlantError;
 
 /// What an offline run produced.
 #[derive(Debug, Clone)]
@@ -32,11 +33,82 @@ pub struct SimOutput {
 /// plant's a multiple of the controller's): the controller then reads the
 /// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
+    let (out, stop) = simulate_sized_any(cfg, progress, &mut |_| false)?;
+    match stop {
+        None => Ok(out),
+        // Without a watcher the only early end is the plant's.
+        Some(Stop { t_s, cause }) => Err(anyhow!("at t = {t_s:.3} s: {cause}")),
+    }
+}
+
+/// Why [`simulate_watched`] ended a run before its last period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StopCause {
+    /// The watcher asked to stop after this sample.
+    Watcher,
+    /// The plant refused the step (its integration diverged, or the
+    /// controller's torque was not finite).
+    Plant(PlantError),
+}
+
+impl std::fmt::Display for StopCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Watcher => write!(f, "stopped by the watcher"),
+            Self::Plant(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// Where and why a watched run ended early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop {
+    /// Time of the last sample recorded, s.
+    pub t_s: f64,
+    /// What ended it.
+    pub cause: StopCause,
+}
+
+/// [`simulate`], with `watch` shown every sample as soon as it is recorded:
+/// when it returns `true` the run ends there, and so does it when the plant
+/// refuses a step; both are a [`Stop`], not an error, and the output holds
+/// the samples up to and including the last one recorded.
+///
+/// The watcher only reads: a run it never stops is [`simulate`]'s, bit for
+/// bit (the same loop; lockstep = sim is unaffected).
+///
+/// ```no_run
+/// # fn main() -> anyhow::Result<()> {
+/// use flexloop::{scenario::Scenario, sim::simulate_watched};
+/// let cfg = Scenario::preset("paper-case2")?.to_config()?;
+/// // End the run as soon as link 2's tip deflects by more than 10 cm.
+/// let (out, stop) = simulate_watched(&cfg, &mut |_| {}, &mut |s| s.link2_tip_v.abs() > 0.1)?;
+/// println!("{} samples, stopped early: {}", out.samples.len(), stop.is_some());
+/// # Ok(())
+/// # }
+/// ```
+///
+/// # Errors
+/// A configuration the crates refuse, or a measurement the controller's
+/// mesh cannot read.
+pub fn simulate_watched(
+    cfg: &RunConfig,
+    progress: &mut dyn FnMut(f64),
+    watch: &mut dyn FnMut(&Sample) -> bool,
+) -> Result<(SimOutput, Option<Stop>)> {
+    simulate_sized_any(cfg, progress, watch)
+}
+
+fn simulate_sized_any(
+    cfg: &RunConfig,
+    progress: &mut dyn FnMut(f64),
+    watch: &mut dyn FnMut(&Sample) -> bool,
+) -> Result<(SimOutput, Option<Stop>)> {
     cfg.validate()?;
     with_meshes!(
         cfg.controller_elements,
         cfg.plant_elements,
-        simulate_sized(cfg, progress)
+        simulate_sized(cfg, progress, watch)
     )
 }
 
@@ -50,7 +122,8 @@ fn simulate_sized<
 >(
     cfg: &RunConfig,
     progress: &mut dyn FnMut(f64),
-) -> Result<SimOutput> {
+    watch: &mut dyn FnMut(&Sample) -> bool,
+) -> Result<(SimOutput, Option<Stop>)> {
     let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
     // What the controller senses of the plant (its own nodes).
     let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
@@ -88,6 +161,11 @@ fn simulate_sized<
         let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
         out.delta_u_max = out.delta_u_max.max(du);
         out.flags |= cmd.flags.0;
+        let stopped = |cause| Some(Stop { t_s: t, cause });
+        if watch(&out.samples[k]) {
+            out.samples.truncate(k + 1);
+            return Ok((out, stopped(StopCause::Watcher)));
+        }
         // The actuator limits, as the plant process applies them.
         let limit = |c: [f64; 3]| cfg.safety.clamp(&c);
         let stepped = if cfg.continuous {
@@ -99,11 +177,14 @@ fn simulate_sized<
         } else {
             plant.step(&limit(cmd.torque))
         };
-        stepped.map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
+        if let Err(e) = stepped {
+            out.samples.truncate(k + 1);
+            return Ok((out, stopped(StopCause::Plant(e))));
+        }
         if k % report_every == 0 {
             progress(k as f64 / cfg.cycles as f64);
         }
     }
     progress(1.0);
-    Ok(out)
+    Ok((out, None))
 }

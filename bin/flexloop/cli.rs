@@ -72,6 +72,13 @@ pub enum Command {
     /// with these mass and stiffness scales?
     #[command(after_help = "Example:\n  flexloop analyze --mass-scale 0.75 --stiffness-scale 1.25")]
     Analyze(AnalyzeArgs),
+    /// A grid of model errors (mass x stiffness scales, compensator on and
+    /// off): every point simulated offline and analysed (section 3.1), on
+    /// every core, resumable; maps and the table of disagreements.
+    #[command(
+        after_help = "Example:\n  flexloop sweep --mass 0.3:1.7:29 --stiffness 0.5:1.5:21 --compensator both --out results/sweep"
+    )]
+    Sweep(crate::cmd_sweep::SweepArgs),
 }
 
 /// `flexloop sim`.

@@ -8,6 +8,7 @@ mod cmd_model;
 mod cmd_modes;
 mod cmd_run;
 mod cmd_sim;
+mod cmd_sweep;
 #[path = "../common/loop_args.rs"]
 mod loop_args;
 #[path = "../common/parse.rs"]
@@ -39,6 +40,7 @@ fn main() -> ExitCode {
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),
         cli::Command::Table2(args) => cmd_sim::run_table2(&args),
         cli::Command::Analyze(args) => cmd_analyze::run(&args),
+        cli::Command::Sweep(args) => cmd_sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

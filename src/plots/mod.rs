@@ -56,6 +56,7 @@ use plotters_backend::{
 use flexloop_node::Sample;
 
 mod axes;
+mod heatmap;
 mod latency;
 mod panels;
 mod raster;
@@ -69,6 +70,7 @@ use latency::*;
 use panels::*;
 use raster::*;
 // Named, not only globbed: plotters's prelude has a `DrawResult` of its own.
+pub use heatmap::{Heatmap, Marker, heatmap_figure};
 use raster::{Chart2d, DrawResult};
 pub use scaling::{SCALING_FIGURE_NAME, ScalingPoint, scaling_figure};
 use tracking::*;

@@ -128,6 +128,15 @@ pub(super) fn draw_swatch<DB: DrawingBackend>(
             let c = (x0 + x1) / 2;
             area.draw(&Rectangle::new([(c - 5, y - 5), (c + 5, y + 5)], style))?;
         }
+        Swatch::Dot(color) => {
+            let c = ((x0 + x1) / 2, y);
+            area.draw(&Circle::new(c, 4, color.filled()))?;
+            area.draw(&Circle::new(
+                c,
+                4,
+                ShapeStyle::from(&DESIRED).stroke_width(1),
+            ))?;
+        }
         Swatch::Fill(color) => {
             area.draw(&Rectangle::new([(x0, y - 8), (x1, y + 8)], color.filled()))?;
             area.draw(&Rectangle::new(

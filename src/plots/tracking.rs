@@ -186,6 +186,8 @@ pub(super) enum Swatch {
     Circle(RGBColor),
     Square(RGBColor),
     Fill(RGBColor),
+    /// A filled dot with a dark outline.
+    Dot(RGBColor),
 }
 
 impl Entry {
