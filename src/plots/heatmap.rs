@@ -218,7 +218,8 @@ impl Drawing for Chart<'_> {
                     + Rectangle::new([(-9, -9), (9, 9)], outline),
             ))?;
             // The label on a white box beside it.
-            let text_w = area.estimate_text_size(&mk.label, &label)?.0 as i32;
+            // Bold glyphs come out wider than plotters estimates: a margin.
+            let text_w = area.estimate_text_size(&mk.label, &label)?.0 as i32 * 6 / 5;
             chart.draw_series(std::iter::once(
                 EmptyElement::at((mk.x, mk.y))
                     + Rectangle::new([(14, -13), (22 + text_w, 13)], WHITE.mix(0.85).filled())
@@ -253,20 +254,50 @@ impl Chart<'_> {
             [(x0, top), (x1, bottom)],
             ShapeStyle::from(&TEXT_GREY).stroke_width(1),
         ))?;
-        // Ticks at log positions, labelled with the values they stand for.
-        let axis = LatencyAxis::new(10f64.powf(lo), 10f64.powf(hi));
-        let ticks: Vec<(f64, String)> = if axis.log {
-            axis.bold.iter().map(|&t| (t, log_label(t))).collect()
-        } else {
-            let linear = axis.bold.iter().filter(|v| **v > 0.0);
-            linear.map(|&v| (v.log10(), axis.label(v))).collect()
-        };
+        let ticks = log_ticks(lo, hi);
         let text = label_style().pos(Pos::new(HPos::Left, VPos::Center));
-        for (t, label) in ticks.into_iter().filter(|(t, _)| (lo..=hi).contains(t)) {
+        for t in ticks {
+            let label = log_label(t);
             let y = bottom - ((t - lo) / (hi - lo) * f64::from(bottom - top)).round() as i32;
             area.draw(&PathElement::new([(x1, y), (x1 + 7, y)], TEXT_GREY))?;
             area.draw(&Text::new(label, (x1 + 11, y), text.clone()))?;
         }
         Ok(())
+    }
+}
+
+/// Log10 positions of the ticks of a log axis from `lo` to `hi` (log10
+/// values): 1, 2 and 5 times the powers of ten in range, every integer
+/// mantissa when the range is under a decade and a half.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let mantissas: &[f64] = if hi - lo < 1.2 {
+        &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
+    } else {
+        &[1.0, 2.0, 5.0]
+    };
+    let (d0, d1) = (lo.floor() as i32, hi.ceil() as i32);
+    (d0..=d1)
+        .flat_map(|d| mantissas.iter().map(move |m| m.log10() + f64::from(d)))
+        .filter(|t| (lo - 1e-9..=hi + 1e-9).contains(t))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_are_1_2_5_or_every_mantissa_in_range() {
+        let labels = |lo: f64, hi: f64| -> Vec<String> {
+            log_ticks(lo.log10(), hi.log10())
+                .into_iter()
+                .map(log_label)
+                .collect()
+        };
+        assert_eq!(labels(0.011, 0.2), ["0.02", "0.05", "0.1", "0.2"]);
+        assert_eq!(labels(0.0099, 0.0304), ["0.01", "0.02", "0.03"]);
+        let wide = labels(1e-4, 1.0);
+        assert_eq!(wide.len(), 13);
+        assert_eq!((wide[3].as_str(), wide[12].as_str()), ("0.001", "1"));
     }
 }

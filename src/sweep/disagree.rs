@@ -8,7 +8,9 @@
 //! [`DEFLECTION_LIMIT_M`](super::DEFLECTION_LIMIT_M), every plant step
 //! accepted), *diverged* otherwise. They disagree when the analysis says
 //! unstable and the run stayed bounded, or the analysis says stable and
-//! the run diverged.
+//! the run diverged. The paper's condition is necessary, not sufficient:
+//! only the first kind contradicts it (the second says the condition is
+//! not enough there).
 
 use super::point::PointResult;
 use serde::Serialize;
@@ -106,7 +108,9 @@ pub fn markdown(results: &[PointResult], grid_line: &str) -> String {
          paper's necessary condition for a bounded flexible response, derived for \
          the law without the compensator). Simulation *bounded*: the run reached \
          its end with every state finite, every flexible displacement within \
-         {} m and every plant step accepted; otherwise *diverged*.\n",
+         {} m and every plant step accepted; otherwise *diverged*. The condition \
+         is necessary, not sufficient: only \"analysis unstable, simulation \
+         bounded\" contradicts it.\n",
         super::DEFLECTION_LIMIT_M
     );
     let _ = writeln!(

@@ -5,7 +5,7 @@
 
 use crate::analysis::section_3_1_of;
 use crate::scenario::Scenario;
-use crate::sim::{Stop, simulate_watched};
+use crate::sim::{Stop, StopCause, simulate_watched};
 use anyhow::{Context, Result};
 use flexloop_node::Sample;
 use serde::{Deserialize, Serialize};
@@ -49,14 +49,15 @@ pub struct PointResult {
     /// The point's compensator switch.
     pub compensator: bool,
     /// Largest tip position error |z_n - z_n^d| (Euclidean, m) over the
-    /// samples recorded.
+    /// run (of a diverged run: over the samples before the divergence).
     pub peak_tip_error_m: f64,
-    /// That error at the last sample recorded, m.
+    /// That error at the run's last sample (before the divergence), m.
     pub final_tip_error_m: f64,
-    /// Largest joint position error |q_i - q_i^d| over joints and samples,
-    /// deg.
+    /// Largest joint position error |q_i - q_i^d| over joints and samples
+    /// (before the divergence), deg.
     pub peak_joint_error_deg: f64,
-    /// Largest flexible displacement |v| or |w| over nodes and samples, m.
+    /// Largest flexible displacement |v| or |w| over nodes and samples
+    /// (before the divergence), m.
     pub peak_deflection_m: f64,
     /// The run was ended early (see above).
     pub diverged: bool,
@@ -189,7 +190,16 @@ pub fn run_point(base: &Scenario, point: &Point) -> Result<PointResult> {
     // Every early end is a divergence: the watcher's (non-finite,
     // deflection) and the plant's (integration failed, torque not finite).
     let stopped_at = stop.map(|Stop { t_s, cause: _ }: Stop| t_s);
-    let samples = &out.samples;
+    // The errors are those before divergence: a sample the watcher
+    // stopped at (non-finite, or past the deflection limit, often by
+    // orders of magnitude within one period) is left out.
+    let samples = match stop {
+        Some(Stop {
+            cause: StopCause::Watcher,
+            ..
+        }) => &out.samples[..out.samples.len() - 1],
+        _ => &out.samples[..],
+    };
     let peak_tip = samples.iter().map(tip_error_m).fold(0.0, f64::max);
     let final_tip = samples.last().map_or(0.0, tip_error_m);
     let peak_joint = samples
@@ -198,7 +208,7 @@ pub fn run_point(base: &Scenario, point: &Point) -> Result<PointResult> {
         .fold(0.0, f64::max)
         .to_degrees();
     let peak_deflection = samples.iter().map(deflection_m).fold(0.0, f64::max);
-    let simulated_s = samples.last().map_or(0.0, |s| s.t + cfg.period);
+    let simulated_s = out.samples.last().map_or(0.0, |s| s.t + cfg.period);
     let a = section_3_1_of(
         &cfg,
         point.mass_scale,
@@ -278,7 +288,9 @@ mod tests {
         assert!(r.diverged, "{r:?}");
         let at = r.diverged_at_s.unwrap();
         assert!(at < 3.0 && r.simulated_s < 3.0, "{r:?}");
-        assert!(r.peak_tip_error_m.is_finite());
+        // The errors are those before the divergence.
+        assert!(r.peak_tip_error_m.is_finite() && r.final_tip_error_m.is_finite());
+        assert!(r.peak_deflection_m <= DEFLECTION_LIMIT_M, "{r:?}");
     }
 
     #[test]

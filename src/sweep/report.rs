@@ -88,7 +88,7 @@ pub fn write_report(
                     here.len()
                 ),
                 format!(
-                    "Colour: peak |tip - desired| over the run. Dots: section 3.1 says W - H dW is not positive definite ({unstable} points). Squares: the paper's cases (hollow: other setting)."
+                    "Colour: peak |tip - desired| over the run. Dots: section 3.1 says W - H dW is not positive definite ({unstable} points). Squares: the paper's cases (hollow: the case has the compensator on or off, as in brackets)."
                 ),
             ],
             x_desc: "mass scale of the computed model (true arm = 1)".into(),
@@ -119,7 +119,7 @@ pub fn write_report(
                     label: if comp == c {
                         format!("case {k}")
                     } else {
-                        format!("case {k} (compensator {})", if comp { "on" } else { "off" })
+                        format!("case {k} ({})", if comp { "on" } else { "off" })
                     },
                     filled: comp == c,
                 })
