@@ -1,0 +1,258 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+mod error;
+mod thin;
+
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+use std::sync::Arc;
+use std::time::Duration;
+
+use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
+
+pub use error::LiveError;
+use thin::Thinner;
+
+/// Where the live view listens unless told otherwise: localhost only, on
+/// the port the Foxglove app suggests for a WebSocket connection.
+pub const DEFAULT_ADDR: SocketAddr = SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, 8765));
+
+/// How long [`LiveView::stop`] waits for clients to be closed, and then for
+/// the runtime's threads, before it leaves them behind.
+const STOP_GRACE: Duration = Duration::from_secs(1);
+
+/// Settings of a [`LiveView`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveOptions {
+    /// Most messages per second shown on each thinned channel, counted in
+    /// log time (see [`LiveView::log`]). Finite, positive, at most 1e9.
+    pub max_rate_hz: f64,
+    /// The server's name, shown by the Foxglove app.
+    pub name: String,
+}
+
+impl Default for LiveOptions {
+    /// 50 Hz (smooth in a plot, 1/20 of a 1 kHz loop), named "flexloop".
+    fn default() -> Self {
+        Self {
+            max_rate_hz: 50.0,
+            name: "flexloop".into(),
+        }
+    }
+}
+
+/// A Foxglove WebSocket server with JSON channels, thinned for display.
+///
+/// It owns a tokio runtime with one worker thread (named `flexloop-live`)
+/// that accepts clients and writes to their sockets; [`LiveView::log`]
+/// only queues. Start and stop it from a plain thread, not from inside an
+/// async runtime. Dropping it stops it, as [`LiveView::stop`] does.
+#[derive(Debug)]
+pub struct LiveView {
+    context: Arc<Context>,
+    server: Option<WebSocketServerHandle>,
+    runtime: Option<tokio::runtime::Runtime>,
+    local_addr: SocketAddr,
+    period_ns: u64,
+}
+
+/// One topic of a [`LiveView`], made by [`LiveView::channel`] or
+/// [`LiveView::channel_unthinned`]. Messages are JSON and described by a
+/// JSON Schema, which Foxglove decodes without plugins.
+#[derive(Debug)]
+pub struct LiveChannel {
+    raw: Arc<RawChannel>,
+    /// `None` for a channel that shows every message.
+    thinner: Option<Thinner>,
+}
+
+impl LiveChannel {
+    /// The channel's topic.
+    pub fn topic(&self) -> &str {
+        self.raw.topic()
+    }
+
+    /// Whether any client is subscribed to this channel now.
+    pub fn has_subscribers(&self) -> bool {
+        self.raw.has_sinks()
+    }
+}
+
+impl LiveView {
+    /// Listens on `addr` (port 0: any free port, see
+    /// [`LiveView::local_addr`]) and serves clients in the background.
+    ///
+    /// # Errors
+    /// [`LiveError::BadRate`] for a `max_rate_hz` that is not finite and
+    /// in (0, 1e9]; [`LiveError::Runtime`] if the runtime's thread cannot
+    /// start; [`LiveError::Bind`] if `addr` cannot be listened on.
+    pub fn start(addr: SocketAddr, options: LiveOptions) -> Result<Self, LiveError> {
+        let period_ns =
+            thin::period_ns(options.max_rate_hz).ok_or(LiveError::BadRate(options.max_rate_hz))?;
+        // One worker: a few clients at display rates need no more, and the
+        // loops' machine may have two cores.
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("flexloop-live")
+            .enable_all()
+            .build()
+            .map_err(LiveError::Runtime)?;
+        // A context of its own, so that two views in one process (tests run
+        // in parallel) never see each other's channels.
+        let context = Context::new();
+        // The SDK joins host and port as text, so an IPv6 host needs its
+        // brackets.
+        let host = match addr {
+            SocketAddr::V4(v4) => v4.ip().to_string(),
+            SocketAddr::V6(v6) => format!("[{}]", v6.ip()),
+        };
+        // Started inside our runtime, the server spawns its tasks there
+        // rather than on the SDK's own runtime (one thread per core).
+        let server = runtime
+            .block_on(
+                context
+                    .websocket_server()
+                    .name(options.name)
+                    .bind(host, addr.port())
+                    .start(),
+            )
+            .map_err(|source| LiveError::Bind { addr, source })?;
+        let local_addr = SocketAddr::new(addr.ip(), server.port());
+        Ok(Self {
+            context,
+            server: Some(server),
+            runtime: Some(runtime),
+            local_addr,
+            period_ns,
+        })
+    }
+
+    /// The address the view listens on, with the port it was given when
+    /// started on port 0. Foxglove connects to `ws://` and this address.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local_addr
+    }
+
+    /// How many clients are connected now.
+    pub fn client_count(&self) -> usize {
+        self.server.as_ref().map_or(0, |s| s.client_count())
+    }
+
+    /// A channel on `topic` whose messages are shown at most
+    /// [`LiveOptions::max_rate_hz`] times per second of log time: for
+    /// streams at the loop rate (state, torque, latency).
+    ///
+    /// `schema_name` names the message type in Foxglove (for example
+    /// `flexloop.State`; a `foxglove.*` name of a well-known type lets
+    /// the 3D panel draw it) and `json_schema` is its JSON Schema.
+    /// Clients already connected are told of the channel at once.
+    ///
+    /// # Errors
+    /// [`LiveError::DuplicateTopic`] if this view has `topic` already,
+    /// [`LiveError::BadSchema`] if `json_schema` is not JSON.
+    pub fn channel(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        json_schema: &str,
+    ) -> Result<LiveChannel, LiveError> {
+        self.make_channel(topic, schema_name, json_schema, Some(self.period_ns))
+    }
+
+    /// A channel on `topic` that shows every message logged on it: for
+    /// events (mode changes, misses, the configuration), which are rare and
+    /// each matter. Arguments and errors as for [`LiveView::channel`].
+    pub fn channel_unthinned(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        json_schema: &str,
+    ) -> Result<LiveChannel, LiveError> {
+        self.make_channel(topic, schema_name, json_schema, None)
+    }
+
+    fn make_channel(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        json_schema: &str,
+        period_ns: Option<u64>,
+    ) -> Result<LiveChannel, LiveError> {
+        if self.context.get_channel_by_topic(topic).is_some() {
+            return Err(LiveError::DuplicateTopic(topic.into()));
+        }
+        serde_json::from_str::<serde_json::Value>(json_schema).map_err(|source| {
+            LiveError::BadSchema {
+                topic: topic.into(),
+                source,
+            }
+        })?;
+        let schema = Schema::new(schema_name, "jsonschema", json_schema.as_bytes().to_vec());
+        let raw = self
+            .context
+            .channel_builder(topic)
+            .message_encoding("json")
+            .schema(schema)
+            .build_raw()
+            .expect("the message encoding is set");
+        Ok(LiveChannel {
+            raw,
+            thinner: period_ns.map(Thinner::new),
+        })
+    }
+
+    /// Shows `json` (one JSON value of the channel's schema) to every client
+    /// subscribed to `channel`, stamped with `log_time_ns` (nanoseconds;
+    /// Foxglove reads them as since the Unix epoch, so use one time base
+    /// for all channels). Returns whether the message passed thinning.
+    ///
+    /// On a thinned channel, log time is cut into slots of `1 /
+    /// max_rate_hz` from time zero and the first message of each slot is
+    /// shown, the rest of the slot dropped: 1,000 messages 1 ms apart show
+    /// as 50 at 50 Hz, whatever the wall clock did. The decision depends on
+    /// log times only. A log time that goes backwards starts thinning anew.
+    ///
+    /// Never waits for a client: each client has a queue of 1,024 messages
+    /// in the SDK, and when a client reads too slowly its oldest queued
+    /// messages are dropped to make room. With no subscriber the message is
+    /// dropped at once. The cost per shown message and client is one copy of
+    /// `json` into a frame.
+    pub fn log(&self, channel: &LiveChannel, log_time_ns: u64, json: &[u8]) -> bool {
+        if let Some(thinner) = &channel.thinner
+            && !thinner.admit(log_time_ns)
+        {
+            return false;
+        }
+        channel
+            .raw
+            .log_with_meta(json, PartialMetadata::with_log_time(log_time_ns));
+        true
+    }
+
+    /// Closes every client's connection and stops the server's thread,
+    /// waiting at most about two seconds for them.
+    pub fn stop(mut self) {
+        self.shut_down();
+    }
+
+    fn shut_down(&mut self) {
+        let Some(runtime) = self.runtime.take() else {
+            return;
+        };
+        if let Some(server) = self.server.take() {
+            let closing = server.stop();
+            // A bounded wait: a client stuck in a full socket must not hold
+            // up the recorder's exit.
+            runtime.block_on(async {
+                let _ = tokio::time::timeout(STOP_GRACE, closing.wait()).await;
+            });
+        }
+        runtime.shutdown_timeout(STOP_GRACE);
+    }
+}
+
+impl Drop for LiveView {
+    fn drop(&mut self) {
+        self.shut_down();
+    }
+}
