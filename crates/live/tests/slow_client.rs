@@ -5,7 +5,7 @@ mod client;
 
 use std::sync::mpsc;
 
-use client::{Client, TIMEOUT, wait_until};
+use client::{TIMEOUT, end_channel, subscribed};
 use flexloop_live::{LiveOptions, LiveView};
 
 /// Far more than the loopback socket buffers hold (here at most 32 MiB to
@@ -34,15 +34,8 @@ fn a_client_that_does_not_read_costs_the_logger_nothing_but_its_own_messages() {
     let bulk = live
         .channel_unthinned("/bulk", "flexloop.Bulk", r#"{"type":"object"}"#)
         .unwrap();
-    let end = live
-        .channel_unthinned("/end", "flexloop.End", r#"{"type":"object"}"#)
-        .unwrap();
-    let mut client = Client::connect(live.local_addr());
-    let advertised = client.expect_advertised(&["/bulk", "/end"]);
-    client.subscribe(&[(1, advertised["/bulk"].id), (2, advertised["/end"].id)]);
-    wait_until("subscribed", || {
-        bulk.has_subscribers() && end.has_subscribers()
-    });
+    let end = end_channel(&live);
+    let (mut client, _) = subscribed(&live, &[&bulk, &end]);
 
     // The client reads nothing while 160 MB are logged. Logging happens on
     // another thread so that, if `log` blocked, this test would fail after

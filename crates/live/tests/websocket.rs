@@ -5,8 +5,8 @@
 
 mod client;
 
-use client::{Client, wait_until};
-use flexloop_live::{LiveOptions, LiveView};
+use client::{Client, end_channel, subscribed, wait_until};
+use flexloop_live::{LiveChannel, LiveOptions, LiveView};
 
 /// A run's start in Unix nanoseconds, on a 20 ms slot boundary, so that
 /// the slots of a 50 Hz view begin at `T0 + k * 20 ms`.
@@ -25,6 +25,18 @@ fn start(max_rate_hz: f64) -> LiveView {
     LiveView::start("127.0.0.1:0".parse().unwrap(), options).expect("start the live view")
 }
 
+/// The loop-rate stream: thinned.
+fn state_channel(live: &LiveView) -> LiveChannel {
+    live.channel("/state", "flexloop.State", STATE_SCHEMA)
+        .unwrap()
+}
+
+/// The rare stream: every message shown.
+fn events_channel(live: &LiveView) -> LiveChannel {
+    live.channel_unthinned("/events", "flexloop.Event", EVENT_SCHEMA)
+        .unwrap()
+}
+
 fn state_json(i: u64) -> Vec<u8> {
     format!(r#"{{"i":{i},"q":[{},{}]}}"#, i as f64 * 0.5, -(i as f64)).into_bytes()
 }
@@ -32,12 +44,8 @@ fn state_json(i: u64) -> Vec<u8> {
 #[test]
 fn a_subscribed_client_receives_what_was_logged() {
     let live = start(50.0);
-    let state = live
-        .channel("/state", "flexloop.State", STATE_SCHEMA)
-        .unwrap();
-    let events = live
-        .channel_unthinned("/events", "flexloop.Event", EVENT_SCHEMA)
-        .unwrap();
+    let state = state_channel(&live);
+    let events = events_channel(&live);
     assert_ne!(live.local_addr().port(), 0);
 
     let mut client = Client::connect(live.local_addr());
@@ -96,29 +104,14 @@ fn a_subscribed_client_receives_what_was_logged() {
 #[test]
 fn a_1_khz_stream_shows_at_50_hz_by_log_time_and_events_are_not_thinned() {
     let live = start(50.0);
-    let state = live
-        .channel("/state", "flexloop.State", STATE_SCHEMA)
-        .unwrap();
-    let events = live
-        .channel_unthinned("/events", "flexloop.Event", EVENT_SCHEMA)
-        .unwrap();
+    let state = state_channel(&live);
+    let events = events_channel(&live);
     let unwatched = live
         .channel_unthinned("/torque", "flexloop.Torque", r#"{"type":"object"}"#)
         .unwrap();
-    // Marks the end of what the test logged; frames keep the order logged.
-    let end = live
-        .channel_unthinned("/end", "flexloop.End", r#"{"type":"object"}"#)
-        .unwrap();
-    let mut client = Client::connect(live.local_addr());
-    let advertised = client.expect_advertised(&["/state", "/events", "/torque", "/end"]);
-    client.subscribe(&[
-        (1, advertised["/state"].id),
-        (2, advertised["/events"].id),
-        (3, advertised["/end"].id),
-    ]);
-    wait_until("subscribed", || {
-        state.has_subscribers() && events.has_subscribers() && end.has_subscribers()
-    });
+    let end = end_channel(&live);
+    // Subscription ids 1, 2, 3; /torque is not subscribed to.
+    let (mut client, _) = subscribed(&live, &[&state, &events, &end]);
 
     // 1,000 state messages 1 ms apart (one second of a 1 kHz loop), logged
     // as fast as the test can: the wall clock plays no part.
@@ -126,9 +119,9 @@ fn a_1_khz_stream_shows_at_50_hz_by_log_time_and_events_are_not_thinned() {
         .filter(|&i| live.log(&state, T0 + i * MS, &state_json(i)))
         .count();
     assert_eq!(shown, 50);
-    // 500 events 1 ms apart all pass; with the 50 state messages they fit
-    // the SDK's per-client queue (1,024), so none can be dropped for a
-    // slow reader either.
+    // 500 events 1 ms apart all pass; with the 50 state messages and the
+    // end mark they fit the SDK's per-client queue (1,024), so none can be
+    // dropped for a slow reader either.
     for i in 0..500 {
         let json = format!(r#"{{"kind":"miss {i}"}}"#);
         assert!(live.log(&events, T0 + i * MS, json.as_bytes()));
@@ -152,18 +145,17 @@ fn a_1_khz_stream_shows_at_50_hz_by_log_time_and_events_are_not_thinned() {
     }
     let event_count = frames.iter().filter(|f| f.subscription == 2).count();
     assert_eq!(event_count, 500);
-    assert!(
-        frames.iter().all(|f| (1..=3).contains(&f.subscription)),
-        "nothing from the unsubscribed channel"
+    assert_eq!(
+        frames.len(),
+        50 + 500 + 1,
+        "nothing else, and nothing from the unsubscribed /torque"
     );
 }
 
 #[test]
 fn the_rate_is_the_views_option() {
     let live = start(100.0);
-    let state = live
-        .channel("/state", "flexloop.State", STATE_SCHEMA)
-        .unwrap();
+    let state = state_channel(&live);
     let shown = (0..1000)
         .filter(|&i| live.log(&state, T0 + i * MS, &state_json(i)))
         .count();

@@ -8,6 +8,7 @@ use std::collections::HashMap;
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
 
+use flexloop_live::{LiveChannel, LiveView};
 use serde_json::{Value, json};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
@@ -155,6 +156,35 @@ impl Client {
             }
         }
     }
+}
+
+/// An unthinned channel whose one message marks the end of what a test
+/// logged: frames reach a client in the order logged, so everything before
+/// it has arrived (or was dropped) when it arrives.
+pub fn end_channel(live: &LiveView) -> LiveChannel {
+    live.channel_unthinned("/end", "flexloop.End", r#"{"type":"object"}"#)
+        .unwrap()
+}
+
+/// Connects to `live`, waits for `channels` to be advertised, subscribes to
+/// them with subscription ids 1, 2, ... in the order given, and waits until
+/// the view has the subscriptions. Returns the advertisements by topic.
+pub fn subscribed(
+    live: &LiveView,
+    channels: &[&LiveChannel],
+) -> (Client, HashMap<String, Advertised>) {
+    let mut client = Client::connect(live.local_addr());
+    let topics: Vec<&str> = channels.iter().map(|c| c.topic()).collect();
+    let advertised = client.expect_advertised(&topics);
+    let subscriptions: Vec<(u32, u64)> = (1..)
+        .zip(&topics)
+        .map(|(id, topic)| (id, advertised[*topic].id))
+        .collect();
+    client.subscribe(&subscriptions);
+    wait_until("subscribed", || {
+        channels.iter().all(|c| c.has_subscribers())
+    });
+    (client, advertised)
 }
 
 /// Waits until `ready()` holds, polling; panics after [`TIMEOUT`]. For the
