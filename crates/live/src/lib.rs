@@ -256,3 +256,22 @@ impl Drop for LiveView {
         self.shut_down();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recorder may log from several threads and hand the view between
+    /// them.
+    #[test]
+    fn the_view_and_its_channels_are_send_and_sync() {
+        fn send_sync<T: Send + Sync>() {}
+        send_sync::<LiveView>();
+        send_sync::<LiveChannel>();
+    }
+
+    #[test]
+    fn the_default_address_is_localhost_8765() {
+        assert_eq!(DEFAULT_ADDR, "127.0.0.1:8765".parse().unwrap());
+    }
+}
