@@ -4,7 +4,10 @@
 //! everything else they run lives here.
 
 pub mod analysis;
+pub mod arm;
 pub mod bench;
+pub mod fingerprint;
+pub mod paper_fit;
 pub mod plots;
 pub mod process;
 pub mod results;

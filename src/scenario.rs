@@ -2,26 +2,41 @@
 //! the built-in paper presets, and validated into the controller's and the
 //! plant's configurations before anything starts.
 
+use crate::arm::ArmSection;
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{
     BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
 };
 use flexloop_control::{ConfigError, TrajectoryError};
-use flexloop_model::{ArmParams, ElbowBranch, Hub3};
+use flexloop_model::ElbowBranch;
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
 use flexloop_node::{RunConfig, build, with_meshes};
 use flexloop_plant::Integrator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The paper's three cases, built in (the same text as `scenarios/*.toml`).
-pub const PRESETS: [(&str, &str); 4] = [
+/// The paper's three cases, built in (the same text as `scenarios/*.toml`),
+/// on Table 1's arm and on the arm that fits the paper best
+/// (`paper-fit-case1|2|3`, docs/results.md).
+pub const PRESETS: [(&str, &str); 7] = [
     ("paper-case1", include_str!("../scenarios/paper-case1.toml")),
     ("paper-case2", include_str!("../scenarios/paper-case2.toml")),
     ("paper-case3", include_str!("../scenarios/paper-case3.toml")),
     (
         "paper-case3-fine",
         include_str!("../scenarios/paper-case3-fine.toml"),
+    ),
+    (
+        "paper-fit-case1",
+        include_str!("../scenarios/paper-fit-case1.toml"),
+    ),
+    (
+        "paper-fit-case2",
+        include_str!("../scenarios/paper-fit-case2.toml"),
+    ),
+    (
+        "paper-fit-case3",
+        include_str!("../scenarios/paper-fit-case3.toml"),
     ),
 ];
 
@@ -68,6 +83,10 @@ pub struct Scenario {
     /// The plant emulator.
     #[serde(default)]
     pub plant: PlantSection,
+    /// The arm's physical parameters (Table 1 where not given), for the
+    /// plant and, times the controller's scales, its computed model.
+    #[serde(default)]
+    pub arm: ArmSection,
 }
 
 fn default_elements() -> usize {
@@ -100,6 +119,9 @@ pub struct ControllerSection {
     /// collocated) or "measured" (eq. 5 as written, which destabilises
     /// this arm; docs/control.md).
     pub tip_velocity: String,
+    /// `[controller.arm]`: the computed model's arm where it differs from
+    /// the plant's `[arm]` (before `mass_scale` and `stiffness_scale`).
+    pub arm: ArmSection,
 }
 
 impl Default for ControllerSection {
@@ -111,6 +133,7 @@ impl Default for ControllerSection {
             switch_time_s: None,
             torque_limit: None,
             tip_velocity: "rigid-jacobian".into(),
+            arm: ArmSection::default(),
         }
     }
 }
@@ -246,7 +269,8 @@ pub struct PlantSection {
     pub newton_iterations: Option<usize>,
     /// RK4 substeps per period (default: sized from the stiffest mode).
     pub substeps: Option<usize>,
-    /// Stiffness-proportional damping of the plant, s (the paper: 0).
+    /// Stiffness-proportional damping of the plant, s (the paper: 0); the
+    /// older spelling of `arm.damping_beta`.
     pub damping_beta: f64,
     /// "sampled" (default): torque computed once per period and held;
     /// "continuous": the law evaluated at every integrator stage (RK4; with
@@ -255,6 +279,7 @@ pub struct PlantSection {
     /// Hub 3's inertia, for the plant and the controller's model alike:
     /// "joint-rate" (default; the form the paper's results point to) or
     /// "coupled" (the design notes' convention). docs/model.md, "Hub 3".
+    /// The older spelling of `arm.hub3`.
     pub hub3: String,
     /// Actuator limits the plant clamps every torque to, N m.
     pub torque_limit: [f64; 3],
@@ -447,26 +472,9 @@ impl Scenario {
             );
         }
         let c = &self.controller;
-        for (name, v) in [
-            ("controller.mass_scale", c.mass_scale),
-            ("controller.stiffness_scale", c.stiffness_scale),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("`{name}` must be finite and positive, got {v}");
-            }
-        }
         let period = 1.0 / self.rate_hz;
         let cycles = (self.duration_s * self.rate_hz).round() as usize;
-        let hub3 = match self.plant.hub3.as_str() {
-            "joint-rate" => Hub3::JointRate,
-            "coupled" => Hub3::Coupled,
-            other => bail!("`plant.hub3` must be \"joint-rate\" or \"coupled\", got \"{other}\""),
-        };
-        let mut plant = ArmParams::table1();
-        plant.damping_beta = self.plant.damping_beta;
-        plant.hub3 = hub3;
-        let mut model = plant.scaled(c.mass_scale, c.stiffness_scale);
-        model.damping_beta = self.plant.damping_beta;
+        let (plant, model) = self.arms()?;
         let t = &self.trajectory;
         let branch = match t.branch.as_str() {
             "up" => ElbowBranch::Up,
@@ -636,7 +644,7 @@ fn scenario_key_message(e: &ConfigError, c: &ControllerConfig) -> String {
         }
         ConfigError::Timing(n) => format!("`{n}` is out of range"),
         ConfigError::Model(m) => format!(
-            "{m} (`controller.mass_scale`, `controller.stiffness_scale` or `plant.damping_beta`)"
+            "{m} (`[controller.arm]`, `controller.mass_scale` or `controller.stiffness_scale`)"
         ),
         ConfigError::StaticDeflection => "`controller.stiffness_scale`: the computed model has no static equilibrium at the end point".into(),
     }
@@ -645,6 +653,7 @@ fn scenario_key_message(e: &ConfigError, c: &ControllerConfig) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flexloop_model::{ArmParams, Hub3};
 
     fn preset_config(name: &str) -> RunConfig {
         Scenario::preset(name).unwrap().to_config().unwrap()

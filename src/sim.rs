@@ -32,11 +32,32 @@ pub struct SimOutput {
 /// plant's a multiple of the controller's): the controller then reads the
 /// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
+    simulate_from(cfg, Start::StaticDeflection, progress)
+}
+
+/// Where the plant starts, at rest at the trajectory's start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Start {
+    /// The links at their static deflection under gravity (what every run
+    /// and both processes do).
+    #[default]
+    StaticDeflection,
+    /// The links straight (q_f = 0): an experiment on where the paper's
+    /// offsets come from (docs/results.md).
+    Undeformed,
+}
+
+/// [`simulate`] with the plant's start chosen.
+pub fn simulate_from(
+    cfg: &RunConfig,
+    start: Start,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
     cfg.validate()?;
     with_meshes!(
         cfg.controller_elements,
         cfg.plant_elements,
-        simulate_sized(cfg, progress)
+        simulate_sized(cfg, start, progress)
     )
 }
 
@@ -49,9 +70,15 @@ fn simulate_sized<
     const PN: usize,
 >(
     cfg: &RunConfig,
+    start: Start,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
     let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    if start == Start::Undeformed {
+        let mut q = *plant.q();
+        q.fixed_rows_mut::<PN>(3).fill(0.0);
+        plant.set_state(&q, &nalgebra::SVector::zeros());
+    }
     // What the controller senses of the plant (its own nodes).
     let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
         let mut c = Measurement::<CD>::zeros();

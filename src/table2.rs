@@ -10,6 +10,10 @@ use serde::Serialize;
 /// The three cases, in the paper's order.
 pub const CASES: [&str; 3] = ["paper-case1", "paper-case2", "paper-case3"];
 
+/// The same cases on the arm that fits the paper's numbers best
+/// (docs/results.md, "Which arm did the paper simulate?").
+pub const FIT_CASES: [&str; 3] = ["paper-fit-case1", "paper-fit-case2", "paper-fit-case3"];
+
 const fn pf(peak: [f64; 3], fin: [f64; 3]) -> PeakFinal {
     PeakFinal { peak, r#final: fin }
 }
@@ -50,6 +54,44 @@ pub struct Table2 {
     /// The meshes and the plant's integrator, in words
     /// ("plant NE = 8, model NE = 2, plant generalized-alpha").
     pub meshes: String,
+    /// How far ours is from the paper's.
+    pub distance: Distance,
+}
+
+/// The distance of three cases' errors from the paper's Table 2: the mean
+/// of |ln(ours / paper)| over its 72 numbers (12 quantities, peak and
+/// final, 3 cases), and over the 36 peaks and the 36 finals alone.
+/// exp(distance) is the typical factor between the two.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Distance {
+    /// Over all 72 numbers.
+    pub all: f64,
+    /// Over the 36 peak values.
+    pub peak: f64,
+    /// Over the 36 final values.
+    pub r#final: f64,
+}
+
+impl Distance {
+    /// The distance of `ours` (one per case, the paper's order) from
+    /// [`PAPER`].
+    pub fn of(ours: &[TrackingErrors; 3]) -> Self {
+        let (mut peak, mut fin) = (0.0, 0.0);
+        for (o, p) in ours.iter().zip(&PAPER) {
+            for (_, _, _, get) in rows() {
+                let (o, p) = (get(o), get(p));
+                for i in 0..3 {
+                    peak += (o.peak[i] / p.peak[i]).ln().abs();
+                    fin += (o.r#final[i] / p.r#final[i]).ln().abs();
+                }
+            }
+        }
+        Self {
+            all: (peak + fin) / 72.0,
+            peak: peak / 36.0,
+            r#final: fin / 36.0,
+        }
+    }
 }
 
 /// One property of the table that must hold.
@@ -106,6 +148,7 @@ impl Table2 {
             paper: PAPER,
             checks,
             meshes: String::new(),
+            distance: Distance::of(&ours),
         }
     }
 
@@ -128,8 +171,8 @@ impl Table2 {
             }
         }
         s += &format!(
-            "\nOurs ({}), then the paper's in parentheses.\n\n",
-            self.meshes
+            "\nOurs ({}), then the paper's in parentheses. Distance (mean |ln(ours/paper)|): {:.3} over all 72 numbers, {:.3} over the peaks, {:.3} over the finals.\n\n",
+            self.meshes, self.distance.all, self.distance.peak, self.distance.r#final
         );
         for c in &self.checks {
             s += &format!(
@@ -185,9 +228,20 @@ pub fn run_on(
     progress: &mut dyn FnMut(&str, f64),
     each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
 ) -> Result<Table2> {
+    run_cases(CASES, plant_elements, progress, each)
+}
+
+/// Runs three built-in cases (the paper's three, in its order: [`CASES`]
+/// or [`FIT_CASES`]) as [`run_on`] does.
+pub fn run_cases(
+    cases: [&str; 3],
+    plant_elements: usize,
+    progress: &mut dyn FnMut(&str, f64),
+    each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
+) -> Result<Table2> {
     let mut ours = Vec::new();
     let mut meshes = String::new();
-    for name in CASES {
+    for name in cases {
         let mut s = Scenario::preset(name)?;
         let model = s.meshes().1;
         if plant_elements != s.meshes().0 {
@@ -209,6 +263,37 @@ pub fn run_on(
     }
     Ok(Table2 {
         meshes,
+        cases: cases.map(String::from),
         ..Table2::new([ours[0], ours[1], ours[2]])
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_distance_is_the_mean_absolute_log_ratio() {
+        assert_eq!(Distance::of(&PAPER).all, 0.0);
+        // Every peak twice the paper's, every final a third of it.
+        let scaled = PAPER.map(|mut e| {
+            for pf in [
+                &mut e.joint_pos_deg,
+                &mut e.joint_vel_deg_s,
+                &mut e.tip_pos_m,
+                &mut e.tip_vel_m_s,
+            ] {
+                pf.peak = pf.peak.map(|v| 2.0 * v);
+                pf.r#final = pf.r#final.map(|v| v / 3.0);
+            }
+            e
+        });
+        let d = Distance::of(&scaled);
+        assert!((d.peak - 2f64.ln()).abs() < 1e-12, "{d:?}");
+        assert!((d.r#final - 3f64.ln()).abs() < 1e-12, "{d:?}");
+        assert!(
+            (d.all - (2f64.ln() + 3f64.ln()) / 2.0).abs() < 1e-12,
+            "{d:?}"
+        );
+    }
 }

@@ -64,7 +64,7 @@ pub enum Command {
     Sim(SimArgs),
     /// Run the paper's three cases and print our Table 2 beside the paper's.
     #[command(
-        after_help = "Example:\n  flexloop table2 --out results/table2\n  flexloop table2 --plant-elements 8 --out results/table2-fine"
+        after_help = "Example:\n  flexloop table2 --out results/table2\n  flexloop table2 --plant-elements 8 --out results/table2-fine\n  flexloop table2 --fit   # also the paper-fit presets, the arm that fits best"
     )]
     Table2(Table2Args),
     /// The paper's section 3.1: is the closed-loop frequency matrix
@@ -72,6 +72,42 @@ pub enum Command {
     /// with these mass and stiffness scales?
     #[command(after_help = "Example:\n  flexloop analyze --mass-scale 0.75 --stiffness-scale 1.25")]
     Analyze(AnalyzeArgs),
+    /// The paper's section 5.1 numbers that the model determines (v_i,
+    /// lambda_l, lambda_u of M^-1 over the path, alpha0, alpha2's
+    /// candidates, lambda(K), frequencies) for a scenario's arm, beside the
+    /// paper's.
+    #[command(
+        after_help = "Example:\n  flexloop fingerprint --case paper-case1\n  flexloop fingerprint --scenario my-arm.toml --elements 4 --json"
+    )]
+    Fingerprint(FingerprintArgs),
+}
+
+/// `--case` or `--scenario`: whose arm a model tool evaluates.
+#[derive(Debug, Args)]
+pub struct ArmSource {
+    /// A built-in case whose arm to use.
+    #[arg(long, conflicts_with = "scenario")]
+    pub case: Option<String>,
+    /// A scenario TOML file whose arm (`[arm]`) to use.
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+}
+
+/// `flexloop fingerprint`.
+#[derive(Debug, Args)]
+pub struct FingerprintArgs {
+    /// The arm and helix (default: the default case).
+    #[command(flatten)]
+    pub source: ArmSource,
+    /// Elements per link (default: the scenario's computed model's).
+    #[arg(long, value_parser = parse_elements)]
+    pub elements: Option<usize>,
+    /// Intervals of the path at which M(q) is evaluated.
+    #[arg(long, default_value_t = 200)]
+    pub samples: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `flexloop sim`.
@@ -116,6 +152,9 @@ pub struct ModelArgs {
     /// Print one JSON object (SI units; the interface of docs/model.md).
     #[arg(long)]
     pub json: bool,
+    /// The arm of a case or scenario (default: Table 1, hub 3 coupled).
+    #[command(flatten)]
+    pub source: ArmSource,
 }
 
 /// `flexloop modes`.
@@ -134,6 +173,10 @@ pub struct ModesArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// The arm (and helix start) of a case or scenario (default: Table 1,
+    /// hub 3 coupled, the paper's helix).
+    #[command(flatten)]
+    pub source: ArmSource,
 }
 
 fn parse_elements(s: &str) -> Result<usize, String> {
@@ -155,6 +198,10 @@ pub struct Table2Args {
     /// controller's model keeps the cases' NE = 2. 2 (default) or 4 or 8.
     #[arg(long, default_value_t = 2, value_parser = parse_elements)]
     pub plant_elements: usize,
+    /// Also run the `paper-fit-case1|2|3` presets (the arm that fits the
+    /// paper best, docs/results.md) and print both tables.
+    #[arg(long)]
+    pub fit: bool,
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,

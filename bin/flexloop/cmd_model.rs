@@ -1,6 +1,7 @@
 //! `flexloop model`: the arm model at one state, as a table or as JSON.
 
 use crate::cli::ModelArgs;
+use crate::cmd_fingerprint::scenario_of;
 use crate::sizes::with_elements;
 use anyhow::{Context, Result, bail};
 use flexloop_model::{ArmParams, FlexArm};
@@ -8,7 +9,13 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::json;
 
 pub fn run(args: &ModelArgs) -> Result<()> {
-    with_elements!(args.elements, report(args))
+    // The design notes' arm (Table 1, hub 3 coupled) unless a case or
+    // scenario names one.
+    let (arm, origin) = match scenario_of(&args.source)? {
+        Some(s) => (s.arms()?.0, s.name),
+        None => (ArmParams::table1(), "Table 1".to_owned()),
+    };
+    with_elements!(args.elements, report(args, &arm, &origin))
 }
 
 fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
@@ -34,8 +41,12 @@ fn exact<const L: usize>(flag: &str, values: Option<&[f64]>, ne: usize) -> Resul
     Ok(SVector::from_column_slice(values))
 }
 
-fn report<const NE: usize, const D: usize, const N: usize>(args: &ModelArgs) -> Result<()> {
-    let arm = FlexArm::<NE, D, N>::new(ArmParams::table1()).context("arm parameters")?;
+fn report<const NE: usize, const D: usize, const N: usize>(
+    args: &ModelArgs,
+    params: &ArmParams,
+    origin: &str,
+) -> Result<()> {
+    let arm = FlexArm::<NE, D, N>::new(*params).context("arm parameters")?;
     let qr: Vector3<f64> = exact::<3>("--q", Some(&args.q), NE)?;
     let qf: SVector<f64, N> = exact("--qf", args.qf.as_deref(), NE)?;
     let qd: SVector<f64, D> = exact("--qd", args.qd.as_deref(), NE)?;
@@ -71,7 +82,10 @@ fn report<const NE: usize, const D: usize, const N: usize>(args: &ModelArgs) -> 
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("3R flexible elbow arm, Table 1, NE = {NE} elements per link ({D} coordinates)");
+    println!(
+        "3R flexible elbow arm of {origin}, hub 3 {}, NE = {NE} elements per link ({D} coordinates)",
+        flexloop::arm::hub3_name(params.hub3)
+    );
     println!("q_r = [{:.6}, {:.6}, {:.6}] rad", qr[0], qr[1], qr[2]);
     println!(
         "tip position    = [{:.6}, {:.6}, {:.6}] m",

@@ -1,6 +1,7 @@
 //! `flexloop modes`: natural frequencies per mesh size, side by side.
 
 use crate::cli::ModesArgs;
+use crate::cmd_fingerprint::scenario_of;
 use crate::sizes::with_elements;
 use anyhow::{Context, Result, bail};
 use core::f64::consts::PI;
@@ -9,10 +10,10 @@ use flexloop_model::{ArmParams, FlexArm, RigidArm};
 use nalgebra::{SVector, Vector3};
 use serde_json::json;
 
-/// The start of the paper's helix, elbow up.
-fn helix_start() -> Result<Vector3<f64>> {
-    let rigid = RigidArm::from_params(&ArmParams::table1());
-    let helix = Helix::new(HelixConfig::paper(), rigid).map_err(|e| anyhow::anyhow!("{e}"))?;
+/// The start of a helix (the paper's by default), elbow up.
+fn helix_start(arm: &ArmParams, cfg: HelixConfig) -> Result<Vector3<f64>> {
+    let rigid = RigidArm::from_params(arm);
+    let helix = Helix::new(cfg, rigid).map_err(|e| anyhow::anyhow!("{e}"))?;
     helix
         .at(0.0)
         .map(|r| r.q)
@@ -20,9 +21,10 @@ fn helix_start() -> Result<Vector3<f64>> {
 }
 
 fn frequencies<const NE: usize, const D: usize, const N: usize>(
+    params: &ArmParams,
     qr: &Vector3<f64>,
 ) -> Result<Vec<f64>> {
-    let arm = FlexArm::<NE, D, N>::new(ArmParams::table1())?;
+    let arm = FlexArm::<NE, D, N>::new(*params)?;
     let mut q = SVector::<f64, D>::zeros();
     q.fixed_rows_mut::<3>(0).copy_from(qr);
     let w = arm
@@ -32,8 +34,14 @@ fn frequencies<const NE: usize, const D: usize, const N: usize>(
 }
 
 pub fn run(args: &ModesArgs) -> Result<()> {
+    // The design notes' arm and the paper's helix unless a case or
+    // scenario names them.
+    let (arm, helix) = match scenario_of(&args.source)? {
+        Some(s) => (s.arms()?.0, s.to_config()?.controller.trajectory),
+        None => (ArmParams::table1(), HelixConfig::paper()),
+    };
     let qr = match &args.q {
-        None => helix_start()?,
+        None => helix_start(&arm, helix)?,
         Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
             Vector3::new(v[0], v[1], v[2])
         }
@@ -47,7 +55,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
     }
     let mut columns = Vec::new();
     for &ne in &args.elements {
-        columns.push((ne, with_elements!(ne, frequencies(&qr))?));
+        columns.push((ne, with_elements!(ne, frequencies(&arm, &qr))?));
     }
     if args.json {
         let out = json!({
@@ -61,8 +69,11 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "Natural frequencies of the arm with joints held, q_r = [{:.4}, {:.4}, {:.4}] rad",
-        qr[0], qr[1], qr[2]
+        "Natural frequencies of the arm with joints held (hub 3 {}), q_r = [{:.4}, {:.4}, {:.4}] rad",
+        flexloop::arm::hub3_name(arm.hub3),
+        qr[0],
+        qr[1],
+        qr[2]
     );
     println!(
         "(eigenvalues of M_ff^-1 K, paper eq. 10; FE values fall towards the exact ones as NE grows)"

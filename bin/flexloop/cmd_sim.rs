@@ -117,14 +117,41 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join("table2"));
     let mut progress = |name: &str, f: f64| progress_printer(&format!("simulating {name}"))(f);
-    let table = flexloop::table2::run_on(args.plant_elements, &mut progress, &mut |s, out| {
-        write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ())
-    })?;
-    write_json(&dir.join("table2.json"), &table)?;
-    std::fs::write(dir.join("table2.md"), table.to_markdown())
-        .with_context(|| format!("cannot write {}", dir.join("table2.md").display()))?;
+    let mut sets = vec![("table2", flexloop::table2::CASES)];
+    if args.fit {
+        sets.push(("table2-fit", flexloop::table2::FIT_CASES));
+    }
+    let mut all_pass = true;
+    for (file, cases) in sets {
+        let table = flexloop::table2::run_cases(
+            cases,
+            args.plant_elements,
+            &mut progress,
+            &mut |s, out| write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ()),
+        )?;
+        write_json(&dir.join(format!("{file}.json")), &table)?;
+        let md = dir.join(format!("{file}.md"));
+        std::fs::write(&md, table.to_markdown())
+            .with_context(|| format!("cannot write {}", md.display()))?;
+        print_table(&table);
+        // The shape checks are the Table 1 presets'; the fit is reported.
+        all_pass &= file != "table2" || table.checks.iter().all(|c| c.pass);
+        println!(
+            "written: {}/{file}.json, {file}.md, and one folder per case\n",
+            dir.display()
+        );
+    }
+    if all_pass {
+        Ok(())
+    } else {
+        anyhow::bail!("the reproduction fails a check of Table 2's shape (see above)")
+    }
+}
+
+fn print_table(table: &flexloop::table2::Table2) {
     println!(
-        "Table 2: joint and tip errors, ours (paper's in parentheses); 3 s runs, 1 kHz, {}",
+        "Table 2 ({}): joint and tip errors, ours (paper's in parentheses); 3 s runs, 1 kHz, {}",
+        table.cases.join(", "),
         table.meshes
     );
     print!("{:<24}{:<5}", "", "");
@@ -150,7 +177,11 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
             println!();
         }
     }
-    println!();
+    let d = &table.distance;
+    println!(
+        "distance from the paper (mean |ln(ours/paper)|): {:.3} over all 72 numbers, {:.3} over the peaks, {:.3} over the finals",
+        d.all, d.peak, d.r#final
+    );
     for c in &table.checks {
         println!(
             "{} {}: {:.4}",
@@ -158,15 +189,6 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
             c.what,
             c.value
         );
-    }
-    println!(
-        "written: {}/table2.json, table2.md, and one folder per case",
-        dir.display()
-    );
-    if table.checks.iter().all(|c| c.pass) {
-        Ok(())
-    } else {
-        anyhow::bail!("the reproduction fails a check of Table 2's shape (see above)")
     }
 }
 

@@ -4,6 +4,7 @@
 mod cli;
 mod cmd_analyze;
 mod cmd_bench;
+mod cmd_fingerprint;
 mod cmd_model;
 mod cmd_modes;
 mod cmd_run;
@@ -39,6 +40,7 @@ fn main() -> ExitCode {
         cli::Command::Sim(args) => cmd_sim::run_sim(&args),
         cli::Command::Table2(args) => cmd_sim::run_table2(&args),
         cli::Command::Analyze(args) => cmd_analyze::run(&args),
+        cli::Command::Fingerprint(args) => cmd_fingerprint::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -87,22 +87,27 @@ impl ArmParams {
         p
     }
 
-    /// Checks every field: finite; lengths, rho A, EI and hub inertias
-    /// strictly positive; masses, gravity and damping non-negative.
+    /// Checks every field: finite; lengths, rho A and EI strictly
+    /// positive; masses, hub inertias, gravity and damping non-negative.
+    ///
+    /// A zero hub inertia keeps M positive definite, the links' rho A
+    /// being positive, except for `hub_inertia[0] = 0` where every mass
+    /// point lies on the z0 axis (joint 1 then has no inertia), a
+    /// configuration where the rigid Jacobian is singular too.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let positive: [(&'static str, f64); 10] = [
+        let positive: [(&'static str, f64); 7] = [
             ("rho_a[0]", self.rho_a[0]),
             ("rho_a[1]", self.rho_a[1]),
             ("lengths[0]", self.lengths[0]),
             ("lengths[1]", self.lengths[1]),
             ("lengths[2]", self.lengths[2]),
-            ("hub_inertia[0]", self.hub_inertia[0]),
-            ("hub_inertia[1]", self.hub_inertia[1]),
-            ("hub_inertia[2]", self.hub_inertia[2]),
             ("ei[0]", self.ei[0]),
             ("ei[1]", self.ei[1]),
         ];
-        let non_negative: [(&'static str, f64); 4] = [
+        let non_negative: [(&'static str, f64); 7] = [
+            ("hub_inertia[0]", self.hub_inertia[0]),
+            ("hub_inertia[1]", self.hub_inertia[1]),
+            ("hub_inertia[2]", self.hub_inertia[2]),
             ("link1_mass", self.link1_mass),
             ("payload_mass", self.payload_mass),
             ("gravity", self.gravity),
@@ -181,5 +186,9 @@ mod tests {
         let mut p = ArmParams::table1();
         p.payload_mass = 0.0;
         assert_eq!(p.validate(), Ok(()));
+        p.hub_inertia = [0.0; 3];
+        assert_eq!(p.validate(), Ok(()));
+        p.hub_inertia[2] = -1e-9;
+        assert_eq!(p.validate(), Err(ParamError::Negative("hub_inertia[2]")));
     }
 }
