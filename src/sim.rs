@@ -33,7 +33,28 @@ pub struct SimOutput {
 /// plant's a multiple of the controller's): the controller then reads the
 /// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
-    let (out, stop) = simulate_sized_any(cfg, progress, &mut |_| false)?;
+    simulate_from(cfg, Start::StaticDeflection, progress)
+}
+
+/// Where the plant starts, at rest at the trajectory's start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Start {
+    /// The links at their static deflection under gravity (what every run
+    /// and both processes do).
+    #[default]
+    StaticDeflection,
+    /// The links straight (q_f = 0): an experiment on where the paper's
+    /// offsets come from (docs/results.md).
+    Undeformed,
+}
+
+/// [`simulate`] with the plant's start chosen.
+pub fn simulate_from(
+    cfg: &RunConfig,
+    start: Start,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
+    let (out, stop) = simulate_sized_any(cfg, start, progress, &mut |_| false)?;
     match stop {
         None => Ok(out),
         // Without a watcher the only early end is the plant's.
@@ -96,11 +117,12 @@ pub fn simulate_watched(
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
-    simulate_sized_any(cfg, progress, watch)
+    simulate_sized_any(cfg, Start::StaticDeflection, progress, watch)
 }
 
 fn simulate_sized_any(
     cfg: &RunConfig,
+    start: Start,
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
@@ -108,7 +130,7 @@ fn simulate_sized_any(
     with_meshes!(
         cfg.controller_elements,
         cfg.plant_elements,
-        simulate_sized(cfg, progress, watch)
+        simulate_sized(cfg, start, progress, watch)
     )
 }
 
@@ -121,10 +143,16 @@ fn simulate_sized<
     const PN: usize,
 >(
     cfg: &RunConfig,
+    start: Start,
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
     let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    if start == Start::Undeformed {
+        let mut q = *plant.q();
+        q.fixed_rows_mut::<PN>(3).fill(0.0);
+        plant.set_state(&q, &nalgebra::SVector::zeros());
+    }
     // What the controller senses of the plant (its own nodes).
     let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
         let mut c = Measurement::<CD>::zeros();
