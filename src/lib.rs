@@ -7,6 +7,7 @@ pub mod analysis;
 pub mod bench;
 pub mod plots;
 pub mod process;
+pub mod report;
 pub mod results;
 pub mod scenario;
 pub mod sim;

@@ -25,6 +25,36 @@ pub fn clean_stale(who: &str) {
     }
 }
 
+/// `settings` with the run's configuration to announce to the recorder
+/// (what a report from the recording alone needs: the case, rate, timing,
+/// meshes).
+fn announcing(
+    scenario: &Scenario,
+    cfg: &RunConfig,
+    settings: &LoopSettings,
+    role: &str,
+) -> LoopSettings {
+    let config = serde_json::json!({
+        "role": role,
+        "case": scenario.name,
+        "description": scenario.description,
+        "rate_hz": scenario.rate_hz,
+        "duration_s": scenario.duration_s,
+        "period_s": cfg.period,
+        "cycles": cfg.cycles,
+        "plant_elements": cfg.plant_elements,
+        "controller_elements": cfg.controller_elements,
+        "lockstep": settings.lockstep,
+        "deadline_us": settings.deadline_ns as f64 / 1e3,
+        "wake": settings.wake.to_string(),
+        "instance": settings.instance,
+    });
+    LoopSettings {
+        announce: config.to_string(),
+        ..settings.clone()
+    }
+}
+
 /// The plant emulator process (`flexloop-plant`, or `flexloop plant`):
 /// runs its loop, says what happened, writes plant.json, trajectory.csv,
 /// its .hgrm files and (with `plots`) the tracking figures into `dir`.
@@ -38,6 +68,7 @@ pub fn plant(
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
     clean_stale("flexloop-plant");
+    let settings = &announcing(scenario, cfg, settings, "plant");
     let out = flexloop_node::run_plant(cfg, settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
@@ -100,10 +131,16 @@ pub fn plant(
 /// The controller process (`flexloop-controller`, or `flexloop
 /// controller`): runs its loop, writes controller.json and its .hgrm
 /// files into `dir`; an error if the plant went away.
-pub fn controller(cfg: &RunConfig, settings: &LoopSettings, dir: &Path) -> Result<()> {
+pub fn controller(
+    scenario: &Scenario,
+    cfg: &RunConfig,
+    settings: &LoopSettings,
+    dir: &Path,
+) -> Result<()> {
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
     clean_stale("flexloop-controller");
+    let settings = &announcing(scenario, cfg, settings, "controller");
     let out = flexloop_node::run_controller(cfg, settings)?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-controller: warning: {w}");

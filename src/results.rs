@@ -177,3 +177,15 @@ pub fn rt_json(r: &flexloop_rt::RtReport) -> serde_json::Value {
         "cpu_latency": r.cpu_latency.to_string(),
     })
 }
+
+/// Creates `dir` if needed and checks that a file can be created in it
+/// (a probe file, removed again): an output path that cannot be written is
+/// refused before anything runs.
+pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
+    let probe = dir.join(format!(".flexloop-write-test-{}", std::process::id()));
+    std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::File::create(&probe).map(drop))
+        .with_context(|| format!("cannot write to the output directory {}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}

@@ -186,6 +186,7 @@ impl LoopArgs {
             liveness_ns: (self.liveness_s * 1e9) as u64,
             rt: self.rt_request(role),
             null_law: self.null_law,
+            announce: String::new(),
         })
     }
 

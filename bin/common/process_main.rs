@@ -30,7 +30,7 @@ pub fn plant(cli: &ProcessArgs) -> Result<()> {
 /// The controller process.
 #[allow(dead_code)]
 pub fn controller(cli: &ProcessArgs) -> Result<()> {
-    let (_, cfg) = cli.run.run_config()?;
+    let (scenario, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 1)?;
-    flexloop::process::controller(&cfg, &settings, &cli.run.out)
+    flexloop::process::controller(&scenario, &cfg, &settings, &cli.run.out)
 }

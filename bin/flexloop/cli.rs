@@ -35,6 +35,20 @@ pub enum Command {
     #[command(hide = true)]
     #[command(after_help = "Example:\n  flexloop controller --instance lab1 --wait-for-plant")]
     Controller(crate::process_main::ProcessArgs),
+    /// The recorder process (what `flexloop run` starts; also the
+    /// `flexloop-recorder` binary).
+    #[command(hide = true)]
+    #[command(
+        after_help = "Example:\n  flexloop recorder --instance lab1 --out results/lab1/run.mcap"
+    )]
+    Recorder(crate::recorder_main::RecorderArgs),
+    /// Tables and figures from a recording alone: summary.json,
+    /// trajectory.csv, .hgrm files and plots from an MCAP file that
+    /// `flexloop run` (or `flexloop-recorder`) wrote, finished or not.
+    #[command(
+        after_help = "Example:\n  flexloop report results/default/run.mcap --out results/replay"
+    )]
+    Report(ReportArgs),
     /// Latency benchmark: flexloop's loop against the OS timer, a raw
     /// iceoryx2 ping-pong and a Unix socket ping-pong, on the same CPUs in
     /// one run; or, with --scaling, cost and highest rate by element count.
@@ -196,4 +210,21 @@ pub struct RunArgs {
     /// Faults to inject into the controller process.
     #[arg(long)]
     pub inject_controller: Option<String>,
+    /// Do not start the recorder (no run.mcap; tables and figures come
+    /// from the processes' own records, as long as the plant finishes).
+    #[arg(long)]
+    pub no_record: bool,
+}
+
+/// `flexloop report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The recording (an MCAP file).
+    pub recording: std::path::PathBuf,
+    /// Output directory (default: the recording's directory).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_plots: bool,
 }

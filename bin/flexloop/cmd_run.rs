@@ -2,24 +2,33 @@
 //! emulator as two processes with the same settings, waits for both, and
 //! prints one summary: the Table 2 quantities of the run and the latency
 //! of every stage, with summary.json, .hgrm files, trajectory.csv and
-//! figures in the output directory.
+//! figures in the output directory. A third process, the recorder,
+//! writes run.mcap as the run goes (unless `--no-record`); the tables and
+//! figures are made from it, so a run whose plant died still gets them.
 
 use crate::cli::RunArgs;
 use anyhow::{Context, Result, bail};
 use serde_json::Value;
 use std::io::IsTerminal;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+
+use crate::children::{start_recorder, terminate, wait_or_kill};
 
 /// Starts this executable again as `flexloop <role> ...`: the same build,
 /// so the processes always agree on the sample layout.
-fn spawn(role: &str, args: &[String]) -> Result<Child> {
+pub(crate) fn spawn(role: &str, args: &[String]) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot locate this executable")?;
     Command::new(exe)
         .arg(role)
         .args(args)
         .stdin(Stdio::null())
+        .stdout(if role == "recorder" {
+            Stdio::piped()
+        } else {
+            Stdio::inherit()
+        })
         .spawn()
         .with_context(|| format!("cannot start the {role} process"))
 }
@@ -47,12 +56,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     check_inject("--inject-plant", &args.inject_plant)?;
     check_inject("--inject-controller", &args.inject_controller)?;
+    let dir = &args.run.out;
+    flexloop::results::ensure_writable_dir(dir).map_err(flexloop::BadInput::wrap)?;
     flexloop_ipc::quiet_iceoryx2_logs();
     // Leftovers of a killed run.
     flexloop::process::clean_stale("flexloop");
-    let dir = &args.run.out;
     // A report left by an earlier run must not pass for this run's.
-    for name in ["plant.json", "controller.json", "summary.json"] {
+    for name in STALE {
         let _ = std::fs::remove_file(dir.join(name));
     }
     let mut words = args.run.to_args();
@@ -69,12 +79,19 @@ pub fn run(args: &RunArgs) -> Result<()> {
     // Ctrl-C (or SIGTERM) stops both children at a period boundary; they
     // write what they recorded and this prints the summary of that.
     flexloop_rt::install_stop_handler();
+    let mcap = dir.join("run.mcap");
+    let mut recorder = match args.no_record {
+        true => None,
+        false => Some(start_recorder(&args.run.instance, &mcap)?),
+    };
     let mut controller = spawn("controller", &with(&args.inject_controller))?;
     let mut plant = spawn("plant", &with(&args.inject_plant))?;
     let started = Instant::now();
     let mut forwarded = false;
     let tty = std::io::stderr().is_terminal();
     let mut controller_status = None;
+    let mut polls = 0u64;
+    let mut recorder_died = false;
     let plant_status = loop {
         if flexloop_rt::stop_requested() && !forwarded {
             // A SIGTERM sent to us alone: pass it on (a terminal's Ctrl-C
@@ -110,7 +127,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
             }
             controller_status = Some(c);
         }
-        if tty {
+        if let Some(r) = recorder.as_mut()
+            && let Some(status) = r.try_wait()?
+        {
+            eprintln!(
+                "flexloop: the recorder ended ({status}) after {:.1} s; the loops run on, unrecorded from here",
+                started.elapsed().as_secs_f64()
+            );
+            recorder = None;
+            recorder_died = true;
+        }
+        if tty && polls.is_multiple_of(10) {
             eprint!(
                 "\rrunning {}: {:.1} / {:.1} s",
                 scenario.name,
@@ -118,7 +145,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 scenario.duration_s
             );
         }
-        std::thread::sleep(Duration::from_millis(100));
+        polls += 1;
+        // Short: a child that dies is noticed at once.
+        std::thread::sleep(Duration::from_millis(10));
     };
     if tty {
         eprintln!();
@@ -126,23 +155,72 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let controller_status = match controller_status {
         Some(c) => c,
         None => {
-            // The controller ends after the last period, or, if the plant
-            // died, once its watchdog gives up; give it that long.
-            let deadline = Instant::now() + Duration::from_secs_f64(args.run.liveness_s + 2.0);
-            loop {
-                if let Some(c) = controller.try_wait()? {
-                    break c;
-                }
-                if Instant::now() > deadline {
-                    let _ = controller.kill();
-                    break controller.wait()?;
-                }
-                std::thread::sleep(Duration::from_millis(10));
+            if !plant_status.success() {
+                // The plant died: stop the controller now rather than
+                // after its liveness time.
+                eprintln!(
+                    "flexloop: the plant ended ({plant_status}) after {:.1} s; stopping the controller",
+                    started.elapsed().as_secs_f64()
+                );
+                terminate(&controller);
             }
+            // The controller ends after the last period (or on SIGTERM).
+            wait_or_kill(&mut controller, args.run.liveness_s + 2.0)?
         }
+    };
+    let recording = match recorder.as_mut() {
+        Some(r) => {
+            terminate(r);
+            let status = wait_or_kill(r, 10.0)?;
+            if !status.success() {
+                eprintln!("flexloop: the recorder ended ({status}); reporting what it wrote");
+            }
+            Some(mcap.as_path())
+        }
+        None if recorder_died => Some(mcap.as_path()),
+        None => None,
     };
     let plant_json = report(dir, "plant.json");
     let controller_json = report(dir, "controller.json");
+    // A plant that finished wrote its whole record; one that died wrote
+    // nothing: its tables and figures come from the recording.
+    let from_recording = recording.filter(|_| plant_json.is_none()).and_then(|path| {
+        let made = flexloop_recorder::read(path).and_then(|rec| {
+            let r = flexloop::report::analyse(&rec, path)?;
+            flexloop::report::write(
+                &r,
+                &flexloop::report::title(&rec),
+                dir,
+                true,
+                !args.no_plots,
+            )?;
+            Ok(r)
+        });
+        made.map_err(|e| eprintln!("flexloop: warning: no report from the recording: {e:#}"))
+            .ok()
+    });
+    if plant_json.is_none()
+        && let Some(r) = &from_recording
+    {
+        // The plant wrote nothing (it died): the summary is the
+        // recording's, up to the death.
+        let mut summary = r.summary.clone();
+        summary["exit"] = serde_json::json!({
+            "plant": plant_status.to_string(),
+            "controller": controller_status.to_string(),
+        });
+        if let Some(c) = &controller_json {
+            summary["counters"] = serde_json::json!({"controller": c["counters"]});
+        }
+        return finish(
+            args,
+            &scenario,
+            dir,
+            &summary,
+            plant_status,
+            controller_status,
+        );
+    }
     let Some(plant_json) = plant_json else {
         let seen = controller_json
             .as_ref()
@@ -155,13 +233,57 @@ pub fn run(args: &RunArgs) -> Result<()> {
         );
     };
     let controller_json = controller_json.unwrap_or(Value::Null);
-    let summary = flexloop::summary::merge(
+    let mut summary = flexloop::summary::merge(
         &plant_json,
         &controller_json,
         args.run.lockstep,
         plant_status,
         controller_status,
     );
+    if let Some(path) = recording {
+        summary["recording"] = match flexloop_recorder::read(path) {
+            Ok(rec) => {
+                let states = rec.of(flexloop_recorder::Channel::State).count();
+                flexloop::report::recording_json(&rec, path, states)
+            }
+            Err(e) => serde_json::json!({"error": format!("{e:#}")}),
+        };
+    }
+    finish(
+        args,
+        &scenario,
+        dir,
+        &summary,
+        plant_status,
+        controller_status,
+    )
+}
+
+/// What an earlier run may have left that this one writes.
+const STALE: [&str; 10] = [
+    "plant.json",
+    "controller.json",
+    "summary.json",
+    "run.mcap",
+    "plant_wakeup.hgrm",
+    "round_trip.hgrm",
+    "plant_integration.hgrm",
+    "controller_state_latency.hgrm",
+    "control_law.hgrm",
+    "controller_total.hgrm",
+];
+
+/// Writes summary.json and the latency chart, prints the summary; an
+/// error if either loop failed.
+fn finish(
+    args: &RunArgs,
+    scenario: &flexloop::scenario::Scenario,
+    dir: &Path,
+    summary: &Value,
+    plant_status: ExitStatus,
+    controller_status: ExitStatus,
+) -> Result<()> {
+    let summary = summary.clone();
     flexloop::results::write_json(&dir.join("summary.json"), &summary)?;
     if !args.no_plots {
         let title = format!("{}, {} Hz", scenario.name, scenario.rate_hz);

@@ -1,11 +1,13 @@
 //! `flexloop`: the command-line front end (model tools now; the launcher,
 //! simulations and benchmarks as they land).
 
+mod children;
 mod cli;
 mod cmd_analyze;
 mod cmd_bench;
 mod cmd_model;
 mod cmd_modes;
+mod cmd_report;
 mod cmd_run;
 mod cmd_sim;
 #[path = "../common/loop_args.rs"]
@@ -14,6 +16,8 @@ mod loop_args;
 mod parse;
 #[path = "../common/process_main.rs"]
 mod process_main;
+#[path = "../common/recorder_main.rs"]
+mod recorder_main;
 mod sizes;
 
 // Counts allocations: `flexloop plant` and `flexloop controller` report
@@ -31,6 +35,8 @@ fn main() -> ExitCode {
         cli::Command::Run(args) => cmd_run::run(&args),
         cli::Command::Plant(args) => process_main::plant(&args),
         cli::Command::Controller(args) => process_main::controller(&args),
+        cli::Command::Recorder(args) => recorder_main::recorder(&args),
+        cli::Command::Report(args) => cmd_report::run(&args),
         cli::Command::Bench(args) => cmd_bench::run(&args),
         cli::Command::BenchPeer(args) => cmd_bench::peer(&args),
         // Their only failures are refused arguments.

@@ -9,6 +9,8 @@ pub enum Role {
     Plant,
     /// The controller: receives states, publishes torques.
     Controller,
+    /// The recorder: reads torques, records and events.
+    Recorder,
 }
 
 impl Role {
@@ -17,6 +19,7 @@ impl Role {
         match self {
             Role::Plant => "plant",
             Role::Controller => "controller",
+            Role::Recorder => "recorder",
         }
     }
 }

@@ -4,6 +4,7 @@
 mod error;
 mod pooled;
 mod ports;
+mod recorder;
 mod sys;
 mod wake;
 
@@ -16,9 +17,10 @@ use iceoryx2::prelude::{CallbackProgression, FilePath, LogLevel, Node, NodeState
 pub use error::{IpcError, Role};
 pub use pooled::{Pooled, PooledIpc};
 pub use ports::{
-    AwaitedTorque, ControllerPorts, MAX_INSTANCE_LEN, PlantPorts, StateWait, TorqueWait,
-    wait_on_fd, wait_on_listener,
+    AwaitedTorque, ControllerPorts, EventPublisher, MAX_INSTANCE_LEN, PlantPorts, RECORDER_BUFFER,
+    StateWait, TorqueWait, wait_on_fd, wait_on_listener,
 };
+pub use recorder::{EVENT_BUFFER, Recorded, RecorderPorts};
 
 /// The quality of service every flexloop service is built with (latest
 /// value: history 0, a buffer of 1 with safe overflow), for tools that

@@ -3,7 +3,7 @@
 use core::cell::Cell;
 use core::fmt::Debug;
 
-use flexloop_msgs::{PlantState, TorqueCommand};
+use flexloop_msgs::{PeriodRecord, PlantState, RunEvent, TorqueCommand};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
 use iceoryx2::port::notifier::{Notifier, NotifierCreateError, NotifierNotifyError};
@@ -44,8 +44,16 @@ const _: () = assert!(
 /// One publisher per sample service: a second plant (or controller) on the
 /// same instance is refused.
 pub const MAX_PUBLISHERS: usize = 1;
-/// One subscriber per sample service: the peer.
+/// One subscriber on the state service: the controller.
 pub const MAX_SUBSCRIBERS: usize = 1;
+/// Subscribers of the torque service: the plant and the recorder.
+pub const TORQUE_SUBSCRIBERS: usize = 2;
+/// The recorder's subscriber buffer on the torque, record and event
+/// services: samples it may fall behind by before it loses the oldest (4 s
+/// at 1 kHz). The services are created this deep (the peer's subscriber
+/// keeps a buffer of 1); each publisher's shared memory holds this many
+/// samples per subscriber, reserved once when the publisher is created.
+pub const RECORDER_BUFFER: usize = 4096;
 /// A late subscriber gets nothing old.
 pub const HISTORY: usize = 0;
 /// With safe overflow, a new sample replaces an unread one: latest wins.
@@ -65,17 +73,20 @@ pub const MAX_LISTENERS: usize = 1;
 /// Only the default event id 0 is used.
 pub const EVENT_ID_MAX: usize = 1;
 
-/// The four service names of an instance, built once in `create`.
-struct Names {
-    instance: String,
+/// The service names of an instance, built once in `create`.
+pub(crate) struct Names {
+    pub(crate) instance: String,
     state: (ServiceName, String),
-    torque: (ServiceName, String),
+    pub(crate) torque: (ServiceName, String),
     state_ready: (ServiceName, String),
     torque_ready: (ServiceName, String),
+    pub(crate) record: (ServiceName, String),
+    pub(crate) plant_events: (ServiceName, String),
+    pub(crate) controller_events: (ServiceName, String),
 }
 
 impl Names {
-    fn new(instance: &str) -> Result<Self, IpcError> {
+    pub(crate) fn new(instance: &str) -> Result<Self, IpcError> {
         validate_instance(instance)?;
         let name = |suffix: &str| -> Result<(ServiceName, String), IpcError> {
             let s = format!("flexloop/{instance}/{suffix}");
@@ -94,6 +105,9 @@ impl Names {
             torque: name("torque")?,
             state_ready: name("state-ready")?,
             torque_ready: name("torque-ready")?,
+            record: name("record")?,
+            plant_events: name("plant-events")?,
+            controller_events: name("controller-events")?,
         })
     }
 }
@@ -120,11 +134,12 @@ fn validate_instance(instance: &str) -> Result<(), IpcError> {
     Ok(())
 }
 
-fn create_node(role: Role) -> Result<Node<Svc>, IpcError> {
+pub(crate) fn create_node(role: Role) -> Result<Node<Svc>, IpcError> {
     crate::quiet_iceoryx2_logs();
     let name = match role {
         Role::Plant => "flexloop-plant",
         Role::Controller => "flexloop-controller",
+        Role::Recorder => "flexloop-recorder",
     };
     let name = NodeName::new(name).map_err(|e| IpcError::Node {
         reason: format!("{e:?}"),
@@ -204,7 +219,37 @@ fn event_mismatch(e: EventOpenError) -> Option<&'static str> {
     })
 }
 
-fn open_pubsub<T: Debug + ZeroCopySend>(
+/// How many subscribers a sample service of type `T` takes, and how deep
+/// their buffers may be: the state goes to the controller alone (buffer
+/// 1); torques also go to the recorder, and records and events only to it.
+pub(crate) trait ServiceShape {
+    /// Subscribers at most.
+    const SUBSCRIBERS: usize;
+    /// The deepest subscriber buffer.
+    const MAX_BUFFER: usize;
+}
+
+impl ServiceShape for PlantState {
+    const SUBSCRIBERS: usize = MAX_SUBSCRIBERS;
+    const MAX_BUFFER: usize = SUBSCRIBER_BUFFER;
+}
+
+impl ServiceShape for TorqueCommand {
+    const SUBSCRIBERS: usize = TORQUE_SUBSCRIBERS;
+    const MAX_BUFFER: usize = RECORDER_BUFFER;
+}
+
+impl ServiceShape for PeriodRecord {
+    const SUBSCRIBERS: usize = 1;
+    const MAX_BUFFER: usize = RECORDER_BUFFER;
+}
+
+impl ServiceShape for RunEvent {
+    const SUBSCRIBERS: usize = 1;
+    const MAX_BUFFER: usize = crate::recorder::EVENT_BUFFER;
+}
+
+fn open_pubsub<T: Debug + ZeroCopySend + ServiceShape>(
     node: &Node<Svc>,
     (name, name_str): &(ServiceName, String),
 ) -> Result<PubSubFactory<Svc, T, ()>, IpcError> {
@@ -212,9 +257,9 @@ fn open_pubsub<T: Debug + ZeroCopySend>(
         .service_builder(name)
         .publish_subscribe::<T>()
         .max_publishers(MAX_PUBLISHERS)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(T::SUBSCRIBERS)
         .history_size(HISTORY)
-        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+        .subscriber_max_buffer_size(T::MAX_BUFFER)
         .subscriber_max_borrowed_samples(SUBSCRIBER_BORROWED)
         .enable_safe_overflow(true)
         .max_nodes(MAX_NODES)
@@ -278,7 +323,7 @@ fn open_event(
     })
 }
 
-fn taken(role: Role, names: &Names, service: &str) -> IpcError {
+pub(crate) fn taken(role: Role, names: &Names, service: &str) -> IpcError {
     IpcError::AlreadyRunning {
         role,
         instance: names.instance.clone(),
@@ -286,7 +331,7 @@ fn taken(role: Role, names: &Names, service: &str) -> IpcError {
     }
 }
 
-fn create_publisher<T: Debug + ZeroCopySend>(
+pub(crate) fn create_publisher<T: Debug + ZeroCopySend + ServiceShape>(
     role: Role,
     names: &Names,
     node: &Node<Svc>,
@@ -307,16 +352,17 @@ fn create_publisher<T: Debug + ZeroCopySend>(
         })
 }
 
-fn create_subscriber<T: Debug + ZeroCopySend>(
+pub(crate) fn create_subscriber<T: Debug + ZeroCopySend + ServiceShape>(
     role: Role,
     names: &Names,
     node: &Node<Svc>,
     service: &(ServiceName, String),
+    buffer: usize,
 ) -> Result<Subscriber<Svc, T, ()>, IpcError> {
     let factory = open_pubsub::<T>(node, service)?;
     factory
         .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER)
+        .buffer_size(buffer)
         .create()
         .map_err(|e| match e {
             SubscriberCreateError::ExceedsMaxSupportedSubscribers => taken(role, names, &service.1),
@@ -376,7 +422,7 @@ fn connection_err(e: ConnectionFailure) -> &'static str {
     }
 }
 
-fn loan_err(e: LoanError) -> &'static str {
+pub(crate) fn loan_err(e: LoanError) -> &'static str {
     match e {
         LoanError::OutOfMemory => "the data segment is out of memory",
         LoanError::ExceedsMaxLoans => "too many samples are loaned",
@@ -385,7 +431,7 @@ fn loan_err(e: LoanError) -> &'static str {
     }
 }
 
-fn send_err(e: SendError) -> &'static str {
+pub(crate) fn send_err(e: SendError) -> &'static str {
     match e {
         SendError::ConnectionBrokenSinceSenderNoLongerExists => "the publisher no longer exists",
         SendError::ConnectionCorrupted => "the connection to the subscriber is corrupted",
@@ -400,7 +446,7 @@ fn send_err(e: SendError) -> &'static str {
 /// lazily on a port's next publish, notify or receive after a peer
 /// appears, and allocates there; a process that calls this once its peer
 /// is known to be up keeps that work out of its loop.
-fn connect_all(ports: [&dyn UpdateConnections; 3]) -> Result<(), IpcError> {
+fn connect_all(ports: &[&dyn UpdateConnections]) -> Result<(), IpcError> {
     for p in ports {
         p.update_connections()
             .map_err(|e| IpcError::Connect(connection_err(e)))?;
@@ -408,7 +454,7 @@ fn connect_all(ports: [&dyn UpdateConnections; 3]) -> Result<(), IpcError> {
     Ok(())
 }
 
-fn receive_err(e: ReceiveError) -> &'static str {
+pub(crate) fn receive_err(e: ReceiveError) -> &'static str {
     match e {
         ReceiveError::ExceedsMaxBorrows => "too many samples are borrowed",
         ReceiveError::ConnectionFailure(e) => connection_err(e),
@@ -431,15 +477,58 @@ fn publish<T: Debug + ZeroCopySend + Copy>(
     notifier: &Notifier<Svc>,
     value: &T,
 ) -> Result<(), IpcError> {
+    send(publisher, value)?;
+    notifier
+        .notify()
+        .map_err(|e| IpcError::Notify(notify_err(e)))?;
+    Ok(())
+}
+
+/// Loans a chunk of shared memory, writes `value`, sends it (no wake-up).
+fn send<T: Debug + ZeroCopySend + Copy>(
+    publisher: &Publisher<Svc, T, ()>,
+    value: &T,
+) -> Result<(), IpcError> {
     let sample = publisher
         .loan_uninit()
         .map_err(|e| IpcError::Publish(loan_err(e)))?;
     let sample = sample.write_payload(*value);
     sample.send().map_err(|e| IpcError::Publish(send_err(e)))?;
-    notifier
-        .notify()
-        .map_err(|e| IpcError::Notify(notify_err(e)))?;
     Ok(())
+}
+
+/// A loop's publisher of [`RunEvent`]s (`flexloop/<instance>/plant-events`
+/// or `controller-events`), read by the recorder. It numbers the events
+/// and stamps their time; no wake-up, no allocation after the first
+/// publish, never blocks.
+pub struct EventPublisher {
+    publisher: Publisher<Svc, RunEvent, ()>,
+    next: Cell<u64>,
+}
+
+impl Debug for EventPublisher {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("EventPublisher")
+    }
+}
+
+impl EventPublisher {
+    /// Publishes `e` (its `time_ns` set to now). Without a recorder the
+    /// event is dropped.
+    pub fn publish(&self, e: &RunEvent) -> Result<(), IpcError> {
+        let mut e = *e;
+        e.time_ns = sys::monotonic_ns();
+        e.seq = self.next.get();
+        self.next.set(e.seq + 1);
+        send(&self.publisher, &e)
+    }
+
+    fn new(publisher: Publisher<Svc, RunEvent, ()>) -> Self {
+        Self {
+            publisher,
+            next: Cell::new(0),
+        }
+    }
 }
 
 /// Consumes pending notifications so that the next `ppoll` sleeps.
@@ -583,6 +672,8 @@ pub struct PlantPorts {
     torque_sub: Subscriber<Svc, TorqueCommand, ()>,
     torque_ready: Listener<Svc>,
     torque_ready_fd: i32,
+    record_pub: Publisher<Svc, PeriodRecord, ()>,
+    events: EventPublisher,
     stale_total: Cell<u64>,
     instance: String,
     _node: Node<Svc>,
@@ -615,15 +706,30 @@ impl PlantPorts {
         // error before touching anything else.
         let state_pub = create_publisher::<PlantState>(role, &names, &node, &names.state)?;
         let state_ready = create_notifier(role, &names, &node, &names.state_ready)?;
-        let torque_sub = create_subscriber::<TorqueCommand>(role, &names, &node, &names.torque)?;
+        let torque_sub = create_subscriber::<TorqueCommand>(
+            role,
+            &names,
+            &node,
+            &names.torque,
+            SUBSCRIBER_BUFFER,
+        )?;
         let torque_ready = create_listener(role, &names, &node, &names.torque_ready)?;
         let torque_ready_fd = sys::raw_fd(&torque_ready);
+        let record_pub = create_publisher::<PeriodRecord>(role, &names, &node, &names.record)?;
+        let events = EventPublisher::new(create_publisher::<RunEvent>(
+            role,
+            &names,
+            &node,
+            &names.plant_events,
+        )?);
         Ok(Self {
             state_pub,
             state_ready,
             torque_sub,
             torque_ready,
             torque_ready_fd,
+            record_pub,
+            events,
             stale_total: Cell::new(0),
             instance: names.instance,
             _node: node,
@@ -651,7 +757,25 @@ impl PlantPorts {
     /// controller has answered: all its ports exist then, and the loop
     /// after it does not allocate.
     pub fn connect_peers(&self) -> Result<(), IpcError> {
-        connect_all([&self.state_pub, &self.state_ready, &self.torque_sub])
+        connect_all(&[
+            &self.state_pub,
+            &self.state_ready,
+            &self.torque_sub,
+            &self.record_pub,
+            &self.events.publisher,
+        ])
+    }
+
+    /// Publishes period k's record for the recorder (no wake-up: the
+    /// recorder polls). Without a recorder the sample is dropped. Never
+    /// blocks: a recorder that falls behind loses its oldest records.
+    pub fn publish_record(&self, r: &PeriodRecord) -> Result<(), IpcError> {
+        send(&self.record_pub, r)
+    }
+
+    /// The plant's event publisher.
+    pub fn events(&self) -> &EventPublisher {
+        &self.events
     }
 
     /// Waits for the torque answering `want` (state `want.seq` of plant
@@ -724,6 +848,7 @@ pub struct ControllerPorts {
     state_sub: Subscriber<Svc, PlantState, ()>,
     state_ready: Listener<Svc>,
     state_ready_fd: i32,
+    events: EventPublisher,
     instance: String,
     _node: Node<Svc>,
 }
@@ -748,15 +873,23 @@ impl ControllerPorts {
         let node = create_node(role)?;
         let torque_pub = create_publisher::<TorqueCommand>(role, &names, &node, &names.torque)?;
         let torque_ready = create_notifier(role, &names, &node, &names.torque_ready)?;
-        let state_sub = create_subscriber::<PlantState>(role, &names, &node, &names.state)?;
+        let state_sub =
+            create_subscriber::<PlantState>(role, &names, &node, &names.state, SUBSCRIBER_BUFFER)?;
         let state_ready = create_listener(role, &names, &node, &names.state_ready)?;
         let state_ready_fd = sys::raw_fd(&state_ready);
+        let events = EventPublisher::new(create_publisher::<RunEvent>(
+            role,
+            &names,
+            &node,
+            &names.controller_events,
+        )?);
         Ok(Self {
             torque_pub,
             torque_ready,
             state_sub,
             state_ready,
             state_ready_fd,
+            events,
             instance: names.instance,
             _node: node,
         })
@@ -823,7 +956,17 @@ impl ControllerPorts {
     /// [`PlantPorts::connect_peers`]. Call it after the first answer to a
     /// plant: a plant creates all its ports before it publishes.
     pub fn connect_peers(&self) -> Result<(), IpcError> {
-        connect_all([&self.torque_pub, &self.torque_ready, &self.state_sub])
+        connect_all(&[
+            &self.torque_pub,
+            &self.torque_ready,
+            &self.state_sub,
+            &self.events.publisher,
+        ])
+    }
+
+    /// The controller's event publisher.
+    pub fn events(&self) -> &EventPublisher {
+        &self.events
     }
 }
 

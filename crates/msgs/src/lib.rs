@@ -127,11 +127,210 @@ impl Default for TorqueCommand {
     }
 }
 
+/// Flexible coordinates of the largest supported model (NE = 8).
+pub const MAX_FLEX: usize = MAX_COORDS - 3;
+
+/// What the plant recorded for period k, published once the period is
+/// over (after its integration step) for the recorder (`flexloop-recorder`):
+/// the measurement it published as state k, the reference, the torque it
+/// applied and who set it, and the period's latency figures. The fields
+/// are those of the plant's own record (`flexloop_node::Sample`), bit for
+/// bit, so a report made from a recording equals the plant's.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("flexloop::PeriodRecord::v1")]
+pub struct PeriodRecord {
+    /// Period number k.
+    pub seq: u64,
+    /// The plant run's epoch ([`PlantState::epoch`]).
+    pub epoch: u64,
+    /// Scheduled release of period k, CLOCK_MONOTONIC ns.
+    pub release_ns: u64,
+    /// When state k was published, ns.
+    pub state_publish_ns: u64,
+    /// How late the plant woke for the release (0 in lockstep and in the
+    /// handshake), ns.
+    pub wakeup_ns: u64,
+    /// State publish to torque receive, ns; [`u64::MAX`] when the torque
+    /// missed the deadline.
+    pub round_trip_ns: u64,
+    /// The period's integration step, ns.
+    pub integration_ns: u64,
+    /// Simulated time k T, s.
+    pub t: f64,
+    /// Controller stage of the last accepted torque (1 or 2).
+    pub stage: u32,
+    /// Who set the torque (`flexloop_node::Sample::plant_mode`).
+    pub plant_mode: u32,
+    /// Flexible coordinates in use (8 NE).
+    pub n_flex: u32,
+    /// 1 if the torque missed the deadline (the last one was held).
+    pub missed: u32,
+    /// Joint angles, rad.
+    pub q: [f64; 3],
+    /// Joint rates.
+    pub qd: [f64; 3],
+    /// Desired joint angles.
+    pub q_des: [f64; 3],
+    /// Desired joint rates.
+    pub qd_des: [f64; 3],
+    /// Measured tip position, m.
+    pub tip: [f64; 3],
+    /// Measured tip velocity.
+    pub tip_vel: [f64; 3],
+    /// Desired tip position.
+    pub tip_des: [f64; 3],
+    /// Desired tip velocity.
+    pub tip_vel_des: [f64; 3],
+    /// Torque applied over the period, N m.
+    pub torque: [f64; 3],
+    /// Link 2's tip deflection v, its rate, link 3's tip slope, its rate.
+    pub fig4: [f64; 4],
+    /// Flexible coordinates; the first `n_flex` are valid.
+    pub qf: [f64; MAX_FLEX],
+    /// Their rates.
+    pub qfd: [f64; MAX_FLEX],
+}
+
+impl Default for PeriodRecord {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            epoch: 0,
+            release_ns: 0,
+            state_publish_ns: 0,
+            wakeup_ns: 0,
+            round_trip_ns: 0,
+            integration_ns: 0,
+            t: 0.0,
+            stage: 1,
+            plant_mode: 0,
+            n_flex: 0,
+            missed: 0,
+            q: [0.0; 3],
+            qd: [0.0; 3],
+            q_des: [0.0; 3],
+            qd_des: [0.0; 3],
+            tip: [0.0; 3],
+            tip_vel: [0.0; 3],
+            tip_des: [0.0; 3],
+            tip_vel_des: [0.0; 3],
+            torque: [0.0; 3],
+            fig4: [0.0; 4],
+            qf: [0.0; MAX_FLEX],
+            qfd: [0.0; MAX_FLEX],
+        }
+    }
+}
+
+/// [`RunEvent::source`]: the plant process.
+pub const SOURCE_PLANT: u32 = 1;
+/// [`RunEvent::source`]: the controller process.
+pub const SOURCE_CONTROLLER: u32 = 2;
+
+/// What a [`RunEvent`] announces.
+pub mod event_kind {
+    /// A piece of the run's configuration (JSON text, in order; the
+    /// pieces of one process concatenated are one JSON document). Sent
+    /// before the handshake.
+    pub const CONFIG: u32 = 1;
+    /// The plant's watchdog tripped: safe mode.
+    pub const SAFE_MODE: u32 = 2;
+    /// A controller answered in safe mode: it takes over.
+    pub const RESUME: u32 = 3;
+    /// The takeover's torque is fully slewed in: normal control.
+    pub const RESUMED: u32 = 4;
+    /// A torque missed its deadline (`value`: misses so far).
+    pub const DEADLINE_MISS: u32 = 5;
+    /// The handshake is over; the periodic loop starts.
+    pub const STARTED: u32 = 6;
+    /// The loop ended (`value`: periods run; `text`: why).
+    pub const ENDED: u32 = 7;
+    /// The controller saw a sequence gap (`value`: states skipped).
+    pub const STATE_GAP: u32 = 8;
+    /// The controller rejected an implausible state.
+    pub const STATE_REJECTED: u32 = 9;
+    /// The controller's stage changed (`value`: the new stage).
+    pub const STAGE: u32 = 10;
+    /// A new plant run (epoch) was picked up by the controller.
+    pub const NEW_PLANT: u32 = 11;
+}
+
+/// Bytes of text a [`RunEvent`] carries.
+pub const EVENT_TEXT: usize = 440;
+
+/// Something a loop announces as it happens (mode changes, misses, the
+/// configuration at start), for the recorder. Rare, fixed-size.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("flexloop::RunEvent::v1")]
+pub struct RunEvent {
+    /// This source's event number (0, 1, 2, ...): a gap is an event lost.
+    pub seq: u64,
+    /// The period it happened in.
+    pub cycle: u64,
+    /// When, CLOCK_MONOTONIC ns.
+    pub time_ns: u64,
+    /// Simulated time, s.
+    pub t: f64,
+    /// A number whose meaning depends on the kind.
+    pub value: f64,
+    /// [`SOURCE_PLANT`] or [`SOURCE_CONTROLLER`].
+    pub source: u32,
+    /// One of [`event_kind`].
+    pub kind: u32,
+    /// Bytes of `text` in use (UTF-8).
+    pub text_len: u32,
+    /// Unused, zero.
+    pub reserved: u32,
+    /// Text (a configuration piece, a reason).
+    pub text: [u8; EVENT_TEXT],
+}
+
+impl RunEvent {
+    /// An event without text.
+    pub fn new(source: u32, kind: u32, cycle: u64, t: f64, value: f64) -> Self {
+        Self {
+            seq: 0,
+            cycle,
+            time_ns: 0,
+            t,
+            value,
+            source,
+            kind,
+            text_len: 0,
+            reserved: 0,
+            text: [0; EVENT_TEXT],
+        }
+    }
+
+    /// Sets the text to (the first [`EVENT_TEXT`] bytes of) `s`, cut at a
+    /// character boundary; returns how many bytes were taken.
+    pub fn set_text(&mut self, s: &str) -> usize {
+        let mut n = s.len().min(EVENT_TEXT);
+        while !s.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.text[..n].copy_from_slice(&s.as_bytes()[..n]);
+        self.text_len = n as u32;
+        n
+    }
+
+    /// The text in use (empty if it is not UTF-8).
+    pub fn text(&self) -> &str {
+        let n = (self.text_len as usize).min(EVENT_TEXT);
+        core::str::from_utf8(&self.text[..n]).unwrap_or("")
+    }
+}
+
 // The wire layout: any change must bump the type names' version.
 const _: () =
     assert!(core::mem::size_of::<PlantState>() == 8 * 5 + 4 * 2 + 8 * (2 * MAX_COORDS + 9));
 const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
+const _: () =
+    assert!(core::mem::size_of::<PeriodRecord>() == 8 * 8 + 4 * 4 + 8 * (9 * 3 + 4 + 2 * MAX_FLEX));
+const _: () = assert!(core::mem::size_of::<RunEvent>() == 8 * 5 + 4 * 4 + EVENT_TEXT);
 
 #[cfg(test)]
 mod tests {
@@ -144,5 +343,17 @@ mod tests {
         #[allow(unsafe_code)]
         let (a, b) = unsafe { (PlantState::type_name(), TorqueCommand::type_name()) };
         assert!(a.ends_with(&v) && b.ends_with(&v), "{a} {b}");
+        #[allow(unsafe_code)]
+        let (c, d) = unsafe { (PeriodRecord::type_name(), RunEvent::type_name()) };
+        assert!(c.ends_with("::v1") && d.ends_with("::v1"), "{c} {d}");
+    }
+
+    #[test]
+    fn event_text_is_cut_at_a_character_boundary() {
+        let mut e = RunEvent::new(SOURCE_PLANT, event_kind::CONFIG, 0, 0.0, 0.0);
+        let long = "é".repeat(EVENT_TEXT);
+        let n = e.set_text(&long);
+        assert!(n <= EVENT_TEXT && n.is_multiple_of(2));
+        assert_eq!(e.text(), &long[..n]);
     }
 }

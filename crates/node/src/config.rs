@@ -65,6 +65,10 @@ pub struct LoopSettings {
     /// running the control law (`flexloop bench`: the loop's cost without
     /// the law's).
     pub null_law: bool,
+    /// The run's configuration as the application describes it (JSON
+    /// text), announced on the event service before the handshake for the
+    /// recorder; empty: nothing announced.
+    pub announce: String,
 }
 
 impl RunConfig {

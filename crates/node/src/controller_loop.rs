@@ -5,6 +5,7 @@
 //! ([`Controller::hold`]), and declares the plant gone after the
 //! liveness time.
 
+use crate::announce;
 use crate::config::{LoopSettings, RunConfig, build_controller};
 use crate::inject::Injector;
 use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
@@ -13,7 +14,9 @@ use anyhow::{Result, anyhow, bail};
 use flexloop_control::{Command, Controller, Stage, StepFlags};
 use flexloop_ipc::{ControllerPorts, monotonic_ns};
 use flexloop_model::{Measurement, MeshMap};
-use flexloop_msgs::{PLANT_DONE, PLANT_STOPPED, PlantState, TorqueCommand};
+use flexloop_msgs::{
+    PLANT_DONE, PLANT_STOPPED, PlantState, SOURCE_CONTROLLER, TorqueCommand, event_kind,
+};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
 /// Sections of the controller's loop body, for [`LoopAllocations`].
@@ -88,6 +91,8 @@ struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
     gone: bool,
     probe: AllocProbe<3>,
     last_seq: u64,
+    /// The stage of the last torque (announced when it changes).
+    stage: u32,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
 }
@@ -96,6 +101,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
     fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
         let (ctrl, map) = build_controller::<NE, D, N>(cfg).map_err(|e| anyhow!("{e}"))?;
         let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        announce::config(ports.events(), SOURCE_CONTROLLER, &set.announce);
         // After the ports: see the plant's loop.
         flexloop_rt::install_stop_handler();
         let hist = [
@@ -120,6 +126,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
             gone: false,
             probe: AllocProbe::new(SECTIONS),
             last_seq: cfg.cycles as u64 - 1,
+            stage: Stage::Tracking as u32,
             rt,
         })
     }
@@ -194,10 +201,15 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         }
         match self.last {
             Some((epoch, seq)) if epoch == st.epoch => {
-                self.n.gaps += st.seq.saturating_sub(seq + 1)
+                let gap = st.seq.saturating_sub(seq + 1);
+                self.n.gaps += gap;
+                if gap > 0 {
+                    self.event(event_kind::STATE_GAP, &st, gap as f64);
+                }
             }
             _ => {
                 self.n.plants_seen += 1;
+                self.event(event_kind::NEW_PLANT, &st, st.epoch as f64);
                 if self.n.plants_seen > 1 {
                     eprintln!(
                         "flexloop-controller: a new plant run (epoch {}) on instance `{}`; serving it",
@@ -218,6 +230,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         if !state_is_plausible(&st, self.plant_coords) {
             // Not answered: the plant's watchdog takes over if it lasts.
             self.n.rejected_states += 1;
+            self.event(event_kind::STATE_REJECTED, &st, 0.0);
             return Ok(Received::Skip);
         }
         Ok(Received::Answer(st))
@@ -265,7 +278,17 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
             self.probe.restart();
         }
         self.n.answered += 1;
+        if out.stage != self.stage {
+            self.stage = out.stage;
+            self.event(event_kind::STAGE, st, f64::from(out.stage));
+        }
         Ok(())
+    }
+
+    /// Announces `kind` at state `st` (best effort).
+    fn event(&self, kind: u32, st: &PlantState, value: f64) {
+        let e = self.ports.events();
+        announce::event(e, SOURCE_CONTROLLER, kind, st.seq, st.t, value);
     }
 
     /// The control law on `st`; after a safe-mode stop the plant says
@@ -297,6 +320,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         self.probe
             .mark(self.last.map_or(0, |(_, s)| s), SECTIONS.len() - 1);
         self.n.injected = self.inj.counts;
+        let (cycle, t) = self.n.last_state.map_or((0, 0.0), |(_, k, t)| (k, t));
+        let why = match ended {
+            ControllerEnd::Finished => 0.0,
+            ControllerEnd::PlantGone => 1.0,
+            ControllerEnd::Stopped => 2.0,
+        };
+        let e = self.ports.events();
+        announce::event(e, SOURCE_CONTROLLER, event_kind::ENDED, cycle, t, why);
         ControllerOutput {
             histograms: self.hist,
             counters: self.n,

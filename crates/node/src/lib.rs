@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+mod announce;
 pub mod config;
 mod controller_loop;
 pub mod inject;

@@ -8,6 +8,7 @@
 //! The plant and controller code is the offline simulation's; only the
 //! transport differs, so a lockstep run reproduces it bit for bit.
 
+use crate::announce;
 use crate::config::{LoopSettings, RunConfig, build_plant, reference_helix};
 use crate::inject::{Fault, Injector};
 use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
@@ -18,18 +19,21 @@ use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{Command, Helix, Stage, StepFlags};
 use flexloop_ipc::{AwaitedTorque, PlantPorts, monotonic_ns};
 use flexloop_model::Measurement;
-use flexloop_msgs::{MAX_COORDS, PLANT_DONE, PlantState, TorqueCommand};
+use flexloop_msgs::{
+    MAX_COORDS, PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
+};
 use flexloop_plant::Plant;
 use flexloop_rt::{AllocProbe, LatencyHistogram, MonotonicClock, PeriodicTimer};
 
 /// Sections of the plant's loop body, for [`LoopAllocations`], in order.
-const SECTIONS: [&str; 6] = [
+const SECTIONS: [&str; 7] = [
     "timer",
     "publish_state",
     "wait_torque",
     "guard",
     "record",
     "plant_step",
+    "publish_record",
 ];
 const TIMER: usize = 0;
 const PUBLISH: usize = 1;
@@ -37,6 +41,7 @@ const WAIT: usize = 2;
 const GUARD: usize = 3;
 const RECORD: usize = 4;
 const PLANT_STEP: usize = 5;
+const PUBLISH_RECORD: usize = 6;
 
 /// How long the handshake waits for an answer before publishing state 0
 /// again, ns.
@@ -80,9 +85,13 @@ struct PlantLoop<'a, const NE: usize, const D: usize, const N: usize> {
     commanded: Command,
     /// None during the handshake and in lockstep.
     timer: Option<PeriodicTimer<MonotonicClock>>,
-    probe: AllocProbe<6>,
+    probe: AllocProbe<7>,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
+    /// The period's record for the recorder (reused every period).
+    out: PeriodRecord,
+    /// The previous period's torque missed its deadline.
+    missing: bool,
 }
 
 impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N> {
@@ -92,6 +101,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         let helix = reference_helix(cfg)?;
         let plant = build_plant::<NE, D, N>(cfg, &helix)?;
         let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        announce::config(ports.events(), SOURCE_PLANT, &set.announce);
         // After the ports: iceoryx2 installs signal handlers of its own
         // while creating them, which would swallow SIGINT/SIGTERM.
         flexloop_rt::install_stop_handler();
@@ -133,6 +143,11 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             timer: None,
             probe: AllocProbe::new(SECTIONS),
             rt,
+            out: PeriodRecord {
+                epoch,
+                ..PeriodRecord::default()
+            },
+            missing: false,
         })
     }
 
@@ -163,6 +178,8 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         self.probe.mark(k as u64, RECORD);
         self.step_plant(t, &applied)?;
         self.probe.mark(k as u64, PLANT_STEP);
+        self.publish_record(k, release);
+        self.probe.mark(k as u64, PUBLISH_RECORD);
         if k == 0 {
             self.end_handshake()?;
         }
@@ -176,9 +193,13 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             Some(tm) => {
                 let w = tm.wait();
                 self.hist[0].record_corrected(w.lateness_ns(), self.period_ns);
+                self.out.wakeup_ns = w.lateness_ns();
                 w.release_ns
             }
-            None => monotonic_ns(),
+            None => {
+                self.out.wakeup_ns = 0;
+                monotonic_ns()
+            }
         }
     }
 
@@ -267,12 +288,28 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             }
         };
         match answer {
-            Some(_) => self.hist[1].record(monotonic_ns().saturating_sub(self.state.publish_ns)),
+            Some(_) => {
+                let rt = monotonic_ns().saturating_sub(self.state.publish_ns);
+                self.hist[1].record(rt);
+                self.out.round_trip_ns = rt;
+                self.missing = false;
+            }
             None if set.lockstep => bail!(
                 "the controller did not answer state {k} within {:.1} s",
                 set.liveness_ns as f64 / 1e9
             ),
-            None => self.n.deadline_misses += 1,
+            None => {
+                self.n.deadline_misses += 1;
+                self.out.round_trip_ns = u64::MAX;
+                // The first miss of a run of them; the record marks each.
+                if !self.missing {
+                    let total = self.n.deadline_misses as f64;
+                    let kind = event_kind::DEADLINE_MISS;
+                    let t = k as f64 * self.cfg.period;
+                    announce::event(self.ports.events(), SOURCE_PLANT, kind, k as u64, t, total);
+                }
+                self.missing = true;
+            }
         }
         Ok(answer)
     }
@@ -298,6 +335,12 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             self.commanded.flags = StepFlags(c.flags);
         }
         for kind in p.transitions.into_iter().flatten() {
+            let code = match kind {
+                crate::safety::Transition::SafeMode => event_kind::SAFE_MODE,
+                crate::safety::Transition::Resume => event_kind::RESUME,
+                crate::safety::Transition::Resumed => event_kind::RESUMED,
+            };
+            announce::event(self.ports.events(), SOURCE_PLANT, code, k as u64, t, 0.0);
             let e = Event {
                 cycle: k as u64,
                 t,
@@ -331,8 +374,45 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         self.plant
             .step(applied)
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
-        self.hist[2].record(monotonic_ns() - t0);
+        let dt = monotonic_ns() - t0;
+        self.hist[2].record(dt);
+        self.out.integration_ns = dt;
         Ok(())
+    }
+
+    /// Period k's record and latency figures, for the recorder: best
+    /// effort, never waits (a recorder that is slow or gone loses records,
+    /// the loop does not notice).
+    fn publish_record(&mut self, k: usize, release: u64) {
+        let s = &self.samples[k];
+        let o = &mut self.out;
+        o.seq = k as u64;
+        o.release_ns = release;
+        o.state_publish_ns = self.state.publish_ns;
+        o.t = s.t;
+        o.stage = u32::from(s.stage);
+        o.plant_mode = u32::from(s.plant_mode);
+        o.missed = u32::from(self.missing);
+        o.q = s.q;
+        o.qd = s.qd;
+        o.q_des = s.q_des;
+        o.qd_des = s.qd_des;
+        o.tip = s.tip;
+        o.tip_vel = s.tip_vel;
+        o.tip_des = s.tip_des;
+        o.tip_vel_des = s.tip_vel_des;
+        o.torque = s.torque;
+        o.fig4 = [
+            s.link2_tip_v,
+            s.link2_tip_v_rate,
+            s.link3_tip_slope,
+            s.link3_tip_slope_rate,
+        ];
+        let n = s.n_flex.min(o.qf.len());
+        o.n_flex = n as u32;
+        o.qf[..n].copy_from_slice(&s.qf[..n]);
+        o.qfd[..n].copy_from_slice(&s.qfd[..n]);
+        let _ = self.ports.publish_record(&self.out);
     }
 
     /// After period 0 was answered: connect to every port of the
@@ -349,6 +429,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         // after its subscriber, can appear after state 0 was published.
         self.ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
         self.probe.restart();
+        announce::event(
+            self.ports.events(),
+            SOURCE_PLANT,
+            event_kind::STARTED,
+            0,
+            0.0,
+            0.0,
+        );
         if !self.set.lockstep {
             self.timer = Some(PeriodicTimer::new(
                 MonotonicClock,
@@ -370,6 +458,16 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         self.state.flags |= PLANT_DONE;
         self.state.publish_ns = monotonic_ns();
         let _ = self.ports.publish_state(&self.state);
+        let t = done as f64 * self.cfg.period;
+        let kind = event_kind::ENDED;
+        announce::event(
+            self.ports.events(),
+            SOURCE_PLANT,
+            kind,
+            done as u64,
+            t,
+            done as f64,
+        );
         self.n.injected = self.inj.counts;
         self.n.guard = self.guard.counts;
         // Stopped early by a signal: keep what was recorded.

@@ -52,6 +52,7 @@ fn settings(tag: &str, lockstep: bool) -> LoopSettings {
         },
         inject: FaultSpec::default(),
         wait_for_plant: false,
+        announce: String::new(),
         null_law: false,
     }
 }

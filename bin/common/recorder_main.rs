@@ -1,0 +1,70 @@
+//! The recorder process's body, shared by `flexloop-recorder` and by
+//! `flexloop recorder`, which `flexloop run` starts.
+
+use anyhow::{Result, bail};
+use clap::Args;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// What the recorder takes.
+#[derive(Debug, Clone, Args)]
+pub struct RecorderArgs {
+    /// iceoryx2 instance of the run to record.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// The MCAP file to write.
+    #[arg(long, default_value = "results/run.mcap")]
+    pub out: PathBuf,
+    /// Sleep between polls when nothing arrived, ms (the subscriber
+    /// buffers hold 4 s at 1 kHz).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub poll_ms: u64,
+}
+
+/// Records until SIGINT or SIGTERM; prints `ready` on stdout once
+/// subscribed (the launcher starts the loops then).
+pub fn recorder(a: &RecorderArgs) -> Result<()> {
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        flexloop::results::ensure_writable_dir(dir).map_err(flexloop::BadInput::wrap)?;
+    }
+    let opts = flexloop_recorder::Options {
+        instance: a.instance.clone(),
+        path: a.out.clone(),
+        poll_ms: a.poll_ms,
+    };
+    let ready = || {
+        let mut out = std::io::stdout();
+        let _ = writeln!(out, "ready");
+        let _ = out.flush();
+    };
+    let o = flexloop_recorder::record(&opts, ready, None)?;
+    let c = &o.counts;
+    eprintln!(
+        "flexloop-recorder: {} records ({} lost), {} torques, {} events ({} lost), {} messages not written, {:.2} s CPU; {}",
+        c.records,
+        c.records_lost,
+        c.torques,
+        c.events,
+        c.events_lost,
+        c.messages_not_written,
+        cpu_seconds(),
+        a.out.display()
+    );
+    if let Some(e) = o.write_error {
+        bail!("the recording is incomplete: {e}");
+    }
+    Ok(())
+}
+
+/// CPU time this process used (user + system), s.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage fills the struct it is given.
+    #[allow(unsafe_code)]
+    let u = unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_SELF, &mut u);
+        u
+    };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
+}

@@ -1,0 +1,38 @@
+//! `flexloop-recorder`: the recorder process. Subscribes to a run's
+//! records, torques and events and writes them to an MCAP file as the run
+//! goes, never slowing the loops (docs/recording.md).
+
+#[path = "../common/parse.rs"]
+mod parse;
+#[path = "../common/recorder_main.rs"]
+mod recorder_main;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+/// The recorder process.
+#[derive(Debug, Parser)]
+#[command(
+    name = "flexloop-recorder",
+    version,
+    about,
+    after_help = "Example:\n  flexloop-recorder --instance lab1 --out results/lab1/run.mcap"
+)]
+struct Cli {
+    #[command(flatten)]
+    args: recorder_main::RecorderArgs,
+}
+
+fn main() -> ExitCode {
+    let cli = match parse::parse_or_exit::<Cli>("flexloop-recorder: ") {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match recorder_main::recorder(&cli.args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("flexloop-recorder: error: {e:#}");
+            ExitCode::from(flexloop::exit_code(&e))
+        }
+    }
+}

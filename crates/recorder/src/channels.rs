@@ -1,0 +1,302 @@
+//! The recording's channels: topic, schema name and JSON Schema of each,
+//! and the JSON of every message (floats written shortest round-trip, so
+//! they read back to the same bits).
+
+use flexloop_msgs::event_kind as k;
+use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_CONTROLLER, SOURCE_PLANT, TorqueCommand};
+use serde::Serialize;
+
+/// One stream of the recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Channel {
+    /// The plant's record of each period: state, reference, torque applied.
+    State,
+    /// Each torque the controller published, with its time stamps.
+    Torque,
+    /// Per-period latency figures (plant and controller).
+    Latency,
+    /// Mode changes, misses, starts and ends.
+    Events,
+    /// Each process's configuration at start (JSON text).
+    Config,
+    /// The recorder's own counts, about once a second and at the end.
+    Recorder,
+}
+
+/// Every channel, in the order they are declared in a file.
+pub const ALL: [Channel; 6] = [
+    Channel::State,
+    Channel::Torque,
+    Channel::Latency,
+    Channel::Events,
+    Channel::Config,
+    Channel::Recorder,
+];
+
+impl Channel {
+    /// The MCAP topic.
+    pub fn topic(self) -> &'static str {
+        match self {
+            Channel::State => "/flexloop/state",
+            Channel::Torque => "/flexloop/torque",
+            Channel::Latency => "/flexloop/latency",
+            Channel::Events => "/flexloop/events",
+            Channel::Config => "/flexloop/config",
+            Channel::Recorder => "/flexloop/recorder",
+        }
+    }
+
+    /// The schema's name (Foxglove's own for the 3D panel).
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            Channel::State => "flexloop.State",
+            Channel::Torque => "flexloop.Torque",
+            Channel::Latency => "flexloop.Latency",
+            Channel::Events => "flexloop.Event",
+            Channel::Config => "flexloop.Config",
+            Channel::Recorder => "flexloop.RecorderStatus",
+        }
+    }
+
+    /// The channel of a topic.
+    pub fn of_topic(topic: &str) -> Option<Self> {
+        ALL.into_iter().find(|c| c.topic() == topic)
+    }
+
+    /// The JSON Schema (draft 2020-12) of its messages.
+    pub fn schema(self) -> String {
+        let num = r#"{"type":"number"}"#;
+        let int = r#"{"type":"integer"}"#;
+        let v3 = r#"{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3}"#;
+        let vn = r#"{"type":"array","items":{"type":"number"}}"#;
+        let txt = r#"{"type":"string"}"#;
+        let props: Vec<(&str, &str)> = match self {
+            Channel::State => vec![
+                ("seq", int),
+                ("epoch", int),
+                ("t", num),
+                ("stage", int),
+                ("plant_mode", int),
+                ("missed", r#"{"type":"boolean"}"#),
+                ("q", v3),
+                ("qd", v3),
+                ("q_f", vn),
+                ("qd_f", vn),
+                ("tip", v3),
+                ("tip_vel", v3),
+                ("q_des", v3),
+                ("qd_des", v3),
+                ("tip_des", v3),
+                ("tip_vel_des", v3),
+                ("torque", v3),
+                ("link2_tip_v", num),
+                ("link2_tip_v_rate", num),
+                ("link3_tip_slope", num),
+                ("link3_tip_slope_rate", num),
+                ("release_ns", int),
+                ("state_publish_ns", int),
+            ],
+            Channel::Torque => vec![
+                ("seq", int),
+                ("plant_epoch", int),
+                ("state_publish_ns", int),
+                ("receive_ns", int),
+                ("computed_ns", int),
+                ("publish_ns", int),
+                ("torque", v3),
+                ("stage", int),
+                ("flags", int),
+            ],
+            Channel::Latency => vec![
+                ("seq", int),
+                ("t", num),
+                ("plant_wakeup_ns", int),
+                ("round_trip_ns", r#"{"type":["integer","null"]}"#),
+                ("plant_integration_ns", int),
+                (
+                    "controller_state_latency_ns",
+                    r#"{"type":["integer","null"]}"#,
+                ),
+                ("control_law_ns", r#"{"type":["integer","null"]}"#),
+                ("controller_total_ns", r#"{"type":["integer","null"]}"#),
+            ],
+            Channel::Events => vec![
+                ("seq", int),
+                ("source", txt),
+                ("kind", txt),
+                ("cycle", int),
+                ("t", num),
+                ("value", num),
+                ("text", txt),
+            ],
+            Channel::Config => vec![("source", txt), ("config", r#"{"type":"object"}"#)],
+            Channel::Recorder => vec![
+                ("records", int),
+                ("records_lost", int),
+                ("torques", int),
+                ("torques_lost", int),
+                ("events", int),
+                ("events_lost", int),
+                ("messages_not_written", int),
+                ("write_error", r#"{"type":["string","null"]}"#),
+            ],
+        };
+        let body: Vec<String> = props.iter().map(|(n, t)| format!("\"{n}\":{t}")).collect();
+        format!(
+            r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{}","type":"object","properties":{{{}}}}}"#,
+            self.schema_name(),
+            body.join(",")
+        )
+    }
+}
+
+#[derive(Serialize)]
+struct StateJson<'a> {
+    seq: u64,
+    epoch: u64,
+    t: f64,
+    stage: u32,
+    plant_mode: u32,
+    missed: bool,
+    q: &'a [f64; 3],
+    qd: &'a [f64; 3],
+    q_f: &'a [f64],
+    qd_f: &'a [f64],
+    tip: &'a [f64; 3],
+    tip_vel: &'a [f64; 3],
+    q_des: &'a [f64; 3],
+    qd_des: &'a [f64; 3],
+    tip_des: &'a [f64; 3],
+    tip_vel_des: &'a [f64; 3],
+    torque: &'a [f64; 3],
+    link2_tip_v: f64,
+    link2_tip_v_rate: f64,
+    link3_tip_slope: f64,
+    link3_tip_slope_rate: f64,
+    release_ns: u64,
+    state_publish_ns: u64,
+}
+
+/// The state message of a period record.
+pub fn state_json(r: &PeriodRecord) -> Vec<u8> {
+    let n = (r.n_flex as usize).min(r.qf.len());
+    serde_json::to_vec(&StateJson {
+        seq: r.seq,
+        epoch: r.epoch,
+        t: r.t,
+        stage: r.stage,
+        plant_mode: r.plant_mode,
+        missed: r.missed != 0,
+        q: &r.q,
+        qd: &r.qd,
+        q_f: &r.qf[..n],
+        qd_f: &r.qfd[..n],
+        tip: &r.tip,
+        tip_vel: &r.tip_vel,
+        q_des: &r.q_des,
+        qd_des: &r.qd_des,
+        tip_des: &r.tip_des,
+        tip_vel_des: &r.tip_vel_des,
+        torque: &r.torque,
+        link2_tip_v: r.fig4[0],
+        link2_tip_v_rate: r.fig4[1],
+        link3_tip_slope: r.fig4[2],
+        link3_tip_slope_rate: r.fig4[3],
+        release_ns: r.release_ns,
+        state_publish_ns: r.state_publish_ns,
+    })
+    .unwrap_or_default()
+}
+
+/// The torque message.
+pub fn torque_json(c: &TorqueCommand) -> Vec<u8> {
+    serde_json::to_vec(&serde_json::json!({
+        "seq": c.seq,
+        "plant_epoch": c.plant_epoch,
+        "state_publish_ns": c.state_publish_ns,
+        "receive_ns": c.receive_ns,
+        "computed_ns": c.computed_ns,
+        "publish_ns": c.publish_ns,
+        "torque": c.torque,
+        "stage": c.stage,
+        "flags": c.flags,
+    }))
+    .unwrap_or_default()
+}
+
+/// The controller's three figures from its torque's time stamps: state
+/// latency, control law, total (receive to publish), ns.
+pub fn controller_figures(c: &TorqueCommand) -> [u64; 3] {
+    [
+        c.receive_ns.saturating_sub(c.state_publish_ns),
+        c.computed_ns.saturating_sub(c.receive_ns),
+        c.publish_ns.saturating_sub(c.receive_ns),
+    ]
+}
+
+/// The latency message of period `r`, with the controller's figures from
+/// its torque if it was seen.
+pub fn latency_json(r: &PeriodRecord, c: Option<&TorqueCommand>) -> Vec<u8> {
+    let f = c.map(controller_figures);
+    serde_json::to_vec(&serde_json::json!({
+        "seq": r.seq,
+        "t": r.t,
+        "plant_wakeup_ns": r.wakeup_ns,
+        "round_trip_ns": (r.round_trip_ns != u64::MAX).then_some(r.round_trip_ns),
+        "plant_integration_ns": r.integration_ns,
+        "controller_state_latency_ns": f.map(|f| f[0]),
+        "control_law_ns": f.map(|f| f[1]),
+        "controller_total_ns": f.map(|f| f[2]),
+    }))
+    .unwrap_or_default()
+}
+
+/// `plant` or `controller`.
+pub fn source_name(source: u32) -> &'static str {
+    match source {
+        SOURCE_PLANT => "plant",
+        SOURCE_CONTROLLER => "controller",
+        _ => "unknown",
+    }
+}
+
+/// The kind of an event, as written.
+pub fn kind_name(kind: u32) -> &'static str {
+    match kind {
+        k::CONFIG => "config",
+        k::SAFE_MODE => "safe_mode",
+        k::RESUME => "resume",
+        k::RESUMED => "resumed",
+        k::DEADLINE_MISS => "deadline_miss",
+        k::STARTED => "started",
+        k::ENDED => "ended",
+        k::STATE_GAP => "state_gap",
+        k::STATE_REJECTED => "state_rejected",
+        k::STAGE => "stage",
+        k::NEW_PLANT => "new_plant",
+        _ => "unknown",
+    }
+}
+
+/// The event message.
+pub fn event_json(e: &RunEvent) -> Vec<u8> {
+    serde_json::to_vec(&serde_json::json!({
+        "seq": e.seq,
+        "source": source_name(e.source),
+        "kind": kind_name(e.kind),
+        "cycle": e.cycle,
+        "t": e.t,
+        "value": e.value,
+        "text": e.text(),
+    }))
+    .unwrap_or_default()
+}
+
+/// The configuration message of `source` (its text, parsed; kept as a
+/// string if it is not JSON).
+pub fn config_json(source: u32, text: &str) -> Vec<u8> {
+    let config = serde_json::from_str::<serde_json::Value>(text)
+        .unwrap_or_else(|_| serde_json::Value::String(text.to_owned()));
+    serde_json::to_vec(&serde_json::json!({"source": source_name(source), "config": config}))
+        .unwrap_or_default()
+}

@@ -1,0 +1,149 @@
+//! [`McapFile`]: the recording as an MCAP file, written as the run goes.
+
+use crate::channels::{ALL, Channel};
+use crate::sink::{OutMessage, Sink};
+use anyhow::{Context, Result, anyhow};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// A chunk is closed when it holds this many bytes, or at the next tick
+/// (at most 100 ms later), whichever comes first.
+const CHUNK_BYTES: u64 = 1 << 20;
+
+/// An MCAP file being written: zstd-compressed chunks with message
+/// indexes, one channel per [`Channel`] (JSON messages, JSON Schema), the
+/// summary (statistics, chunk and channel indexes) written at
+/// [`Sink::close`]. Each [`Sink::tick`] closes the open chunk and flushes
+/// it to the file, so a reader sees everything up to the last tick even
+/// if the writer is killed.
+pub struct McapFile {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    ids: BTreeMap<Channel, u16>,
+    path: PathBuf,
+    dirty: bool,
+    /// The first write error: from then on nothing more is written (the
+    /// writer's state is unknown), every message is refused and counted.
+    broken: Option<String>,
+}
+
+impl std::fmt::Debug for McapFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapFile")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
+    }
+}
+
+impl McapFile {
+    /// Creates (or truncates) `path`, declares every channel and writes
+    /// `metadata` as the file's `flexloop` metadata record.
+    pub fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self> {
+        let file =
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = mcap::WriteOptions::new()
+            .profile("")
+            .library(concat!("flexloop-recorder ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(CHUNK_BYTES))
+            .create(BufWriter::new(file))
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        let mut ids = BTreeMap::new();
+        for c in ALL {
+            let schema = w.add_schema(c.schema_name(), "jsonschema", c.schema().as_bytes())?;
+            let id = w.add_channel(schema, c.topic(), "json", &BTreeMap::new())?;
+            ids.insert(c, id);
+        }
+        w.write_metadata(&mcap::records::Metadata {
+            name: "flexloop".into(),
+            metadata: metadata.clone(),
+        })?;
+        w.flush()?;
+        Ok(Self {
+            writer: Some(w),
+            ids,
+            path: path.to_owned(),
+            dirty: false,
+            broken: None,
+        })
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+        if let Some(e) = &self.broken {
+            return Err(anyhow!("{e}"));
+        }
+        self.writer
+            .as_mut()
+            .ok_or_else(|| anyhow!("{} is closed", self.path.display()))
+    }
+
+    /// Notes the first failure and passes it on.
+    fn fail<T>(&mut self, r: Result<T>) -> Result<T> {
+        if let Err(e) = &r
+            && self.broken.is_none()
+        {
+            self.broken = Some(format!("{e:#}"));
+        }
+        r
+    }
+}
+
+impl Sink for McapFile {
+    fn message(&mut self, m: &OutMessage<'_>) -> Result<()> {
+        let channel_id = self.ids[&m.channel];
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        let path = self.path.display().to_string();
+        let r = self.writer().and_then(|w| {
+            w.write_to_known_channel(&header, m.data)
+                .with_context(|| format!("cannot write {path}"))
+        });
+        self.fail(r)?;
+        self.dirty = true;
+        Ok(())
+    }
+
+    fn tick(&mut self) -> Result<()> {
+        if self.dirty {
+            self.dirty = false;
+            let path = self.path.display().to_string();
+            let r = self
+                .writer()
+                .and_then(|w| w.flush().with_context(|| format!("cannot write {path}")));
+            self.fail(r)?;
+        }
+        Ok(())
+    }
+
+    fn close(&mut self, notes: &[(&str, String)]) -> Result<()> {
+        let path = self.path.display().to_string();
+        let mut w = self
+            .writer
+            .take()
+            .ok_or_else(|| anyhow!("{path} is closed"))?;
+        if let Some(e) = self.broken.take() {
+            // Its state is unknown after a failed write: no summary (the
+            // file reads front to back up to its last whole chunk).
+            std::mem::forget(w);
+            return Err(anyhow!("{e}"));
+        }
+        let metadata = notes
+            .iter()
+            .map(|(k, v)| ((*k).to_owned(), v.clone()))
+            .collect();
+        w.write_metadata(&mcap::records::Metadata {
+            name: "flexloop.recorder".into(),
+            metadata,
+        })?;
+        w.finish()
+            .with_context(|| format!("cannot finish {path}"))?;
+        let mut inner = w.into_inner();
+        std::io::Write::flush(&mut inner).with_context(|| format!("cannot write {path}"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,209 @@
+//! [`Recorder`]: turns what the loops published into channel messages for
+//! a [`Sink`], and counts what it lost.
+
+use crate::channels::{self, Channel};
+use crate::sink::{OutMessage, Sink};
+use flexloop_ipc::Recorded;
+use flexloop_msgs::{PeriodRecord, RunEvent, TorqueCommand, event_kind};
+use std::collections::BTreeMap;
+
+/// Torques kept for matching with the plant's record of the same period.
+const TORQUE_RING: usize = 256;
+
+/// What the recorder counted.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Period records written.
+    pub records: u64,
+    /// Period records never received: gaps in their sequence numbers
+    /// (the recorder fell behind by more than its buffer).
+    pub records_lost: u64,
+    /// Torques written.
+    pub torques: u64,
+    /// Gaps in the torques' sequence numbers: states the controller did
+    /// not answer, or torques this recorder lost (the two look the same).
+    pub torque_gaps: u64,
+    /// Events written (configuration pieces included).
+    pub events: u64,
+    /// Events never received (gaps in each source's event numbers).
+    pub events_lost: u64,
+    /// Messages the sink refused (a write error, e.g. a full disk).
+    pub messages_not_written: u64,
+}
+
+/// Turns received samples into messages for `S`.
+#[derive(Debug)]
+pub struct Recorder<S: Sink> {
+    sink: S,
+    /// Added to a CLOCK_MONOTONIC time to get ns since 1970.
+    wall_offset: i128,
+    counts: Counts,
+    sequence: BTreeMap<Channel, u32>,
+    next_record: Option<(u64, u64)>,
+    next_torque: Option<(u64, u64)>,
+    next_event: [Option<u64>; 3],
+    torques: Vec<Option<TorqueCommand>>,
+    config: [String; 3],
+    first_error: Option<String>,
+}
+
+impl<S: Sink> Recorder<S> {
+    /// A recorder writing to `sink`.
+    pub fn new(sink: S) -> Self {
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as i128);
+        Self {
+            sink,
+            wall_offset: wall - flexloop_ipc::monotonic_ns() as i128,
+            counts: Counts::default(),
+            sequence: BTreeMap::new(),
+            next_record: None,
+            next_torque: None,
+            next_event: [None; 3],
+            torques: vec![None; TORQUE_RING],
+            config: Default::default(),
+            first_error: None,
+        }
+    }
+
+    /// What was counted so far.
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    /// The first write error, if any.
+    pub fn first_error(&self) -> Option<&str> {
+        self.first_error.as_deref()
+    }
+
+    fn wall(&self, mono_ns: u64) -> u64 {
+        (mono_ns as i128 + self.wall_offset).max(0) as u64
+    }
+
+    /// Sends one message to the sink, counting a refusal. Returns `true`
+    /// for the first refusal (the caller says so once).
+    fn emit(&mut self, channel: Channel, mono_ns: u64, data: &[u8]) -> bool {
+        let seq = self.sequence.entry(channel).or_insert(0);
+        let m = OutMessage {
+            channel,
+            sequence: *seq,
+            log_time: (mono_ns as i128 + self.wall_offset).max(0) as u64,
+            publish_time: (mono_ns as i128 + self.wall_offset).max(0) as u64,
+            data,
+        };
+        *seq = seq.wrapping_add(1);
+        match self.sink.message(&m) {
+            Ok(()) => false,
+            Err(e) => {
+                self.counts.messages_not_written += 1;
+                if self.first_error.is_none() {
+                    self.first_error = Some(format!("{e:#}"));
+                    return true;
+                }
+                false
+            }
+        }
+    }
+
+    /// Records one received sample; `true` if it met the first write error.
+    pub fn handle(&mut self, r: Recorded) -> bool {
+        match r {
+            Recorded::Record(p) => self.record(&p),
+            Recorded::Torque(t) => self.torque(&t),
+            Recorded::Event(e) => self.event(&e),
+        }
+    }
+
+    fn record(&mut self, r: &PeriodRecord) -> bool {
+        if let Some((epoch, next)) = self.next_record
+            && epoch == r.epoch
+            && r.seq > next
+        {
+            self.counts.records_lost += r.seq - next;
+        }
+        self.next_record = Some((r.epoch, r.seq + 1));
+        self.counts.records += 1;
+        let slot = &self.torques[r.seq as usize % TORQUE_RING];
+        let torque = slot.filter(|t| t.seq == r.seq && t.plant_epoch == r.epoch);
+        let a = self.emit(Channel::State, r.state_publish_ns, &channels::state_json(r));
+        let lat = channels::latency_json(r, torque.as_ref());
+        let b = self.emit(Channel::Latency, r.state_publish_ns, &lat);
+        a || b
+    }
+
+    fn torque(&mut self, t: &TorqueCommand) -> bool {
+        if let Some((epoch, next)) = self.next_torque
+            && epoch == t.plant_epoch
+            && t.seq > next
+        {
+            self.counts.torque_gaps += t.seq - next;
+        }
+        self.next_torque = Some((t.plant_epoch, t.seq + 1));
+        self.counts.torques += 1;
+        self.torques[t.seq as usize % TORQUE_RING] = Some(*t);
+        self.emit(Channel::Torque, t.publish_ns, &channels::torque_json(t))
+    }
+
+    fn event(&mut self, e: &RunEvent) -> bool {
+        let src = (e.source as usize).min(2);
+        if let Some(next) = self.next_event[src]
+            && e.seq > next
+        {
+            self.counts.events_lost += e.seq - next;
+        }
+        self.next_event[src] = Some(e.seq + 1);
+        self.counts.events += 1;
+        if e.kind == event_kind::CONFIG {
+            // Pieces of one JSON document; complete once it parses.
+            self.config[src].push_str(e.text());
+            if serde_json::from_str::<serde_json::Value>(&self.config[src]).is_ok() {
+                let text = std::mem::take(&mut self.config[src]);
+                let msg = channels::config_json(e.source, &text);
+                return self.emit(Channel::Config, e.time_ns, &msg);
+            }
+            return false;
+        }
+        self.emit(Channel::Events, e.time_ns, &channels::event_json(e))
+    }
+
+    /// The recorder's counts as a message (about once a second).
+    pub fn status(&mut self) -> bool {
+        let c = &self.counts;
+        let msg = serde_json::to_vec(&serde_json::json!({
+            "records": c.records,
+            "records_lost": c.records_lost,
+            "torques": c.torques,
+            "torque_gaps": c.torque_gaps,
+            "events": c.events,
+            "events_lost": c.events_lost,
+            "messages_not_written": c.messages_not_written,
+            "write_error": self.first_error,
+        }))
+        .unwrap_or_default();
+        self.emit(Channel::Recorder, flexloop_ipc::monotonic_ns(), &msg)
+    }
+
+    /// Makes what was written durable (closes the MCAP chunk).
+    pub fn tick(&mut self) -> anyhow::Result<()> {
+        self.sink.tick()
+    }
+
+    /// Writes the final status and closes the sink.
+    pub fn close(mut self) -> (Counts, anyhow::Result<()>) {
+        self.status();
+        let c = self.counts.clone();
+        let notes = [
+            ("records", c.records.to_string()),
+            ("records_lost", c.records_lost.to_string()),
+            ("torques", c.torques.to_string()),
+            ("torque_gaps", c.torque_gaps.to_string()),
+            ("events", c.events.to_string()),
+            ("events_lost", c.events_lost.to_string()),
+            ("messages_not_written", c.messages_not_written.to_string()),
+            ("wall_offset_ns", self.wall(0).to_string()),
+        ];
+        let r = self.sink.close(&notes);
+        (c, r)
+    }
+}

@@ -1,0 +1,104 @@
+//! The recorder process's loop: poll the instance's services, hand each
+//! sample to the [`Recorder`], close a chunk every
+//! [`FLUSH_EVERY_MS`](crate::FLUSH_EVERY_MS) ms, stop on SIGINT or SIGTERM.
+
+use crate::mcap_file::McapFile;
+use crate::recorder::{Counts, Recorder};
+use crate::sink::Sink;
+use anyhow::{Result, anyhow};
+use flexloop_ipc::RecorderPorts;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// What to record, where.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The iceoryx2 instance of the run.
+    pub instance: String,
+    /// The MCAP file to write.
+    pub path: PathBuf,
+    /// Sleep between polls when nothing arrived, ms.
+    pub poll_ms: u64,
+}
+
+/// What a recording came to.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The counts.
+    pub counts: Counts,
+    /// The first write error, if writing failed (the counts say what it
+    /// cost).
+    pub write_error: Option<String>,
+}
+
+/// Records the instance to `opts.path` until SIGINT or SIGTERM; calls
+/// `ready` once subscribed and the file is open (the launcher starts the
+/// loops only then). `extra` sinks (a live view) get every message too.
+pub fn record(
+    opts: &Options,
+    ready: impl FnOnce(),
+    extra: Option<Box<dyn Sink>>,
+) -> Result<Outcome> {
+    flexloop_ipc::quiet_iceoryx2_logs();
+    let ports = RecorderPorts::create(&opts.instance).map_err(|e| anyhow!("{e}"))?;
+    // After the ports: iceoryx2 installs signal handlers of its own.
+    flexloop_rt::install_stop_handler();
+    let meta = BTreeMap::from([
+        ("instance".to_owned(), opts.instance.clone()),
+        ("recorder".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+    ]);
+    let file = McapFile::create(&opts.path, &meta)?;
+    let sink: Box<dyn Sink> = match extra {
+        Some(live) => Box::new(crate::sink::Tee(file, live)),
+        None => Box::new(file),
+    };
+    let mut rec = Recorder::new(sink);
+    ready();
+    let mut last_tick = Instant::now();
+    let mut last_status = Instant::now();
+    let mut warned = false;
+    let warn = |rec: &Recorder<Box<dyn Sink>>, warned: &mut bool| {
+        if !*warned {
+            *warned = true;
+            eprintln!(
+                "flexloop-recorder: error: {}; the loops go on, what is not written is counted",
+                rec.first_error().unwrap_or("a write failed")
+            );
+        }
+    };
+    loop {
+        let stopping = flexloop_rt::stop_requested();
+        let n = ports
+            .drain(|r| {
+                rec.handle(r);
+            })
+            .map_err(|e| anyhow!("{e}"))?;
+        if rec.first_error().is_some() {
+            warn(&rec, &mut warned);
+        }
+        if last_status.elapsed() >= Duration::from_secs(1) {
+            last_status = Instant::now();
+            rec.status();
+        }
+        if last_tick.elapsed() >= Duration::from_millis(crate::FLUSH_EVERY_MS) {
+            last_tick = Instant::now();
+            if rec.tick().is_err() {
+                warn(&rec, &mut warned);
+            }
+        }
+        if stopping && n == 0 {
+            break;
+        }
+        if n == 0 {
+            std::thread::sleep(Duration::from_millis(opts.poll_ms));
+        }
+    }
+    let first = rec.first_error().map(str::to_owned);
+    let (counts, closed) = rec.close();
+    let write_error = first.or_else(|| closed.err().map(|e| format!("{e:#}")));
+    Ok(Outcome {
+        counts,
+        write_error,
+    })
+}
