@@ -54,6 +54,17 @@ pub fn sample_of(m: &Value) -> Sample {
     s
 }
 
+/// The processes' histograms (plant: wake-up, round trip, integration;
+/// controller: state latency, control law, total), each a .hgrm file.
+pub const HISTOGRAMS: [&str; 6] = [
+    "plant_wakeup",
+    "round_trip",
+    "plant_integration",
+    "controller_state_latency",
+    "control_law",
+    "controller_total",
+];
+
 /// What a report found in a recording.
 #[derive(Debug)]
 pub struct FromRecording {
@@ -105,15 +116,7 @@ pub fn analyse(rec: &Recording, path: &Path) -> Result<FromRecording> {
     }
     let lockstep = config["lockstep"] == true;
     let period_ns = (f(&config["period_s"]) * 1e9).round();
-    let mut h = [
-        "plant_wakeup",
-        "round_trip",
-        "plant_integration",
-        "controller_state_latency",
-        "control_law",
-        "controller_total",
-    ]
-    .map(LatencyHistogram::new);
+    let mut h = HISTOGRAMS.map(LatencyHistogram::new);
     for m in rec.of(Channel::Latency) {
         let seq = m["seq"].as_u64().unwrap_or(0);
         if let Some(w) = m["plant_wakeup_ns"].as_u64()

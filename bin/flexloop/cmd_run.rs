@@ -65,6 +65,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     for name in STALE {
         let _ = std::fs::remove_file(dir.join(name));
     }
+    for h in flexloop::report::HISTOGRAMS {
+        let _ = std::fs::remove_file(dir.join(format!("{h}.hgrm")));
+    }
     let mut words = args.run.to_args();
     if args.no_plots {
         words.push("--no-plots".into());
@@ -260,18 +263,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
 }
 
 /// What an earlier run may have left that this one writes.
-const STALE: [&str; 10] = [
-    "plant.json",
-    "controller.json",
-    "summary.json",
-    "run.mcap",
-    "plant_wakeup.hgrm",
-    "round_trip.hgrm",
-    "plant_integration.hgrm",
-    "controller_state_latency.hgrm",
-    "control_law.hgrm",
-    "controller_total.hgrm",
-];
+const STALE: [&str; 4] = ["plant.json", "controller.json", "summary.json", "run.mcap"];
 
 /// Writes summary.json and the latency chart, prints the summary; an
 /// error if either loop failed.
