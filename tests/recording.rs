@@ -303,3 +303,59 @@ fn an_output_path_that_cannot_be_written_is_refused_before_anything_starts() {
         1
     );
 }
+
+#[test]
+fn a_full_disk_is_reported_by_the_recorder_and_the_loops_go_on() {
+    let dir = TempDir::new("rec-full");
+    let inst = instance("rec-full");
+    let out = dir.path("run");
+    // The file may not grow past 60 kB: from then on every write fails
+    // with ENOSPC, as on a full disk.
+    let o = flexloop(&[
+        "run",
+        "--case",
+        "paper-case1",
+        "--duration",
+        "1",
+        "--no-rt",
+        "--instance",
+        &inst,
+        "--out",
+        &out,
+        "--no-plots",
+        "--record-max-bytes",
+        "60000",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("flexloop-recorder: error:") && err.contains("No space left"),
+        "{err}"
+    );
+    // What was lost is counted.
+    let line = err
+        .lines()
+        .find(|l| l.contains("messages not written"))
+        .unwrap();
+    let lost: u64 = line
+        .split(", ")
+        .find(|p| p.ends_with("messages not written"))
+        .and_then(|p| p.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!(lost > 0, "{line}");
+    let s = json(dir.0.join("run/summary.json"));
+    assert_eq!(s["cycles"], 1000);
+    for who in ["plant", "controller"] {
+        assert_eq!(
+            s["allocations_in_loop"][who], 0,
+            "{}",
+            s["allocations"][who]
+        );
+    }
+    // The chunks written before the disk filled read back, in order.
+    let (_, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
+    assert!(!finished);
+    assert!(seqs.len() < 1000);
+    assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<u64>>());
+}

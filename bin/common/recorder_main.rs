@@ -19,6 +19,10 @@ pub struct RecorderArgs {
     /// buffers hold 4 s at 1 kHz).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub poll_ms: u64,
+    /// Let the file grow to at most this many bytes: writes beyond fail as
+    /// on a full disk (to try that failure).
+    #[arg(long, hide = true)]
+    pub max_bytes: Option<u64>,
 }
 
 /// Records until SIGINT or SIGTERM; prints `ready` on stdout once
@@ -31,6 +35,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         instance: a.instance.clone(),
         path: a.out.clone(),
         poll_ms: a.poll_ms,
+        max_bytes: a.max_bytes,
     };
     let ready = || {
         let mut out = std::io::stdout();

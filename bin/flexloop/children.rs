@@ -11,13 +11,16 @@ use std::time::{Duration, Instant};
 /// Starts the recorder and waits until it is subscribed (it prints
 /// `ready`): the loops connect to it in their handshake, so it must be
 /// there before they start.
-pub fn start_recorder(instance: &str, path: &Path) -> Result<Child> {
-    let args = [
+pub fn start_recorder(instance: &str, path: &Path, max_bytes: Option<u64>) -> Result<Child> {
+    let mut args = vec![
         "--instance".to_string(),
         instance.to_string(),
         "--out".to_string(),
         path.display().to_string(),
     ];
+    if let Some(n) = max_bytes {
+        args.extend(["--max-bytes".to_string(), n.to_string()]);
+    }
     let mut child = spawn("recorder", &args)?;
     let stdout = child.stdout.take().context("the recorder's output")?;
     let (tx, rx) = std::sync::mpsc::channel();

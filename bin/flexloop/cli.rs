@@ -214,6 +214,10 @@ pub struct RunArgs {
     /// from the processes' own records, as long as the plant finishes).
     #[arg(long)]
     pub no_record: bool,
+    /// The recorder's file may grow to this many bytes; writes beyond fail
+    /// as on a full disk (to try that failure).
+    #[arg(long, hide = true, conflicts_with = "no_record")]
+    pub record_max_bytes: Option<u64>,
 }
 
 /// `flexloop report`.

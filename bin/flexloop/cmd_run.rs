@@ -85,7 +85,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mcap = dir.join("run.mcap");
     let mut recorder = match args.no_record {
         true => None,
-        false => Some(start_recorder(&args.run.instance, &mcap)?),
+        false => Some(start_recorder(
+            &args.run.instance,
+            &mcap,
+            args.record_max_bytes,
+        )?),
     };
     let mut controller = spawn("controller", &with(&args.inject_controller))?;
     let mut plant = spawn("plant", &with(&args.inject_plant))?;

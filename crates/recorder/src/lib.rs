@@ -14,6 +14,7 @@
 //!     instance: "lab1".into(),
 //!     path: "results/lab1/run.mcap".into(),
 //!     poll_ms: 2,
+//!     max_bytes: None,
 //! };
 //! // Runs until SIGINT or SIGTERM.
 //! let outcome = flexloop_recorder::record(&opts, || println!("ready"), None)?;

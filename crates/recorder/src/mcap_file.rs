@@ -12,6 +12,37 @@ use std::path::{Path, PathBuf};
 /// (at most 100 ms later), whichever comes first.
 const CHUNK_BYTES: u64 = 1 << 20;
 
+/// The file under the MCAP writer: refuses to grow past `limit` bytes
+/// with the error a full disk gives (ENOSPC), so that a full disk can be
+/// tried without one (`flexloop-recorder --max-bytes`).
+struct Limited {
+    file: File,
+    written: u64,
+    limit: Option<u64>,
+}
+
+impl std::io::Write for Limited {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if let Some(limit) = self.limit
+            && self.written + buf.len() as u64 > limit
+        {
+            return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
+        }
+        let n = self.file.write(buf)?;
+        self.written += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl std::io::Seek for Limited {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
+
 /// An MCAP file being written: zstd-compressed chunks with message
 /// indexes, one channel per [`Channel`] (JSON messages, JSON Schema), the
 /// summary (statistics, chunk and channel indexes) written at
@@ -19,7 +50,7 @@ const CHUNK_BYTES: u64 = 1 << 20;
 /// it to the file, so a reader sees everything up to the last tick even
 /// if the writer is killed.
 pub struct McapFile {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    writer: Option<mcap::Writer<BufWriter<Limited>>>,
     ids: BTreeMap<Channel, u16>,
     path: PathBuf,
     dirty: bool,
@@ -38,10 +69,21 @@ impl std::fmt::Debug for McapFile {
 
 impl McapFile {
     /// Creates (or truncates) `path`, declares every channel and writes
-    /// `metadata` as the file's `flexloop` metadata record.
-    pub fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self> {
+    /// `metadata` as the file's `flexloop` metadata record. With
+    /// `max_bytes`, writes that would make the file larger fail as on a
+    /// full disk.
+    pub fn create(
+        path: &Path,
+        metadata: &BTreeMap<String, String>,
+        max_bytes: Option<u64>,
+    ) -> Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let file = Limited {
+            file,
+            written: 0,
+            limit: max_bytes,
+        };
         let mut w = mcap::WriteOptions::new()
             .profile("")
             .library(concat!("flexloop-recorder ", env!("CARGO_PKG_VERSION")))
@@ -69,7 +111,7 @@ impl McapFile {
         })
     }
 
-    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<Limited>>> {
         if let Some(e) = &self.broken {
             return Err(anyhow!("{e}"));
         }

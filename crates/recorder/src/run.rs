@@ -20,6 +20,9 @@ pub struct Options {
     pub path: PathBuf,
     /// Sleep between polls when nothing arrived, ms.
     pub poll_ms: u64,
+    /// Let the file grow to at most this many bytes; writes beyond fail as
+    /// on a full disk (for trying that failure).
+    pub max_bytes: Option<u64>,
 }
 
 /// What a recording came to.
@@ -48,7 +51,7 @@ pub fn record(
         ("instance".to_owned(), opts.instance.clone()),
         ("recorder".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
     ]);
-    let file = McapFile::create(&opts.path, &meta)?;
+    let file = McapFile::create(&opts.path, &meta, opts.max_bytes)?;
     let sink: Box<dyn Sink> = match extra {
         Some(live) => Box::new(crate::sink::Tee(file, live)),
         None => Box::new(file),
