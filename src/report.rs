@@ -91,6 +91,7 @@ pub fn analyse(rec: &Recording, path: &Path) -> Result<FromRecording> {
     let mut epoch = None;
     let mut misses = 0u64;
     let mut gaps = 0u64;
+    let mut last_accepted = None;
     for m in rec.of(Channel::State) {
         // A restarted plant starts a new record.
         if epoch != Some(m["epoch"].as_u64()) {
@@ -102,6 +103,9 @@ pub fn analyse(rec: &Recording, path: &Path) -> Result<FromRecording> {
             gaps += 1;
         }
         misses += u64::from(m["missed"] == true);
+        if m["missed"] != true {
+            last_accepted = Some(seq);
+        }
         samples.push(sample_of(m));
     }
     if samples.is_empty() {
@@ -150,6 +154,7 @@ pub fn analyse(rec: &Recording, path: &Path) -> Result<FromRecording> {
         "cycles": samples.len(),
         "deadline_misses": misses,
         "safe_mode_entries": safe,
+        "counters": {"plant": {"last_accepted_cycle": last_accepted}},
         "events": events,
         "errors": TrackingErrors::of(&samples),
         "latency_us": latency_map(&histograms),

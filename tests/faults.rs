@@ -266,7 +266,7 @@ fn a_killed_controller_leaves_the_plant_in_safe_mode_and_a_new_one_resumes() {
 }
 
 #[test]
-fn a_dead_plant_is_reported_by_the_controller_which_writes_what_it_has() {
+fn a_dead_plant_is_noticed_at_once_and_its_record_comes_from_the_recording() {
     let _one = serial();
     let dir = TempDir::new("plantgone");
     let inst = instance("plantgone");
@@ -284,13 +284,20 @@ fn a_dead_plant_is_reported_by_the_controller_which_writes_what_it_has() {
     ]))
     .finish();
     assert_eq!(code, Some(1), "{err}");
-    assert!(err.contains("the plant is gone"), "{err}");
-    assert!(err.contains("without writing its results"), "{err}");
+    // The launcher saw the death and stopped the controller, which wrote
+    // what it had.
+    assert!(err.contains("the plant ended"), "{err}");
+    assert!(err.contains("stopping the controller"), "{err}");
     let c = json(dir.0.join("run/controller.json"));
-    assert_eq!(c["ended"], "plant_gone");
+    assert_eq!(c["ended"], "stopped");
     let last = c["counters"]["last_state"].as_array().unwrap();
     assert_eq!(last[1].as_u64(), Some(399), "{c}");
     assert!(dir.0.join("run/controller_total.hgrm").exists());
+    // The plant wrote nothing; the summary is the recording's.
+    let s = json(dir.0.join("run/summary.json"));
+    assert_eq!(s["cycles"], 400);
+    assert_eq!(s["counters"]["plant"]["last_accepted_cycle"], 399);
+    assert!(dir.0.join("run/round_trip.hgrm").exists());
 }
 
 #[test]

@@ -217,7 +217,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "controller": controller_status.to_string(),
         });
         if let Some(c) = &controller_json {
-            summary["counters"] = serde_json::json!({"controller": c["counters"]});
+            summary["counters"]["controller"] = c["counters"].clone();
         }
         return finish(
             args,
