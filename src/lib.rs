@@ -10,6 +10,7 @@ pub mod fingerprint;
 pub mod paper_fit;
 pub mod plots;
 pub mod process;
+pub mod report;
 pub mod results;
 pub mod scenario;
 pub mod sim;
