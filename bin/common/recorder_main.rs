@@ -4,6 +4,7 @@
 use anyhow::{Result, bail};
 use clap::Args;
 use std::io::Write;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// What the recorder takes.
@@ -23,6 +24,31 @@ pub struct RecorderArgs {
     /// on a full disk (to try that failure).
     #[arg(long, hide = true)]
     pub max_bytes: Option<u64>,
+    /// The live view.
+    #[command(flatten)]
+    pub live: LiveArgs,
+}
+
+/// The live view: the recording's channels served over the Foxglove
+/// WebSocket protocol while the run goes (`flexloop run --live` and the
+/// recorder take the same flags).
+#[derive(Debug, Clone, Args)]
+pub struct LiveArgs {
+    /// Serve the run live at ADDR (default 127.0.0.1:8765) for Foxglove:
+    /// Open connection, Foxglove WebSocket, ws://ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub live: Option<SocketAddr>,
+    /// The live view's rate for the per-period channels (state, torque,
+    /// latency), Hz; events pass whole.
+    #[arg(long, default_value_t = 50.0, value_parser = positive_hz, requires = "live")]
+    pub live_rate_hz: f64,
+}
+
+fn positive_hz(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive rate in Hz")),
+    }
 }
 
 /// Records until SIGINT or SIGTERM; prints `ready` on stdout once
@@ -42,7 +68,19 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         let _ = writeln!(out, "ready");
         let _ = out.flush();
     };
-    let o = flexloop_recorder::record(&opts, ready, None)?;
+    let live = match a.live.live {
+        Some(addr) => {
+            let sink = flexloop_recorder::LiveSink::start(addr, a.live.live_rate_hz)
+                .map_err(flexloop::BadInput::wrap)?;
+            eprintln!(
+                "flexloop-recorder: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)",
+                sink.local_addr()
+            );
+            Some(Box::new(sink) as Box<dyn flexloop_recorder::Sink>)
+        }
+        None => None,
+    };
+    let o = flexloop_recorder::record(&opts, ready, live)?;
     let c = &o.counts;
     eprintln!(
         "flexloop-recorder: {} records ({} lost), {} torques, {} events ({} lost), {} messages not written, {:.2} s CPU; {}",

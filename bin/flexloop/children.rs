@@ -10,17 +10,15 @@ use std::time::{Duration, Instant};
 
 /// Starts the recorder and waits until it is subscribed (it prints
 /// `ready`): the loops connect to it in their handshake, so it must be
-/// there before they start.
-pub fn start_recorder(instance: &str, path: &Path, max_bytes: Option<u64>) -> Result<Child> {
+/// there before they start. `extra` are more of its flags.
+pub fn start_recorder(instance: &str, path: &Path, extra: &[String]) -> Result<Child> {
     let mut args = vec![
         "--instance".to_string(),
         instance.to_string(),
         "--out".to_string(),
         path.display().to_string(),
     ];
-    if let Some(n) = max_bytes {
-        args.extend(["--max-bytes".to_string(), n.to_string()]);
-    }
+    args.extend_from_slice(extra);
     let mut child = spawn("recorder", &args)?;
     let stdout = child.stdout.take().context("the recorder's output")?;
     let (tx, rx) = std::sync::mpsc::channel();
@@ -36,6 +34,17 @@ pub fn start_recorder(instance: &str, path: &Path, max_bytes: Option<u64>) -> Re
             let status = child.wait()?;
             bail!("the recorder did not start ({status}); run with --no-record to go without it")
         }
+    }
+}
+
+/// The live view's flags, to pass on to the recorder process.
+pub fn live_args(live: &crate::recorder_main::LiveArgs) -> Vec<String> {
+    match live.live {
+        Some(addr) => vec![
+            format!("--live={addr}"),
+            format!("--live-rate-hz={}", live.live_rate_hz),
+        ],
+        None => Vec::new(),
     }
 }
 

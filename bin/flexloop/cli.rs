@@ -266,12 +266,15 @@ pub struct RunArgs {
     pub inject_controller: Option<String>,
     /// Do not start the recorder (no run.mcap; tables and figures come
     /// from the processes' own records, as long as the plant finishes).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "live")]
     pub no_record: bool,
     /// The recorder's file may grow to this many bytes; writes beyond fail
     /// as on a full disk (to try that failure).
     #[arg(long, hide = true, conflicts_with = "no_record")]
     pub record_max_bytes: Option<u64>,
+    /// The live view (served by the recorder, so not with --no-record).
+    #[command(flatten)]
+    pub live: crate::recorder_main::LiveArgs,
 }
 
 /// `flexloop report`.

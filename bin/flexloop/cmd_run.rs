@@ -85,11 +85,13 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mcap = dir.join("run.mcap");
     let mut recorder = match args.no_record {
         true => None,
-        false => Some(start_recorder(
-            &args.run.instance,
-            &mcap,
-            args.record_max_bytes,
-        )?),
+        false => {
+            let mut extra = crate::children::live_args(&args.live);
+            if let Some(n) = args.record_max_bytes {
+                extra.push(format!("--max-bytes={n}"));
+            }
+            Some(start_recorder(&args.run.instance, &mcap, &extra)?)
+        }
     };
     let mut controller = spawn("controller", &with(&args.inject_controller))?;
     let mut plant = spawn("plant", &with(&args.inject_plant))?;

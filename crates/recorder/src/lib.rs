@@ -27,6 +27,7 @@
 #![deny(missing_docs)]
 
 pub mod channels;
+mod live;
 mod mcap_file;
 mod read;
 mod recorder;
@@ -34,6 +35,7 @@ mod run;
 mod sink;
 
 pub use channels::Channel;
+pub use live::LiveSink;
 pub use mcap_file::McapFile;
 pub use read::{Read, Recording, read};
 pub use recorder::{Counts, Recorder};

@@ -1,0 +1,87 @@
+//! The live view as a recording sink: every message the recorder writes
+//! to the file is also offered to [`flexloop_live::LiveView`], which serves
+//! it over the Foxglove WebSocket protocol, thinned for display.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+
+use anyhow::Result;
+use flexloop_live::{LiveChannel, LiveOptions, LiveView};
+
+use crate::channels::{ALL, Channel};
+use crate::sink::{OutMessage, Sink};
+
+/// Serves the recording's channels live. The per-period streams (state,
+/// torque, latency) are thinned to `max_rate_hz` by log time; events,
+/// configurations and the recorder's status pass whole.
+///
+/// ```no_run
+/// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, 50.0)?;
+/// println!("Foxglove: ws://{}", live.local_addr());
+/// let opts = flexloop_recorder::Options {
+///     instance: "lab1".into(),
+///     path: "results/lab1/run.mcap".into(),
+///     poll_ms: 2,
+///     max_bytes: None,
+/// };
+/// flexloop_recorder::record(&opts, || {}, Some(Box::new(live)))?;
+/// # Ok::<(), anyhow::Error>(())
+/// ```
+pub struct LiveSink {
+    view: LiveView,
+    channels: BTreeMap<Channel, LiveChannel>,
+}
+
+impl std::fmt::Debug for LiveSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveSink")
+            .field("addr", &self.view.local_addr())
+            .finish_non_exhaustive()
+    }
+}
+
+impl LiveSink {
+    /// Starts the server on `addr` (port 0: any free port) and advertises
+    /// every channel of the recording.
+    ///
+    /// # Errors
+    /// The address cannot be bound, or the rate is not positive.
+    pub fn start(addr: SocketAddr, max_rate_hz: f64) -> Result<Self> {
+        let view = LiveView::start(
+            addr,
+            LiveOptions {
+                max_rate_hz,
+                ..LiveOptions::default()
+            },
+        )?;
+        let mut channels = BTreeMap::new();
+        for c in ALL {
+            let schema = c.schema();
+            let live = match c {
+                Channel::State | Channel::Torque | Channel::Latency => {
+                    view.channel(c.topic(), c.schema_name(), &schema)?
+                }
+                Channel::Events | Channel::Config | Channel::Recorder => {
+                    view.channel_unthinned(c.topic(), c.schema_name(), &schema)?
+                }
+            };
+            channels.insert(c, live);
+        }
+        Ok(Self { view, channels })
+    }
+
+    /// The address it serves on (the real port when started on port 0).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.view.local_addr()
+    }
+}
+
+impl Sink for LiveSink {
+    fn message(&mut self, m: &OutMessage<'_>) -> Result<()> {
+        // Never waits on a client: a slow one loses its oldest frames.
+        if let Some(channel) = self.channels.get(&m.channel) {
+            self.view.log(channel, m.log_time, m.data);
+        }
+        Ok(())
+    }
+}
