@@ -6,7 +6,7 @@ use crate::robust::{Compensator, RobustConfig};
 use crate::trajectory::{Helix, HelixConfig, Reference, TrajectoryError};
 use core::fmt;
 use flexloop_model::{
-    ArmParams, Dynamics, FlexArm, Measurement, ParamError, generalized_frequencies,
+    ArmParams, Dynamics, FlexArm, Measurement, ParamError, Real, generalized_frequencies,
 };
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -189,20 +189,44 @@ pub struct Command {
 }
 
 /// The two-stage controller on a computed model with NE elements per link.
+///
+/// `T` is the scalar each step computes in: `f64` (the default) or `f32`
+/// for a processor whose FPU is single precision (docs/embedding.md: on a
+/// Cortex-M4F stage I costs ~14 times less in f32). Construction is f64's
+/// ([`Controller::new`]: validation, the path check, lambda_min(K), the
+/// Lyapunov solution, the static deflection at the end point);
+/// [`Controller::cast`] rounds its constants to `T` once. The interface is
+/// f64 for both (time, measurement and torque), so a
+/// `Controller<NE, D, N, f32>` drops in for a `Controller<NE, D, N>`.
+///
+/// ```
+/// use flexloop_control::{Controller, PaperCase};
+/// use flexloop_model::Measurement;
+///
+/// let cfg = PaperCase::MassLowStiffHighRobust.config();
+/// let mut double = Controller::<1, 11, 8>::new(cfg).unwrap();
+/// let mut single = double.cast::<f32>();
+/// let mut m = Measurement::<11>::zeros();
+/// m.q[..3].copy_from_slice(double.trajectory().at(0.0).unwrap().q.as_slice());
+/// let (a, b) = (single.step(0.0, &m), double.step(0.0, &m));
+/// for i in 0..3 {
+///     assert!((a.torque[i] - b.torque[i]).abs() <= 1e-4 * b.torque[i].abs().max(1.0));
+/// }
+/// ```
 #[derive(Debug, Clone)]
-pub struct Controller<const NE: usize, const D: usize, const N: usize> {
+pub struct Controller<const NE: usize, const D: usize, const N: usize, T: Real = f64> {
     cfg: ControllerConfig,
-    model: FlexArm<NE, D, N>,
+    model: FlexArm<NE, D, N, T>,
     helix: Helix,
-    compensator: Option<Compensator>,
+    compensator: Option<Compensator<T>>,
     switch_time: f64,
     /// J_r^T at the final desired joint configuration.
-    jt_final: Matrix3<f64>,
+    jt_final: Matrix3<T>,
     /// c_r(q_r^d, q_f^d) at the end point.
-    gravity_final: Vector3<f64>,
-    tip_final: Vector3<f64>,
+    gravity_final: Vector3<T>,
+    tip_final: Vector3<T>,
     last_torque: [f64; 3],
-    scratch: Dynamics<D>,
+    scratch: Dynamics<D, T>,
 }
 
 fn check_positive(name: &'static str, v: &[f64; 3]) -> Result<(), ConfigError> {
@@ -275,6 +299,31 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         })
     }
 
+    /// The same controller with its per-step law in the scalar `U`
+    /// (`cast::<f32>()` for a single-precision FPU): the f64 construction
+    /// kept, its constants rounded once. The held torque is kept.
+    ///
+    /// Why construction stays f64, and once: it validates the path on
+    /// 4000 points, solves eigenvalue and Lyapunov problems and iterates
+    /// the static deflection, where f32's 6e-8 would cost accuracy
+    /// (lambda_min(K) among them); at start-up its cost does not matter.
+    pub fn cast<U: Real>(&self) -> Controller<NE, D, N, U> {
+        Controller {
+            cfg: self.cfg,
+            model: self.model.cast(),
+            helix: self.helix,
+            compensator: self.compensator.map(|c| c.cast()),
+            switch_time: self.switch_time,
+            jt_final: self.jt_final.map(U::of),
+            gravity_final: self.gravity_final.map(U::of),
+            tip_final: self.tip_final.map(U::of),
+            last_torque: self.last_torque,
+            scratch: Dynamics::zeros(),
+        }
+    }
+}
+
+impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D, N, T> {
     /// The configuration it was built from.
     pub fn config(&self) -> &ControllerConfig {
         &self.cfg
@@ -286,7 +335,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
     }
 
     /// The robust compensator, if configured.
-    pub fn compensator(&self) -> Option<&Compensator> {
+    pub fn compensator(&self) -> Option<&Compensator<T>> {
         self.compensator.as_ref()
     }
 
@@ -322,7 +371,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         }
         let torque = match stage {
             Stage::Impedance => Some(self.impedance(m)),
-            Stage::Tracking => match self.helix.at(t) {
+            Stage::Tracking => match self.helix.at_in::<T>(t) {
                 None => {
                     cmd.flags.0 |= StepFlags::REFERENCE_FAILED;
                     return cmd;
@@ -360,13 +409,14 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
             cmd.flags.0 |= StepFlags::NON_FINITE_INPUT;
             return cmd;
         }
-        let r = Reference::stationary(self.helix.arm(), &Vector3::from(*q_hold));
+        let r = Reference::stationary(self.helix.arm(), &Vector3::from(q_hold.map(T::of)));
         let torque = self.inversion(m, &r, false, &mut cmd);
         self.finish(torque, cmd)
     }
 
     /// Checks and limits a computed torque into `cmd`.
-    fn finish(&mut self, torque: Option<Vector3<f64>>, mut cmd: Command) -> Command {
+    fn finish(&mut self, torque: Option<Vector3<T>>, mut cmd: Command) -> Command {
+        let torque = torque.map(|g| g.map(T::to_f64));
         let Some(torque) = torque.filter(|g| g.iter().all(|v| v.is_finite())) else {
             cmd.flags.0 |= StepFlags::MODEL_FAILED;
             return cmd;
@@ -387,12 +437,12 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
     fn inversion(
         &mut self,
         m: &Measurement<D>,
-        r: &Reference,
+        r: &Reference<T>,
         robust: bool,
         cmd: &mut Command,
-    ) -> Option<Vector3<f64>> {
-        let q = SVector::<f64, D>::from(m.q);
-        let qd = SVector::<f64, D>::from(m.qd);
+    ) -> Option<Vector3<T>> {
+        let q = SVector::<T, D>::from(m.q.map(T::of));
+        let qd = SVector::<T, D>::from(m.qd.map(T::of));
         self.model.dynamics_into(&q, &qd, &mut self.scratch);
         let dy = &mut self.scratch;
         // b = h + c + [0; K q_f + beta K q_f']
@@ -401,33 +451,34 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
         // The scratch M is consumed by the elimination.
         let (m_tilde, eta) = condense(&mut dy.mass.data.0, &mut b.data.0[0])?;
         let g = &self.cfg.gains;
-        let e = Vector3::new(m.q[0], m.q[1], m.q[2]) - r.q;
-        let ed = Vector3::new(m.qd[0], m.qd[1], m.qd[2]) - r.qd;
+        let e = Vector3::new(q[0], q[1], q[2]) - r.q;
+        let ed = Vector3::new(qd[0], qd[1], qd[2]) - r.qd;
         let mut u = r.qdd;
         for i in 0..3 {
-            u[i] -= g.gp[i] * e[i] + g.gv[i] * ed[i];
+            u[i] -= T::of(g.gp[i]) * e[i] + T::of(g.gv[i]) * ed[i];
         }
         if let (true, Some(c)) = (robust, &self.compensator) {
             let (du, phi) = c.delta_u(&e, &ed);
             u += du;
-            cmd.phi = phi;
-            cmd.delta_u = du.into();
+            cmd.phi = phi.to_f64();
+            cmd.delta_u = du.map(T::to_f64).into();
         }
         Some(m_tilde * u + eta)
     }
 
     /// Stage II (eq. 5): J_r^T(q_r^d) (-G^_p dz - G^_v z') + c_r(q_r^d, q_f^d).
-    fn impedance(&self, m: &Measurement<D>) -> Vector3<f64> {
+    fn impedance(&self, m: &Measurement<D>) -> Vector3<T> {
         let g = &self.cfg.gains;
+        let of = T::of;
         let vel = match self.cfg.tip_velocity {
-            TipVelocity::Measured => Vector3::from(m.tip_vel),
+            TipVelocity::Measured => Vector3::from(m.tip_vel.map(of)),
             TipVelocity::RigidJacobian => {
-                self.jt_final.transpose() * Vector3::new(m.qd[0], m.qd[1], m.qd[2])
+                self.jt_final.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]))
             }
         };
         let mut f = Vector3::zeros();
         for i in 0..3 {
-            f[i] = -g.gp_tip[i] * (m.tip[i] - self.tip_final[i]) - g.gv_tip[i] * vel[i];
+            f[i] = -of(g.gp_tip[i]) * (of(m.tip[i]) - self.tip_final[i]) - of(g.gv_tip[i]) * vel[i];
         }
         self.jt_final * f + self.gravity_final
     }
@@ -449,20 +500,20 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
 /// `m` is column-major (`m[column][row]`, nalgebra's storage), `D = 3 + N`;
 /// it is overwritten. `None` if a pivot is not positive (M_ff not positive
 /// definite, or NaN).
-fn condense<const D: usize>(
-    m: &mut [[f64; D]; D],
-    b: &mut [f64; D],
-) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+fn condense<T: Real, const D: usize>(
+    m: &mut [[T; D]; D],
+    b: &mut [T; D],
+) -> Option<(Matrix3<T>, Vector3<T>)> {
     for k in 3..D {
         let (head, tail) = m.split_at_mut(k);
         let Some((col_k, rest)) = tail.split_first_mut() else {
             break;
         };
         let pivot = col_k[k];
-        if !(pivot > 0.0) {
+        if !(pivot > T::zero()) {
             return None;
         }
-        let inv = 1.0 / pivot;
+        let inv = T::one() / pivot;
         // Flexible columns j > k: rows j..D, then the joint rows 0..3.
         for (dj, col_j) in rest.iter_mut().enumerate() {
             let j = k + 1 + dj;
@@ -470,7 +521,7 @@ fn condense<const D: usize>(
             // not couple to link 3, nor the v and w planes through the
             // element mass matrices. A zero multiplier leaves column j as
             // it is.
-            if col_k[j] == 0.0 {
+            if col_k[j] == T::zero() {
                 continue;
             }
             let f = col_k[j] * inv;

@@ -16,7 +16,7 @@ pub mod trajectory;
 pub use controller::{
     Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags, TipVelocity,
 };
-pub use flexloop_model::Measurement;
+pub use flexloop_model::{Measurement, Real};
 pub use paper::PaperCase;
 pub use robust::{BoundaryLayer, Compensator, RobustConfig};
 pub use trajectory::{Helix, HelixConfig, Reference, TrajectoryError};

@@ -2,6 +2,7 @@
 
 use crate::lyapunov::{error_dynamics, solve_lyapunov};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
+use flexloop_model::Real;
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -130,16 +131,23 @@ impl RobustConfig {
 }
 
 /// The compensator, with P and the constant part of Phi precomputed.
+///
+/// Everything constant, P and the part of Phi that holds lambda_min(K)
+/// among them, is computed in f64 at construction; `T` is the scalar of
+/// the per-step law (f64 by default, f32 for a single-precision FPU), to
+/// which the constants are rounded once.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Compensator {
+pub struct Compensator<T: Real = f64> {
     cfg: RobustConfig,
-    p: SMatrix<f64, 6, 6>,
-    phi_const: f64,
-    accel_norm: f64,
-    gp_norm: f64,
-    gv_norm: f64,
+    p: SMatrix<T, 6, 6>,
+    phi_const: T,
+    accel_norm: T,
+    gp_norm: T,
+    gv_norm: T,
     /// |P22| T / kappa for the sampled layer (0 for the paper's).
-    layer_scale: f64,
+    layer_scale: T,
+    alpha0: T,
+    epsilon: T,
 }
 
 impl Compensator {
@@ -191,28 +199,59 @@ impl Compensator {
             gp_norm: max(gp),
             gv_norm: max(gv),
             layer_scale,
+            alpha0: cfg.alpha0,
+            epsilon: cfg.epsilon,
         })
     }
 
+    /// The same compensator with its constants rounded to `T` (a copy for
+    /// f64).
+    pub(crate) fn cast<T: Real>(&self) -> Compensator<T> {
+        Compensator {
+            cfg: self.cfg,
+            p: self.p.map(T::of),
+            phi_const: T::of(self.phi_const),
+            accel_norm: T::of(self.accel_norm),
+            gp_norm: T::of(self.gp_norm),
+            gv_norm: T::of(self.gv_norm),
+            layer_scale: T::of(self.layer_scale),
+            alpha0: T::of(self.alpha0),
+            epsilon: T::of(self.epsilon),
+        }
+    }
+}
+
+impl<T: Real> Compensator<T> {
+    /// The constants it was built from.
+    pub fn config(&self) -> &RobustConfig {
+        &self.cfg
+    }
+
     /// The Lyapunov solution P.
-    pub fn lyapunov_p(&self) -> &SMatrix<f64, 6, 6> {
+    pub fn lyapunov_p(&self) -> &SMatrix<T, 6, 6> {
         &self.p
     }
 
+    /// The state-independent part of Phi (eq. 19), the term that holds
+    /// lambda_min(K), rad/s^2.
+    pub fn phi_constant(&self) -> T {
+        self.phi_const
+    }
+
     /// The bound Phi(x, t) of eq. 19 at joint errors (e, e').
-    pub fn phi(&self, e: &Vector3<f64>, ed: &Vector3<f64>) -> f64 {
+    pub fn phi(&self, e: &Vector3<T>, ed: &Vector3<T>) -> T {
         let u_bound = self.accel_norm + self.gv_norm * ed.norm() + self.gp_norm * e.norm();
-        (self.cfg.alpha0 * u_bound + self.phi_const) / (1.0 - self.cfg.alpha0)
+        (self.alpha0 * u_bound + self.phi_const) / (T::one() - self.alpha0)
     }
 
     /// The boundary-layer width in use for a given Phi.
-    pub fn layer_width(&self, phi: f64) -> f64 {
-        self.cfg.epsilon.max(phi * self.layer_scale)
+    pub fn layer_width(&self, phi: T) -> T {
+        self.epsilon.max(phi * self.layer_scale)
     }
 
     /// Delta u of eq. 21 and the Phi it used.
-    pub fn delta_u(&self, e: &Vector3<f64>, ed: &Vector3<f64>) -> (Vector3<f64>, f64) {
-        let sigma: Vector3<f64> =
+    pub fn delta_u(&self, e: &Vector3<T>, ed: &Vector3<T>) -> (Vector3<T>, T) {
+        let sigma: Vector3<T> =
             self.p.fixed_view::<3, 3>(3, 0) * e + self.p.fixed_view::<3, 3>(3, 3) * ed;
         let phi = self.phi(e, ed);
         let eps = self.layer_width(phi);

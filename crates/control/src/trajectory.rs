@@ -4,7 +4,7 @@
 
 use core::f64::consts::PI;
 use core::fmt;
-use flexloop_model::{ElbowBranch, RigidArm};
+use flexloop_model::{ElbowBranch, Real, RigidArm};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
@@ -93,25 +93,26 @@ impl fmt::Display for TrajectoryError {
 
 impl core::error::Error for TrajectoryError {}
 
-/// Desired joint and tip motion at one instant.
+/// Desired joint and tip motion at one instant, in the scalar `T` (f64 by
+/// default; [`Helix::at_in`] evaluates it in f32 too).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reference {
+pub struct Reference<T: Real = f64> {
     /// q_r^d.
-    pub q: Vector3<f64>,
+    pub q: Vector3<T>,
     /// q_r^d'.
-    pub qd: Vector3<f64>,
+    pub qd: Vector3<T>,
     /// q_r^d''.
-    pub qdd: Vector3<f64>,
+    pub qdd: Vector3<T>,
     /// Desired tip position z_n^d.
-    pub tip: Vector3<f64>,
+    pub tip: Vector3<T>,
     /// Desired tip velocity.
-    pub tip_vel: Vector3<f64>,
+    pub tip_vel: Vector3<T>,
 }
 
-impl Reference {
+impl<T: Real> Reference<T> {
     /// Standing still at joint angles `q`: zero rates and accelerations,
     /// the tip where the rigid arm puts it.
-    pub fn stationary(arm: &RigidArm, q: &Vector3<f64>) -> Self {
+    pub fn stationary(arm: &RigidArm, q: &Vector3<T>) -> Self {
         Self {
             q: *q,
             qd: Vector3::zeros(),
@@ -179,7 +180,7 @@ impl Helix {
         let n = ((CHECK_SAMPLES as f64 * cfg.duration).ceil() as usize).max(100);
         for i in 0..=n {
             let t = cfg.duration * i as f64 / n as f64;
-            let (p, _, _) = helix.cartesian(t);
+            let (p, _, _) = helix.cartesian::<f64>(t);
             let q = arm.inverse_kinematics(&p, cfg.branch).map_err(|_| {
                 TrajectoryError::Unreachable {
                     t,
@@ -227,42 +228,52 @@ impl Helix {
     }
 
     /// Tip position, velocity and acceleration at time t (held after T,
-    /// and before 0).
-    fn cartesian(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    /// and before 0). The time and the path's phase u = t / T are f64 (an
+    /// f32 time would lose resolution on a long run); the rest is in `T`,
+    /// each constant rounded once from its f64 value.
+    fn cartesian<T: Real>(&self, t: f64) -> (Vector3<T>, Vector3<T>, Vector3<T>) {
         let c = &self.cfg;
-        let sweep = 2.0 * PI * c.turns;
+        let of = T::of;
+        let sweep = of(2.0 * PI * c.turns);
         let u = (t / c.duration).clamp(0.0, 1.0);
         let moving = t > 0.0 && t < c.duration;
         // Cycloidal profile s(u) = u - sin(2 pi u) / (2 pi): zero rate and
         // acceleration at both ends.
-        let (sn, cs) = (2.0 * PI * u).sin_cos();
-        let theta = sweep * (u - sn / (2.0 * PI));
+        let (sn, cs) = of(2.0 * PI * u).sin_cos();
+        let theta = sweep * (of(u) - sn / of(2.0 * PI));
         let (theta_d, theta_dd) = if moving {
             (
-                sweep * (1.0 - cs) / c.duration,
-                sweep * 2.0 * PI * sn / (c.duration * c.duration),
+                sweep * (T::one() - cs) / of(c.duration),
+                sweep * of(2.0) * of(PI) * sn / of(c.duration * c.duration),
             )
         } else {
-            (0.0, 0.0)
+            (T::zero(), T::zero())
         };
-        let (sp, cp) = (c.start_angle + theta).sin_cos();
-        let rise = c.pitch / (2.0 * PI);
+        let (sp, cp) = (of(c.start_angle) + theta).sin_cos();
+        let rise = of(c.pitch / (2.0 * PI));
+        let radius = of(c.radius);
         let p = Vector3::new(
-            c.centre[0] + c.radius * cp,
-            c.centre[1] + c.radius * sp,
-            c.centre[2] + rise * theta,
+            of(c.centre[0]) + radius * cp,
+            of(c.centre[1]) + radius * sp,
+            of(c.centre[2]) + rise * theta,
         );
-        let dp = Vector3::new(-c.radius * sp, c.radius * cp, rise);
-        let ddp = Vector3::new(-c.radius * cp, -c.radius * sp, 0.0);
+        let dp = Vector3::new(-radius * sp, radius * cp, rise);
+        let ddp = Vector3::new(-radius * cp, -radius * sp, T::zero());
         (p, dp * theta_d, ddp * (theta_d * theta_d) + dp * theta_dd)
     }
 
     /// The reference at time t; `None` only if the inverse kinematics fails,
     /// which construction has ruled out along the path.
     pub fn at(&self, t: f64) -> Option<Reference> {
-        let (p, v, a) = self.cartesian(t);
+        self.at_in::<f64>(t)
+    }
+
+    /// [`Self::at`] evaluated in the scalar `T` (f32 for a single-precision
+    /// FPU; `at_in::<f64>` is `at`).
+    pub fn at_in<T: Real>(&self, t: f64) -> Option<Reference<T>> {
+        let (p, v, a) = self.cartesian::<T>(t);
         let q = self.arm.inverse_kinematics(&p, self.cfg.branch).ok()?;
-        let jinv: Matrix3<f64> = self.arm.jacobian(&q).try_inverse()?;
+        let jinv: Matrix3<T> = self.arm.jacobian(&q).try_inverse()?;
         let qd = jinv * v;
         let qdd = jinv * (a - self.arm.tip_bias_acceleration(&q, &qd));
         Some(Reference {

@@ -18,28 +18,29 @@
 
 use crate::beam::{LinkInertia, dof_index};
 use crate::params::{ArmParams, Hub3, ParamError};
+use crate::real::Real;
 use crate::rigid::{ElbowBranch, IkError, RigidArm};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 #[allow(unused_imports)]
 use nalgebra::ComplexField;
 use nalgebra::{ArrayStorage, Cholesky, Matrix3, SMatrix, SVector, Vector3};
 
-type V3 = Vector3<f64>;
-type M3 = Matrix3<f64>;
+type V3<T = f64> = Vector3<T>;
+type M3<T = f64> = Matrix3<T>;
 
-/// M(q), h(q, q') and c(q) at one state.
+/// M(q), h(q, q') and c(q) at one state, in the scalar `T` (f64 or f32).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Dynamics<const D: usize> {
+pub struct Dynamics<const D: usize, T: Real = f64> {
     /// Generalized mass matrix M(q), symmetric positive definite.
-    pub mass: SMatrix<f64, D, D>,
+    pub mass: SMatrix<T, D, D>,
     /// Coriolis and centrifugal vector h(q, q'), with every rigid/flexible
     /// coupling.
-    pub coriolis: SVector<f64, D>,
+    pub coriolis: SVector<T, D>,
     /// Gravity vector c(q) = dV_g/dq.
-    pub gravity: SVector<f64, D>,
+    pub gravity: SVector<T, D>,
 }
 
-impl<const D: usize> Dynamics<D> {
+impl<const D: usize, T: Real> Dynamics<D, T> {
     /// All zeros; a buffer for [`FlexArm::dynamics_into`].
     pub fn zeros() -> Self {
         Self {
@@ -83,24 +84,30 @@ pub enum FlexLink {
 /// aliases [`ArmNe1`], [`ArmNe2`], [`ArmNe4`], [`ArmNe8`] fix all three.
 /// Coordinate order: q1, q2, q3, then link 2 nodes 1..NE (v, v', w, w'),
 /// then link 3 nodes 1..NE.
+///
+/// `T` is the scalar of the per-state evaluation (M, h, c, K q, the
+/// kinematics): `f64` by default, `f32` for a single-precision FPU
+/// ([`Real`]). Construction computes in f64 and rounds once; the methods
+/// that solve or iterate (static deflection, frequencies, energy, the
+/// point and frame queries) are f64's alone.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FlexArm<const NE: usize, const D: usize, const N: usize> {
+pub struct FlexArm<const NE: usize, const D: usize, const N: usize, T: Real = f64> {
     params: ArmParams,
     rigid: RigidArm,
-    links: [LinkInertia<NE>; 2],
+    links: [LinkInertia<NE, T>; 2],
     /// The constant part of M: the hub inertias on the joint diagonal and
     /// the links' assembled element mass matrices (int N N^T dm) on the
     /// flexible block. `dynamics_into` starts from a copy of it and adds
     /// only the configuration-dependent frame terms.
-    mass_const: SMatrix<f64, D, D>,
+    mass_const: SMatrix<T, D, D>,
 }
 
 /// An R x C matrix of zeros, built without nalgebra's element-by-element
 /// iterator (a `fill(0.0)` of a 19 x 19 matrix cost ~1400 instructions
 /// through it).
 #[inline]
-fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
-    SMatrix::from_data(ArrayStorage([[0.0; R]; C]))
+fn zeros<T: Real, const R: usize, const C: usize>() -> SMatrix<T, R, C> {
+    SMatrix::from_data(ArrayStorage([[T::zero(); R]; C]))
 }
 
 /// The arm with one element per link (D = 11).
@@ -113,49 +120,56 @@ pub type ArmNe4 = FlexArm<4, 35, 32>;
 pub type ArmNe8 = FlexArm<8, 67, 64>;
 
 /// Frame kinematics of one configuration.
-struct Frames {
-    s2: f64,
-    c2: f64,
-    r2: M3,
-    r3: M3,
+struct Frames<T: Real> {
+    s2: T,
+    c2: T,
+    r2: M3<T>,
+    r3: M3<T>,
     /// A = Rz(v2') Ry(-w2') Rz(q3): frame 3 relative to frame 2.
-    a: M3,
-    o3: V3,
+    a: M3<T>,
+    o3: V3<T>,
     /// o3 - o2 in frame 2: (a2, v2(a2), w2(a2)).
-    e: V3,
+    e: V3<T>,
     /// R2^T z0: frame 2's angular velocity per unit q1' (and the direction
     /// of gravity in frame 2).
-    om2_q1: V3,
+    om2_q1: V3<T>,
     /// Frame 3's body (u, Omega) per unit rate of each coordinate in `idx3`.
-    cols3: [(V3, V3); 7],
+    cols3: [(V3<T>, V3<T>); 7],
     idx3: [usize; 7],
     /// Payload position in frame 3.
-    pt: V3,
+    pt: V3<T>,
 }
 
 /// Configuration-dependent integrals of one link: int p dm, int p p^T dm,
 /// int p' dm, int p p'^T dm (frame components).
-struct LinkState {
-    s1: V3,
-    p2: M3,
-    s1d: V3,
-    p2d: M3,
+struct LinkState<T: Real> {
+    s1: V3<T>,
+    p2: M3<T>,
+    s1d: V3<T>,
+    p2d: M3<T>,
 }
 
-const EY: V3 = V3::new(0.0, 1.0, 0.0);
-const EZ: V3 = V3::new(0.0, 0.0, 1.0);
+fn ey<T: Real>() -> V3<T> {
+    V3::y()
+}
 
-fn rot_z(t: f64) -> M3 {
+fn ez<T: Real>() -> V3<T> {
+    V3::z()
+}
+
+fn rot_z<T: Real>(t: T) -> M3<T> {
     let (s, c) = t.sin_cos();
-    M3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    let (o, i) = (T::zero(), T::one());
+    M3::new(c, -s, o, s, c, o, o, o, i)
 }
 
-fn rot_y(t: f64) -> M3 {
+fn rot_y<T: Real>(t: T) -> M3<T> {
     let (s, c) = t.sin_cos();
-    M3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    let (o, i) = (T::zero(), T::one());
+    M3::new(c, o, s, o, i, o, -s, o, c)
 }
 
-impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
+impl<const NE: usize, const D: usize, const N: usize, T: Real> FlexArm<NE, D, N, T> {
     /// Compile-time check that the three sizes agree.
     const SIZES_AGREE: () = assert!(NE >= 1 && N == 8 * NE && D == 3 + N);
     /// First coordinate of link 2's and link 3's flexible block.
@@ -165,49 +179,6 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
 
     /// Number of elements per link.
     pub const ELEMENTS: usize = NE;
-
-    /// Builds the arm after validating `params`.
-    pub fn new(params: ArmParams) -> Result<Self, ParamError> {
-        let () = Self::SIZES_AGREE;
-        params.validate()?;
-        let [_, a2, a3] = params.lengths;
-        let links = [
-            LinkInertia::new(params.rho_a[0], params.ei[0], a2, 0.0),
-            LinkInertia::new(params.rho_a[1], params.ei[1], a3, params.payload_mass),
-        ];
-        // Hub 3 as a rigid body turning with frame 3 (added per state, with
-        // the frame), or (JointRate) as a constant inertia on q3 alone.
-        let hub3_rate = match params.hub3 {
-            Hub3::Coupled => 0.0,
-            Hub3::JointRate => params.hub_inertia[2],
-        };
-        let mut m = zeros::<D, D>();
-        m[(0, 0)] = params.hub_inertia[0];
-        m[(1, 1)] = params.hub_inertia[1];
-        m[(2, 2)] = hub3_rate;
-        for (link, &off) in links.iter().zip(Self::OFF.iter()) {
-            for (e, me) in link.element_mass.iter().enumerate() {
-                for plane in 0..2 {
-                    for (a, row) in me.iter().enumerate() {
-                        let Some(i) = dof_index(e, a, plane) else {
-                            continue;
-                        };
-                        for (b, val) in row.iter().enumerate() {
-                            if let Some(k) = dof_index(e, b, plane) {
-                                m[(off + i, off + k)] += val;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        Ok(Self {
-            params,
-            rigid: RigidArm::from_params(&params),
-            links,
-            mass_const: m,
-        })
-    }
 
     /// The parameters the arm was built from.
     pub fn params(&self) -> &ArmParams {
@@ -221,31 +192,42 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
 
     /// Shape integrals of link 2 (index 0) and link 3 (index 1, payload
     /// included).
-    pub fn link_inertia(&self) -> &[LinkInertia<NE>; 2] {
+    pub fn link_inertia(&self) -> &[LinkInertia<NE, T>; 2] {
         &self.links
     }
 
-    fn frames(&self, q: &SVector<f64, D>) -> Frames {
+    fn frames(&self, q: &SVector<T, D>) -> Frames<T> {
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         // R2 = Rz(q1) Rx(pi/2) Rz(q2): columns x2, y2, z2.
-        let r2 = M3::new(c1 * c2, -c1 * s2, s1, s1 * c2, -s1 * s2, -c1, s2, c2, 0.0);
+        let r2 = M3::new(
+            c1 * c2,
+            -c1 * s2,
+            s1,
+            s1 * c2,
+            -s1 * s2,
+            -c1,
+            s2,
+            c2,
+            T::zero(),
+        );
         let t2 = Self::TIP[0];
-        let e = V3::new(self.rigid.a2, q[t2], q[t2 + 2]);
+        let e = V3::new(T::of(self.rigid.a2), q[t2], q[t2 + 2]);
         let c = rot_z(q[2]);
         let b2 = rot_y(-q[t2 + 3]) * c;
         let a = rot_z(q[t2 + 1]) * b2;
         let at = a.transpose();
-        let om2_q1 = V3::new(s2, c2, 0.0);
+        let om2_q1 = V3::new(s2, c2, T::zero());
         let zero = V3::zeros();
+        let (ey, ez) = (ey::<T>(), ez::<T>());
         let cols3 = [
             (at * om2_q1.cross(&e), at * om2_q1),
-            (at * EZ.cross(&e), at * EZ),
-            (zero, EZ),
-            (at * EY, zero),
-            (zero, b2.transpose() * EZ),
-            (at * EZ, zero),
-            (zero, -(c.transpose() * EY)),
+            (at * ez.cross(&e), at * ez),
+            (zero, ez),
+            (at * ey, zero),
+            (zero, b2.transpose() * ez),
+            (at * ez, zero),
+            (zero, -(c.transpose() * ey)),
         ];
         let t3 = Self::TIP[1];
         Frames {
@@ -254,17 +236,17 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
             r2,
             r3: r2 * a,
             a,
-            o3: V3::new(0.0, 0.0, self.rigid.a1) + r2 * e,
+            o3: V3::new(T::zero(), T::zero(), T::of(self.rigid.a1)) + r2 * e,
             e,
             om2_q1,
             cols3,
             idx3: [0, 1, 2, t2, t2 + 1, t2 + 2, t2 + 3],
-            pt: V3::new(self.rigid.a3, q[t3], q[t3 + 2]),
+            pt: V3::new(T::of(self.rigid.a3), q[t3], q[t3 + 2]),
         }
     }
 
     /// M, h and c at (q, q').
-    pub fn dynamics(&self, q: &SVector<f64, D>, qd: &SVector<f64, D>) -> Dynamics<D> {
+    pub fn dynamics(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> Dynamics<D, T> {
         let mut out = Dynamics::zeros();
         self.dynamics_into(q, qd, &mut out);
         out
@@ -272,11 +254,11 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
 
     /// M, h and c at (q, q'), written into `out` (no allocation, constant
     /// work).
-    pub fn dynamics_into(&self, q: &SVector<f64, D>, qd: &SVector<f64, D>, out: &mut Dynamics<D>) {
+    pub fn dynamics_into(&self, q: &SVector<T, D>, qd: &SVector<T, D>, out: &mut Dynamics<D, T>) {
         let f = self.frames(q);
         let (qs, qds) = (q.as_slice(), qd.as_slice());
-        let mut mq = zeros::<D, 1>();
-        let mut mqd = zeros::<D, 1>();
+        let mut mq = zeros::<T, D, 1>();
+        let mut mqd = zeros::<T, D, 1>();
         for (link, &off) in self.links.iter().zip(Self::OFF.iter()) {
             link.add_mass_times_pair(qs, qds, off, mq.as_mut_slice(), mqd.as_mut_slice());
         }
@@ -285,34 +267,35 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
             link_state(&self.links[0], qs, qds, mq, mqd, Self::OFF[0]),
             link_state(&self.links[1], qs, qds, mq, mqd, Self::OFF[1]),
         ];
-        let cols2 = [(V3::zeros(), f.om2_q1), (V3::zeros(), EZ)];
+        let ez = ez::<T>();
+        let cols2 = [(V3::zeros(), f.om2_q1), (V3::zeros(), ez)];
         let idx2 = [0, 1];
         // Hub 3 as a rigid body turning with frame 3 (JointRate: a constant
         // inertia on q3 alone, in `mass_const`).
         let hub3 = match self.params.hub3 {
-            Hub3::Coupled => self.params.hub_inertia[2],
-            Hub3::JointRate => 0.0,
+            Hub3::Coupled => T::of(self.params.hub_inertia[2]),
+            Hub3::JointRate => T::zero(),
         };
 
         // Mass matrix: the constant part, then the frame terms.
         out.mass = self.mass_const;
-        self.add_link_mass(0, &st[0], 0.0, &cols2, &idx2, mq, &mut out.mass);
+        self.add_link_mass(0, &st[0], T::zero(), &cols2, &idx2, mq, &mut out.mass);
         self.add_link_mass(1, &st[1], hub3, &f.cols3, &f.idx3, mq, &mut out.mass);
 
         // Velocities and velocity-product ("bias") accelerations of the
         // frames, i.e. their accelerations with q'' = 0.
-        let om2 = f.om2_q1 * qd[0] + EZ * qd[1];
-        let beta2 = V3::new(f.c2 * qd[0] * qd[1], -f.s2 * qd[0] * qd[1], 0.0);
+        let om2 = f.om2_q1 * qd[0] + ez * qd[1];
+        let beta2 = V3::new(f.c2 * qd[0] * qd[1], -f.s2 * qd[0] * qd[1], T::zero());
         let (mut u3, mut om3) = (V3::zeros(), V3::zeros());
         for ((cu, cw), &i) in f.cols3.iter().zip(f.idx3.iter()) {
             u3 += cu * qd[i];
             om3 += cw * qd[i];
         }
         let t2 = Self::TIP[0];
-        let e_dot = V3::new(0.0, qd[t2], qd[t2 + 2]);
+        let e_dot = V3::new(T::zero(), qd[t2], qd[t2 + 2]);
         let w_theta = f.cols3[4].1 * qd[t2 + 1];
         let w_phi = f.cols3[6].1 * qd[t2 + 3];
-        let w_q3 = EZ * qd[2];
+        let w_q3 = ez * qd[2];
         // omega_A: angular velocity of frame 3 relative to frame 2, in frame 3.
         let om_a = w_theta + w_phi + w_q3;
         let om_a_dot = -(w_phi + w_q3).cross(&w_theta) - w_q3.cross(&w_phi);
@@ -347,13 +330,13 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
             h,
         );
         // Hub 3: a rigid body with inertia diag(0, 0, I_h3) in frame 3.
-        mo += EZ * (hub3 * beta3[2]) + om3.cross(&(EZ * (hub3 * om3[2])));
+        mo += ez * (hub3 * beta3[2]) + om3.cross(&(ez * (hub3 * om3[2])));
         project(&f.cols3, &f.idx3, &fo, &mo, h);
 
         // Gravity: the same projection of a uniform field g z0 (Omega = 0).
         out.gravity = zeros();
         let c = out.gravity.as_mut_slice();
-        let g = self.params.gravity;
+        let g = T::of(self.params.gravity);
         let ag2 = f.om2_q1 * g;
         let (fo, mo) = gravity_force(&self.links[0], &st[0], &ag2, Self::OFF[0], c);
         project(&cols2, &idx2, &fo, &mo, c);
@@ -369,12 +352,12 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     fn add_link_mass(
         &self,
         j: usize,
-        st: &LinkState,
-        hub: f64,
-        cols: &[(V3, V3)],
+        st: &LinkState<T>,
+        hub: T,
+        cols: &[(V3<T>, V3<T>)],
         idx: &[usize],
-        mq: &[f64],
-        m: &mut SMatrix<f64, D, D>,
+        mq: &[T],
+        m: &mut SMatrix<T, D, D>,
     ) {
         let link = &self.links[j];
         let off = Self::OFF[j];
@@ -409,26 +392,26 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     }
 
     /// The mass matrix alone.
-    pub fn mass_matrix(&self, q: &SVector<f64, D>) -> SMatrix<f64, D, D> {
+    pub fn mass_matrix(&self, q: &SVector<T, D>) -> SMatrix<T, D, D> {
         self.dynamics(q, &SVector::zeros()).mass
     }
 
     /// The gravity vector c(q) alone.
-    pub fn gravity_vector(&self, q: &SVector<f64, D>) -> SVector<f64, D> {
+    pub fn gravity_vector(&self, q: &SVector<T, D>) -> SVector<T, D> {
         self.dynamics(q, &SVector::zeros()).gravity
     }
 
     /// Adds the elastic and damping forces [0; K q_f + beta K q_f'] to `out`.
     pub fn add_elastic_forces(
         &self,
-        q: &SVector<f64, D>,
-        qd: &SVector<f64, D>,
-        out: &mut SVector<f64, D>,
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        out: &mut SVector<T, D>,
     ) {
         let beta = self.params.damping_beta;
         let mut x = *q;
         if beta != 0.0 {
-            x += qd * beta;
+            x += qd * T::of(beta);
         }
         for (link, &off) in self.links.iter().zip(Self::OFF.iter()) {
             link.add_stiffness_times(x.as_slice(), off, out.as_mut_slice());
@@ -436,8 +419,8 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     }
 
     /// The flexural stiffness matrix K (N x N, block diagonal).
-    pub fn stiffness_matrix(&self) -> SMatrix<f64, N, N> {
-        let mut k = SMatrix::<f64, N, N>::zeros();
+    pub fn stiffness_matrix(&self) -> SMatrix<T, N, N> {
+        let mut k = SMatrix::<T, N, N>::zeros();
         for (j, link) in self.links.iter().enumerate() {
             let off = Self::OFF[j] - 3;
             for e in 0..NE {
@@ -461,10 +444,10 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     /// `None` if M(q) is not positive definite (a non-finite state).
     pub fn accelerations(
         &self,
-        q: &SVector<f64, D>,
-        qd: &SVector<f64, D>,
-        tau: &Vector3<f64>,
-    ) -> Option<SVector<f64, D>> {
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        tau: &Vector3<T>,
+    ) -> Option<SVector<T, D>> {
         self.accelerations_into(q, qd, tau, &mut Dynamics::zeros())
     }
 
@@ -472,11 +455,11 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
     /// allocation, constant work (the plant's inner loop).
     pub fn accelerations_into(
         &self,
-        q: &SVector<f64, D>,
-        qd: &SVector<f64, D>,
-        tau: &Vector3<f64>,
-        scratch: &mut Dynamics<D>,
-    ) -> Option<SVector<f64, D>> {
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        tau: &Vector3<T>,
+        scratch: &mut Dynamics<D, T>,
+    ) -> Option<SVector<T, D>> {
         self.dynamics_into(q, qd, scratch);
         let mut load = scratch.coriolis + scratch.gravity;
         self.add_elastic_forces(q, qd, &mut load);
@@ -485,6 +468,64 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
             rhs[i] += tau[i];
         }
         Cholesky::new(scratch.mass).map(|ch| ch.solve(&rhs))
+    }
+}
+
+/// What only f64 computes: energies, static deflection, frequencies, and
+/// the kinematic queries of tools and plots.
+impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
+    /// Builds the arm after validating `params`.
+    pub fn new(params: ArmParams) -> Result<Self, ParamError> {
+        let () = Self::SIZES_AGREE;
+        params.validate()?;
+        let [_, a2, a3] = params.lengths;
+        let links = [
+            LinkInertia::new(params.rho_a[0], params.ei[0], a2, 0.0),
+            LinkInertia::new(params.rho_a[1], params.ei[1], a3, params.payload_mass),
+        ];
+        // Hub 3 as a rigid body turning with frame 3 (added per state, with
+        // the frame), or (JointRate) as a constant inertia on q3 alone.
+        let hub3_rate = match params.hub3 {
+            Hub3::Coupled => 0.0,
+            Hub3::JointRate => params.hub_inertia[2],
+        };
+        let mut m = zeros::<f64, D, D>();
+        m[(0, 0)] = params.hub_inertia[0];
+        m[(1, 1)] = params.hub_inertia[1];
+        m[(2, 2)] = hub3_rate;
+        for (link, &off) in links.iter().zip(Self::OFF.iter()) {
+            for (e, me) in link.element_mass.iter().enumerate() {
+                for plane in 0..2 {
+                    for (a, row) in me.iter().enumerate() {
+                        let Some(i) = dof_index(e, a, plane) else {
+                            continue;
+                        };
+                        for (b, val) in row.iter().enumerate() {
+                            if let Some(k) = dof_index(e, b, plane) {
+                                m[(off + i, off + k)] += val;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            params,
+            rigid: RigidArm::from_params(&params),
+            links,
+            mass_const: m,
+        })
+    }
+
+    /// The same arm evaluated in the scalar `T`, its constants rounded once
+    /// (a copy for f64): `FlexArm::new(params)?.cast::<f32>()`.
+    pub fn cast<T: Real>(&self) -> FlexArm<NE, D, N, T> {
+        FlexArm {
+            params: self.params,
+            rigid: self.rigid,
+            links: self.links.map(|l| l.cast()),
+            mass_const: self.mass_const.map(T::of),
+        }
     }
 
     /// Kinetic, elastic and gravitational energy.
@@ -752,15 +793,15 @@ fn cantilever_matrices<const NE: usize, const NS: usize>(
     (m, k)
 }
 
-fn link_state<const NE: usize>(
-    link: &LinkInertia<NE>,
-    q: &[f64],
-    qd: &[f64],
-    mq: &[f64],
-    mqd: &[f64],
+fn link_state<const NE: usize, T: Real>(
+    link: &LinkInertia<NE, T>,
+    q: &[T],
+    qd: &[T],
+    mq: &[T],
+    mqd: &[T],
     off: usize,
-) -> LinkState {
-    let mut s = [0.0f64; 15];
+) -> LinkState<T> {
+    let mut s = [T::zero(); 15];
     for n in 0..NE {
         for k in 0..2 {
             let iv = off + 4 * n + k;
@@ -803,8 +844,18 @@ fn link_state<const NE: usize>(
     LinkState {
         s1: V3::new(link.first_moment, n1v, n1w),
         p2: M3::new(link.second_moment, nxv, nxw, nxv, vmv, vmw, nxw, vmw, wmw),
-        s1d: V3::new(0.0, n1vd, n1wd),
-        p2d: M3::new(0.0, nxvd, nxwd, 0.0, vmvd, vmwd, 0.0, wmvd, wmwd),
+        s1d: V3::new(T::zero(), n1vd, n1wd),
+        p2d: M3::new(
+            T::zero(),
+            nxvd,
+            nxwd,
+            T::zero(),
+            vmvd,
+            vmwd,
+            T::zero(),
+            wmvd,
+            wmwd,
+        ),
     }
 }
 
@@ -814,34 +865,35 @@ fn link_state<const NE: usize>(
 /// the frame origin Mo = int p x a dm; adds the deflection components
 /// int N^T a dm into `out` at the link's coordinates.
 #[allow(clippy::too_many_arguments)]
-fn field_force<const NE: usize>(
-    link: &LinkInertia<NE>,
-    st: &LinkState,
-    alpha: &V3,
-    beta: &V3,
-    om: &V3,
-    mq: &[f64],
-    mqd: &[f64],
+fn field_force<const NE: usize, T: Real>(
+    link: &LinkInertia<NE, T>,
+    st: &LinkState<T>,
+    alpha: &V3<T>,
+    beta: &V3<T>,
+    om: &V3<T>,
+    mq: &[T],
+    mqd: &[T],
     off: usize,
-    out: &mut [f64],
-) -> (V3, V3) {
+    out: &mut [T],
+) -> (V3<T>, V3<T>) {
+    let two = T::of(2.0);
     let w = beta.cross_matrix() + om * om.transpose() - M3::identity() * om.norm_squared();
-    let force = alpha * link.mass + w * st.s1 + om.cross(&st.s1d) * 2.0;
+    let force = alpha * link.mass + w * st.s1 + om.cross(&st.s1d) * two;
     let moment = st.s1.cross(alpha) + beta * st.p2.trace() - st.p2 * beta
         + (st.p2 * om).cross(om)
-        + (om * st.p2d.trace() - st.p2d.tr_mul(om)) * 2.0;
+        + (om * st.p2d.trace() - st.p2d.tr_mul(om)) * two;
     for n in 0..NE {
         for k in 0..2 {
             let iv = off + 4 * n + k;
             let iw = iv + 2;
             let (n1, nx) = (link.node_n1[n][k], link.node_nx[n][k]);
             out[iv] += alpha[1] * n1 + w[(1, 0)] * nx + w[(1, 1)] * mq[iv] + w[(1, 2)] * mq[iw]
-                - 2.0 * om[0] * mqd[iw];
+                - two * om[0] * mqd[iw];
             out[iw] += alpha[2] * n1
                 + w[(2, 0)] * nx
                 + w[(2, 1)] * mq[iv]
                 + w[(2, 2)] * mq[iw]
-                + 2.0 * om[0] * mqd[iv];
+                + two * om[0] * mqd[iv];
         }
     }
     (force, moment)
@@ -851,13 +903,13 @@ fn field_force<const NE: usize>(
 /// without the terms that vanish: F = alpha m, Mo = s1 x alpha, and
 /// int N^T alpha dm. The same values as `field_force` with zero beta and
 /// Omega, in a third of the work.
-fn gravity_force<const NE: usize>(
-    link: &LinkInertia<NE>,
-    st: &LinkState,
-    alpha: &V3,
+fn gravity_force<const NE: usize, T: Real>(
+    link: &LinkInertia<NE, T>,
+    st: &LinkState<T>,
+    alpha: &V3<T>,
     off: usize,
-    out: &mut [f64],
-) -> (V3, V3) {
+    out: &mut [T],
+) -> (V3<T>, V3<T>) {
     for n in 0..NE {
         for k in 0..2 {
             let iv = off + 4 * n + k;
@@ -870,7 +922,13 @@ fn gravity_force<const NE: usize>(
 }
 
 /// Adds the frame columns' share of a resultant (F, Mo) to `out`.
-fn project(cols: &[(V3, V3)], idx: &[usize], force: &V3, moment: &V3, out: &mut [f64]) {
+fn project<T: Real>(
+    cols: &[(V3<T>, V3<T>)],
+    idx: &[usize],
+    force: &V3<T>,
+    moment: &V3<T>,
+    out: &mut [T],
+) {
     for ((cu, cw), &i) in cols.iter().zip(idx.iter()) {
         out[i] += cu.dot(force) + cw.dot(moment);
     }

@@ -6,6 +6,8 @@
 //! Node 0 of every link is clamped to its hub and carries no coordinate;
 //! nodes 1..=NE carry (v, v', w, w') in that order.
 
+use crate::real::Real;
+
 /// 4-point Gauss-Legendre rule on [-1, 1]: exact to degree 7, enough for
 /// every integrand here (products of two cubics, times x at most).
 const GAUSS4: [(f64, f64); 4] = [
@@ -74,26 +76,29 @@ pub fn dof_index(e: usize, a: usize, plane: usize) -> Option<usize> {
 /// `mass = int dm`, `first_moment = int x dm`, `second_moment = int x^2 dm`,
 /// `element_mass[e] = int N N^T dm` over element e, `node_n1[n] = int N_n dm`,
 /// `node_nx[n] = int x N_n dm` (per node n = 1..NE and kind (d, d')).
+///
+/// `T` is the scalar ([`Real`]); the integrals are computed in f64 and
+/// rounded once ([`Self::cast`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinkInertia<const NE: usize> {
+pub struct LinkInertia<const NE: usize, T: Real = f64> {
     /// Link length, m.
-    pub length: f64,
+    pub length: T,
     /// Element length, m.
-    pub element_length: f64,
+    pub element_length: T,
     /// Total mass including the tip mass, kg.
-    pub mass: f64,
+    pub mass: T,
     /// int x dm, kg m.
-    pub first_moment: f64,
+    pub first_moment: T,
     /// int x^2 dm, kg m^2.
-    pub second_moment: f64,
+    pub second_moment: T,
     /// Consistent element mass matrices (the last one holds the tip mass).
-    pub element_mass: [[[f64; 4]; 4]; NE],
+    pub element_mass: [[[T; 4]; 4]; NE],
     /// Element stiffness matrix (identical for all elements).
-    pub element_stiffness: [[f64; 4]; 4],
+    pub element_stiffness: [[T; 4]; 4],
     /// int N dm for node 1..=NE, (displacement, slope) shape functions.
-    pub node_n1: [[f64; 2]; NE],
+    pub node_n1: [[T; 2]; NE],
     /// int x N dm for node 1..=NE.
-    pub node_nx: [[f64; 2]; NE],
+    pub node_nx: [[T; 2]; NE],
 }
 
 impl<const NE: usize> LinkInertia<NE> {
@@ -145,51 +150,20 @@ impl<const NE: usize> LinkInertia<NE> {
         link
     }
 
-    /// Adds `M_e q` (element mass matrices, both planes) of this link to
-    /// `out`. `q` and `out` hold the link's 4 NE coordinates from `off`.
-    #[inline]
-    pub fn add_mass_times(&self, q: &[f64], off: usize, out: &mut [f64]) {
-        for (e, me) in self.element_mass.iter().enumerate() {
-            apply_element(me, e, q, off, out);
-        }
-    }
-
-    /// [`Self::add_mass_times`] of two vectors in one pass over the
-    /// element matrices: `out_a += M_e a`, `out_b += M_e b`.
-    #[inline]
-    pub fn add_mass_times_pair(
-        &self,
-        a: &[f64],
-        b: &[f64],
-        off: usize,
-        out_a: &mut [f64],
-        out_b: &mut [f64],
-    ) {
-        for (e, me) in self.element_mass.iter().enumerate() {
-            for plane in 0..2 {
-                for (r, row) in me.iter().enumerate() {
-                    let Some(i) = dof_index(e, r, plane) else {
-                        continue;
-                    };
-                    let (mut acc_a, mut acc_b) = (0.0, 0.0);
-                    for (c, m) in row.iter().enumerate() {
-                        if let Some(j) = dof_index(e, c, plane) {
-                            acc_a += m * a[off + j];
-                            acc_b += m * b[off + j];
-                        }
-                    }
-                    out_a[off + i] += acc_a;
-                    out_b[off + i] += acc_b;
-                }
-            }
-        }
-    }
-
-    /// Adds `K q` of this link to `out` (layout as [`Self::add_mass_times`]).
-    #[inline]
-    pub fn add_stiffness_times(&self, q: &[f64], off: usize, out: &mut [f64]) {
-        for e in 0..NE {
-            apply_element(&self.element_stiffness, e, q, off, out);
+    /// The same integrals rounded to `T` (a copy for f64).
+    pub fn cast<T: Real>(&self) -> LinkInertia<NE, T> {
+        let m2 = |a: &[[f64; 2]; NE]| a.map(|r| r.map(T::of));
+        let m4 = |a: &[[f64; 4]; 4]| a.map(|r| r.map(T::of));
+        LinkInertia {
+            length: T::of(self.length),
+            element_length: T::of(self.element_length),
+            mass: T::of(self.mass),
+            first_moment: T::of(self.first_moment),
+            second_moment: T::of(self.second_moment),
+            element_mass: self.element_mass.map(|e| m4(&e)),
+            element_stiffness: m4(&self.element_stiffness),
+            node_n1: m2(&self.node_n1),
+            node_nx: m2(&self.node_nx),
         }
     }
 
@@ -215,15 +189,65 @@ impl<const NE: usize> LinkInertia<NE> {
     }
 }
 
+impl<const NE: usize, T: Real> LinkInertia<NE, T> {
+    /// Adds `M_e q` (element mass matrices, both planes) of this link to
+    /// `out`. `q` and `out` hold the link's 4 NE coordinates from `off`.
+    #[inline]
+    pub fn add_mass_times(&self, q: &[T], off: usize, out: &mut [T]) {
+        for (e, me) in self.element_mass.iter().enumerate() {
+            apply_element(me, e, q, off, out);
+        }
+    }
+
+    /// [`Self::add_mass_times`] of two vectors in one pass over the
+    /// element matrices: `out_a += M_e a`, `out_b += M_e b`.
+    #[inline]
+    pub fn add_mass_times_pair(
+        &self,
+        a: &[T],
+        b: &[T],
+        off: usize,
+        out_a: &mut [T],
+        out_b: &mut [T],
+    ) {
+        for (e, me) in self.element_mass.iter().enumerate() {
+            for plane in 0..2 {
+                for (r, row) in me.iter().enumerate() {
+                    let Some(i) = dof_index(e, r, plane) else {
+                        continue;
+                    };
+                    let (mut acc_a, mut acc_b) = (T::zero(), T::zero());
+                    for (c, &m) in row.iter().enumerate() {
+                        if let Some(j) = dof_index(e, c, plane) {
+                            acc_a += m * a[off + j];
+                            acc_b += m * b[off + j];
+                        }
+                    }
+                    out_a[off + i] += acc_a;
+                    out_b[off + i] += acc_b;
+                }
+            }
+        }
+    }
+
+    /// Adds `K q` of this link to `out` (layout as [`Self::add_mass_times`]).
+    #[inline]
+    pub fn add_stiffness_times(&self, q: &[T], off: usize, out: &mut [T]) {
+        for e in 0..NE {
+            apply_element(&self.element_stiffness, e, q, off, out);
+        }
+    }
+}
+
 #[inline]
-fn apply_element(me: &[[f64; 4]; 4], e: usize, q: &[f64], off: usize, out: &mut [f64]) {
+fn apply_element<T: Real>(me: &[[T; 4]; 4], e: usize, q: &[T], off: usize, out: &mut [T]) {
     for plane in 0..2 {
         for (a, row) in me.iter().enumerate() {
             let Some(i) = dof_index(e, a, plane) else {
                 continue;
             };
-            let mut acc = 0.0;
-            for (b, m) in row.iter().enumerate() {
+            let mut acc = T::zero();
+            for (b, &m) in row.iter().enumerate() {
                 if let Some(j) = dof_index(e, b, plane) {
                     acc += m * q[off + j];
                 }

@@ -8,6 +8,7 @@ pub mod beam;
 mod measurement;
 pub mod mesh;
 mod params;
+mod real;
 pub mod rigid;
 
 pub use arm::{
@@ -17,4 +18,5 @@ pub use arm::{
 pub use measurement::Measurement;
 pub use mesh::{MeshError, MeshMap};
 pub use params::{ArmParams, Hub3, ParamError};
+pub use real::Real;
 pub use rigid::{ElbowBranch, IkError, RigidArm};

@@ -5,6 +5,7 @@
 use core::fmt;
 // The float functions come from nalgebra's libm-backed traits in no_std;
 // in this crate's own unit tests std's inherent methods shadow them.
+use crate::real::Real;
 #[allow(unused_imports)]
 use nalgebra::{ComplexField, RealField};
 use nalgebra::{Matrix3, Vector3};
@@ -88,24 +89,32 @@ impl RigidArm {
         }
     }
 
+    /// The lengths in the scalar `T` (the identity for f64).
+    fn lengths<T: Real>(&self) -> (T, T, T) {
+        (T::of(self.a1), T::of(self.a2), T::of(self.a3))
+    }
+
     /// Tip position of the rigid arm, paper/DH convention:
     /// x = c1 (a2 c2 + a3 c23), y = s1 (...), z = a1 + a2 s2 + a3 s23.
-    pub fn tip_position(&self, q: &Vector3<f64>) -> Vector3<f64> {
+    /// In f64 or f32 ([`Real`]), as every method here.
+    pub fn tip_position<T: Real>(&self, q: &Vector3<T>) -> Vector3<T> {
+        let (a1, a2, a3) = self.lengths::<T>();
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s23, c23) = (q[1] + q[2]).sin_cos();
-        let rho = self.a2 * c2 + self.a3 * c23;
-        Vector3::new(c1 * rho, s1 * rho, self.a1 + self.a2 * s2 + self.a3 * s23)
+        let rho = a2 * c2 + a3 * c23;
+        Vector3::new(c1 * rho, s1 * rho, a1 + a2 * s2 + a3 * s23)
     }
 
     /// The rigid Jacobian d(tip)/dq_r.
-    pub fn jacobian(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+    pub fn jacobian<T: Real>(&self, q: &Vector3<T>) -> Matrix3<T> {
+        let (_, a2, a3) = self.lengths::<T>();
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s23, c23) = (q[1] + q[2]).sin_cos();
-        let rho = self.a2 * c2 + self.a3 * c23;
-        let drho2 = -self.a2 * s2 - self.a3 * s23;
-        let drho3 = -self.a3 * s23;
+        let rho = a2 * c2 + a3 * c23;
+        let drho2 = -a2 * s2 - a3 * s23;
+        let drho3 = -a3 * s23;
         Matrix3::new(
             -s1 * rho,
             c1 * drho2,
@@ -113,54 +122,57 @@ impl RigidArm {
             c1 * rho,
             s1 * drho2,
             s1 * drho3,
-            0.0,
-            self.a2 * c2 + self.a3 * c23,
-            self.a3 * c23,
+            T::zero(),
+            a2 * c2 + a3 * c23,
+            a3 * c23,
         )
     }
 
     /// The tip acceleration's velocity-product part, J'(q, q') q' (the tip
     /// acceleration when q'' = 0), in closed form.
-    pub fn tip_bias_acceleration(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector3<f64> {
+    pub fn tip_bias_acceleration<T: Real>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> Vector3<T> {
+        let (_, a2, a3) = self.lengths::<T>();
+        let two = T::of(2.0);
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s23, c23) = (q[1] + q[2]).sin_cos();
         let (w1, w2, w23) = (qd[0], qd[1], qd[1] + qd[2]);
-        let rho = self.a2 * c2 + self.a3 * c23;
-        let rho_d = -self.a2 * s2 * w2 - self.a3 * s23 * w23;
-        let rho_dd = -self.a2 * c2 * w2 * w2 - self.a3 * c23 * w23 * w23;
+        let rho = a2 * c2 + a3 * c23;
+        let rho_d = -a2 * s2 * w2 - a3 * s23 * w23;
+        let rho_dd = -a2 * c2 * w2 * w2 - a3 * c23 * w23 * w23;
         Vector3::new(
-            -c1 * rho * w1 * w1 - 2.0 * s1 * w1 * rho_d + c1 * rho_dd,
-            -s1 * rho * w1 * w1 + 2.0 * c1 * w1 * rho_d + s1 * rho_dd,
-            -self.a2 * s2 * w2 * w2 - self.a3 * s23 * w23 * w23,
+            -c1 * rho * w1 * w1 - two * s1 * w1 * rho_d + c1 * rho_dd,
+            -s1 * rho * w1 * w1 + two * c1 * w1 * rho_d + s1 * rho_dd,
+            -a2 * s2 * w2 * w2 - a3 * s23 * w23 * w23,
         )
     }
 
     /// Joint angles that put the rigid tip at `p`, on the given elbow
     /// branch, with q1 = atan2(y, x) (the shoulder faces the point).
-    pub fn inverse_kinematics(
+    pub fn inverse_kinematics<T: Real>(
         &self,
-        p: &Vector3<f64>,
+        p: &Vector3<T>,
         branch: ElbowBranch,
-    ) -> Result<Vector3<f64>, IkError> {
+    ) -> Result<Vector3<T>, IkError> {
         if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
             return Err(IkError::NotFinite);
         }
+        let (a1, a2, a3) = self.lengths::<T>();
         let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-        let h = p[2] - self.a1;
+        let h = p[2] - a1;
         let dist = (r * r + h * h).sqrt();
-        let (min_reach, max_reach) = ((self.a2 - self.a3).abs(), self.a2 + self.a3);
+        let (min_reach, max_reach) = ((a2 - a3).abs(), a2 + a3);
         if dist > max_reach || dist < min_reach {
             return Err(IkError::Unreachable {
-                distance: dist,
-                min_reach,
-                max_reach,
+                distance: dist.to_f64(),
+                min_reach: min_reach.to_f64(),
+                max_reach: max_reach.to_f64(),
             });
         }
-        let cos3 =
-            (dist * dist - self.a2 * self.a2 - self.a3 * self.a3) / (2.0 * self.a2 * self.a3);
-        let sin3_abs = (1.0 - cos3 * cos3).max(0.0).sqrt();
-        if r < SINGULAR_TOL * max_reach || sin3_abs < SINGULAR_TOL {
+        let cos3 = (dist * dist - a2 * a2 - a3 * a3) / (T::of(2.0) * a2 * a3);
+        let sin3_abs = (T::one() - cos3 * cos3).max(T::zero()).sqrt();
+        let tol = T::of(SINGULAR_TOL);
+        if r < tol * max_reach || sin3_abs < tol {
             return Err(IkError::Singular);
         }
         let sin3 = match branch {
@@ -168,7 +180,7 @@ impl RigidArm {
             ElbowBranch::Down => sin3_abs,
         };
         let q3 = sin3.atan2(cos3);
-        let q2 = h.atan2(r) - (self.a3 * sin3).atan2(self.a2 + self.a3 * cos3);
+        let q2 = h.atan2(r) - (a3 * sin3).atan2(a2 + a3 * cos3);
         let q1 = p[1].atan2(p[0]);
         Ok(Vector3::new(q1, q2, q3))
     }
@@ -187,7 +199,7 @@ mod tests {
     #[test]
     fn helix_start_matches_the_design_note() {
         let q = ARM
-            .inverse_kinematics(&Vector3::new(0.93315, 0.0, 0.04453), ElbowBranch::Up)
+            .inverse_kinematics(&Vector3::<f64>::new(0.93315, 0.0, 0.04453), ElbowBranch::Up)
             .unwrap();
         assert!((q[1].to_degrees() - 57.46).abs() < 0.01, "{q}");
         assert!((q[2].to_degrees() + 124.18).abs() < 0.01, "{q}");
