@@ -18,6 +18,16 @@
 //!   comparison `.ci/on-target` makes. Built alone (`-p`), the crates use
 //!   the `libm` crate for their float functions, as on the target.
 //!
+//! Each case runs with the f64 law (`Controller<2, 19, 16>`); case 3, the
+//! one with the compensator and the largest stage I, runs a second time
+//! with the f32 law (`Controller<2, 19, 16, f32>`, cast from the f64 one,
+//! so that its construction is not paid twice) against its own copy of
+//! the same f64 plant. Only case 3: the f32 run's cost is its plant (27 M
+//! instructions a period on the M4F), and the other two cases exercise no
+//! code of the law that case 3 does not. The f32 law's lines carry the
+//! case as `f32:3` (`f32:all` for the totals); the f64 law's are as they
+//! were.
+//!
 //! The run is shortened: the controller switches to stage II after
 //! [`SWITCH_PERIODS`] periods instead of at the path's end (1 s), and the
 //! run stops after [`PERIODS`] periods, because one plant period costs
@@ -35,7 +45,8 @@
 
 use core::fmt;
 use core::hint::black_box;
-use flexloop_control::{Command, Controller, PaperCase, Stage};
+use flexloop_control::{Command, Controller, Measurement, PaperCase, Real, Stage};
+
 use flexloop_plant::{Plant, PlantConfig};
 
 /// Stage I periods before the switch into stage II.
@@ -45,7 +56,7 @@ const PERIODS: usize = 25;
 /// After how many periods the tip and the torque are printed.
 const CHECKPOINTS: [usize; 7] = [0, 1, 5, 10, 19, 20, 25];
 
-type Ctrl = Controller<2, 19, 16>;
+type Ctrl<S = f64> = Controller<2, 19, 16, S>;
 type Arm = Plant<2, 19, 16>;
 
 /// What the run needs of the machine it runs on.
@@ -151,13 +162,18 @@ fn plant_new() -> Option<Arm> {
 // them into one function (and callgrind could not tell them apart).
 
 #[inline(never)]
-fn step_stage_i(c: &mut Ctrl, t: f64, m: &flexloop_control::Measurement<19>) -> Command {
+fn controller_cast(c: &Ctrl) -> Ctrl<f32> {
+    black_box(c).cast()
+}
+
+#[inline(never)]
+fn step_stage_i<S: Real>(c: &mut Ctrl<S>, t: f64, m: &Measurement<19>) -> Command {
     black_box(1u8);
     c.step(t, m)
 }
 
 #[inline(never)]
-fn step_stage_ii(c: &mut Ctrl, t: f64, m: &flexloop_control::Measurement<19>) -> Command {
+fn step_stage_ii<S: Real>(c: &mut Ctrl<S>, t: f64, m: &Measurement<19>) -> Command {
     black_box(2u8);
     c.step(t, m)
 }
@@ -175,7 +191,7 @@ fn timed<M: Machine, R>(f: impl FnOnce() -> R) -> (R, u64) {
     (r, t1.wrapping_sub(t0))
 }
 
-fn line<M: Machine>(kind: &str, case: u32, k: usize, v: &[f64; 3]) {
+fn line<M: Machine>(kind: &str, case: &str, k: usize, v: &[f64; 3]) {
     say!(
         M,
         "{kind} {case} {k} {:e} {:e} {:e} {:016x} {:016x} {:016x}",
@@ -214,8 +230,9 @@ fn run<M: Machine>() -> Result<(), &'static str> {
     );
     say!(
         M,
-        "size Controller {} B, Plant {} B",
+        "size Controller {} B, Controller<f32> {} B, Plant {} B",
         size_of::<Ctrl>(),
+        size_of::<Ctrl<f32>>(),
         size_of::<Arm>()
     );
 
@@ -227,104 +244,145 @@ fn run<M: Machine>() -> Result<(), &'static str> {
     stack_line::<M>("plant_new", "-", s);
     say!(M, "plant substeps {}", arm.substeps());
 
-    let (mut all_new, mut all_i, mut all_ii, mut all_plant) =
-        (Tally::EMPTY, Tally::EMPTY, Tally::EMPTY, Tally::EMPTY);
-    let (mut st_i, mut st_ii, mut st_plant) = (None, None, None);
+    let mut f64_law = Totals::default();
+    let mut f32_law = Totals::default();
+    let mut casts = Tally::EMPTY;
+    let mut st_cast = None;
     for case in PaperCase::ALL {
-        let n = case.number();
-        let cs = ["1", "2", "3"][n as usize - 1];
+        let cs = ["1", "2", "3"][case.number() as usize - 1];
         let ((ctrl, t), s) = M::stack(|| timed::<M, _>(|| controller_new(case)));
         let mut ctrl = ctrl.ok_or("Controller::new refused a paper case")?;
         let mut new = Tally::EMPTY;
         new.add(t);
-        all_new.merge(&new);
+        f64_law.new.merge(&new);
         scale.report::<M>("controller_new", cs, &new);
         stack_line::<M>("controller_new", cs, s);
-
-        let mut plant = arm.clone();
-        let start = ctrl.trajectory().at(0.0).ok_or("no reference at t = 0")?.q;
-        plant.rest_at(&start).map_err(|_| "no rest at the start")?;
-
-        let (mut ti, mut tii, mut tp) = (Tally::EMPTY, Tally::EMPTY, Tally::EMPTY);
-        let mut last = [0.0; 3];
-        for k in 0..=PERIODS {
-            let m = plant.measurement();
-            if CHECKPOINTS.contains(&k) {
-                line::<M>("tip", n, k, &m.tip);
-                if k > 0 {
-                    line::<M>("torque", n, k - 1, &last);
-                }
-            }
-            if k == PERIODS {
-                break;
-            }
-            let t = k as f64 * ctrl.config().period;
-            let stage = ctrl.stage(t);
-            let expect = if k < SWITCH_PERIODS {
-                Stage::Tracking
-            } else {
-                Stage::Impedance
-            };
-            if stage != expect {
-                return Err("the stage is not the one expected at this period");
-            }
-            let probe = k == 0 || k == SWITCH_PERIODS;
-            let ((cmd, dt), s) = if probe {
-                M::stack(|| {
-                    timed::<M, _>(|| match stage {
-                        Stage::Tracking => step_stage_i(&mut ctrl, t, &m),
-                        Stage::Impedance => step_stage_ii(&mut ctrl, t, &m),
-                    })
-                })
-            } else {
-                let r = timed::<M, _>(|| match stage {
-                    Stage::Tracking => step_stage_i(&mut ctrl, t, &m),
-                    Stage::Impedance => step_stage_ii(&mut ctrl, t, &m),
-                });
-                (r, None)
-            };
-            match stage {
-                Stage::Tracking => {
-                    ti.add(dt);
-                    st_i = st_i.max(s);
-                }
-                Stage::Impedance => {
-                    tii.add(dt);
-                    st_ii = st_ii.max(s);
-                }
-            }
-            if !cmd.flags.is_clear() {
-                return Err("a step raised a flag");
-            }
-            last = cmd.torque;
-            let ((ok, dt), s) = if k == 0 {
-                M::stack(|| timed::<M, _>(|| plant_period(&mut plant, &cmd.torque)))
-            } else {
-                (
-                    timed::<M, _>(|| plant_period(&mut plant, &cmd.torque)),
-                    None,
-                )
-            };
-            if !ok {
-                return Err("the plant refused a step");
-            }
-            tp.add(dt);
-            st_plant = st_plant.max(s);
+        if case == PaperCase::MassLowStiffHighRobust {
+            let ((mut single, t), s) = M::stack(|| timed::<M, _>(|| controller_cast(&ctrl)));
+            casts.add(t);
+            st_cast = st_cast.max(s);
+            run_case::<M, f32>(&scale, &mut single, &arm, "f32:3", &mut f32_law)?;
         }
-        scale.report::<M>("step_stage_i", cs, &ti);
-        scale.report::<M>("step_stage_ii", cs, &tii);
-        scale.report::<M>("plant_period", cs, &tp);
-        all_i.merge(&ti);
-        all_ii.merge(&tii);
-        all_plant.merge(&tp);
+        run_case::<M, f64>(&scale, &mut ctrl, &arm, cs, &mut f64_law)?;
     }
-    scale.report::<M>("controller_new", "all", &all_new);
-    scale.report::<M>("step_stage_i", "all", &all_i);
-    scale.report::<M>("step_stage_ii", "all", &all_ii);
-    scale.report::<M>("plant_period", "all", &all_plant);
-    stack_line::<M>("step_stage_i", "all", st_i);
-    stack_line::<M>("step_stage_ii", "all", st_ii);
-    stack_line::<M>("plant_period", "all", st_plant);
+    f64_law.report::<M>(&scale, "all");
+    f32_law.report::<M>(&scale, "f32:all");
+    scale.report::<M>("controller_cast", "f32:all", &casts);
+    stack_line::<M>("controller_cast", "f32:all", st_cast);
+    Ok(())
+}
+
+/// The counts and stack of one law over the three cases.
+#[derive(Default)]
+struct Totals {
+    new: Tally,
+    stage_i: Tally,
+    stage_ii: Tally,
+    plant: Tally,
+    st_i: Option<usize>,
+    st_ii: Option<usize>,
+    st_plant: Option<usize>,
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl Totals {
+    fn report<M: Machine>(&self, scale: &Scale, label: &str) {
+        scale.report::<M>("controller_new", label, &self.new);
+        scale.report::<M>("step_stage_i", label, &self.stage_i);
+        scale.report::<M>("step_stage_ii", label, &self.stage_ii);
+        scale.report::<M>("plant_period", label, &self.plant);
+        stack_line::<M>("step_stage_i", label, self.st_i);
+        stack_line::<M>("step_stage_ii", label, self.st_ii);
+        stack_line::<M>("plant_period", label, self.st_plant);
+    }
+}
+
+/// Steps one case's controller (scalar `S`) against a copy of the plant,
+/// through stage I and the switch into stage II; prints the checkpoints
+/// and the case's counts under `label`, and adds them to `all`.
+fn run_case<M: Machine, S: Real>(
+    scale: &Scale,
+    ctrl: &mut Ctrl<S>,
+    arm: &Arm,
+    label: &str,
+    all: &mut Totals,
+) -> Result<(), &'static str> {
+    let mut plant = arm.clone();
+    let start = ctrl.trajectory().at(0.0).ok_or("no reference at t = 0")?.q;
+    plant.rest_at(&start).map_err(|_| "no rest at the start")?;
+
+    let (mut ti, mut tii, mut tp) = (Tally::EMPTY, Tally::EMPTY, Tally::EMPTY);
+    let mut last = [0.0; 3];
+    for k in 0..=PERIODS {
+        let m = plant.measurement();
+        if CHECKPOINTS.contains(&k) {
+            line::<M>("tip", label, k, &m.tip);
+            if k > 0 {
+                line::<M>("torque", label, k - 1, &last);
+            }
+        }
+        if k == PERIODS {
+            break;
+        }
+        let t = k as f64 * ctrl.config().period;
+        let stage = ctrl.stage(t);
+        let expect = if k < SWITCH_PERIODS {
+            Stage::Tracking
+        } else {
+            Stage::Impedance
+        };
+        if stage != expect {
+            return Err("the stage is not the one expected at this period");
+        }
+        let probe = k == 0 || k == SWITCH_PERIODS;
+        let step = || match stage {
+            Stage::Tracking => step_stage_i(ctrl, t, &m),
+            Stage::Impedance => step_stage_ii(ctrl, t, &m),
+        };
+        let ((cmd, dt), s) = if probe {
+            M::stack(|| timed::<M, _>(step))
+        } else {
+            (timed::<M, _>(step), None)
+        };
+        match stage {
+            Stage::Tracking => {
+                ti.add(dt);
+                all.st_i = all.st_i.max(s);
+            }
+            Stage::Impedance => {
+                tii.add(dt);
+                all.st_ii = all.st_ii.max(s);
+            }
+        }
+        if !cmd.flags.is_clear() {
+            return Err("a step raised a flag");
+        }
+        last = cmd.torque;
+        let ((ok, dt), s) = if k == 0 {
+            M::stack(|| timed::<M, _>(|| plant_period(&mut plant, &cmd.torque)))
+        } else {
+            (
+                timed::<M, _>(|| plant_period(&mut plant, &cmd.torque)),
+                None,
+            )
+        };
+        if !ok {
+            return Err("the plant refused a step");
+        }
+        tp.add(dt);
+        all.st_plant = all.st_plant.max(s);
+    }
+    scale.report::<M>("step_stage_i", label, &ti);
+    scale.report::<M>("step_stage_ii", label, &tii);
+    scale.report::<M>("plant_period", label, &tp);
+    all.stage_i.merge(&ti);
+    all.stage_ii.merge(&tii);
+    all.plant.merge(&tp);
     Ok(())
 }
 
