@@ -315,7 +315,8 @@ extern "C" {
 struct FlexloopControllerParams flexloop_controller_params_default(void);
 
 /**
- * Bytes a controller needs in caller memory (`flexloop_controller_init`).
+ * Bytes a controller needs in caller memory (`flexloop_controller_init`,
+ * `flexloop_controller_f32_init`).
  */
 size_t flexloop_controller_size(void);
 
@@ -342,6 +343,20 @@ FlexloopStatus flexloop_controller_init(void *mem,
                                         struct FlexloopController **out);
 
 /**
+ * `flexloop_controller_init` with the law stepping in single precision
+ * (construction in double precision, its constants rounded once): for a
+ * processor whose FPU is single precision. The same contract; the handle
+ * takes every `flexloop_controller_*` function.
+ *
+ * # Safety
+ * As `flexloop_controller_init`.
+ */
+FlexloopStatus flexloop_controller_f32_init(void *mem,
+                                            size_t len,
+                                            const struct FlexloopControllerParams *params,
+                                            struct FlexloopController **out);
+
+/**
  * Validates `params`, allocates a controller (the only allocation in its
  * life) and stores its handle in `*out`; on error `*out` is null.
  *
@@ -351,6 +366,18 @@ FlexloopStatus flexloop_controller_init(void *mem,
  */
 FlexloopStatus flexloop_controller_create(const struct FlexloopControllerParams *params,
                                           struct FlexloopController **out);
+
+/**
+ * `flexloop_controller_create` with the law stepping in single precision
+ * (construction in double precision, its constants rounded once): for a
+ * processor whose FPU is single precision. The same contract; the handle
+ * takes every `flexloop_controller_*` function.
+ *
+ * # Safety
+ * As `flexloop_controller_create`.
+ */
+FlexloopStatus flexloop_controller_f32_create(const struct FlexloopControllerParams *params,
+                                              struct FlexloopController **out);
 
 /**
  * Ends a controller: frees it if `flexloop_controller_create` allocated

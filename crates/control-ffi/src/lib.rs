@@ -13,6 +13,12 @@
 //!   and does constant work;
 //! - [`flexloop_controller_destroy`] releases it.
 //!
+//! [`flexloop_controller_f32_create`] and [`flexloop_controller_f32_init`]
+//! build the same handle with the law stepping in single precision (for a
+//! processor whose FPU is single precision, such as a Cortex-M4F; the
+//! construction stays double precision). Every other function takes
+//! either kind of handle; the interface stays `double`.
+//!
 //! Every function returns a status code (`FLEXLOOP_OK` = 0, or an
 //! `FLEXLOOP_ERR_*`; [`flexloop_error_message`] names it) and catches any
 //! panic, which therefore never unwinds into C: a caught panic is
@@ -61,7 +67,7 @@
 
 use core::ffi::{c_char, c_void};
 use core::ptr;
-use flexloop_control::{Command, ConfigError, Controller, Measurement, PaperCase, Stage};
+use flexloop_control::{Command, ConfigError, Controller, Helix, Measurement, PaperCase, Stage};
 use flexloop_plant::{Plant, PlantConfig, PlantError};
 use std::alloc::{Layout, alloc, dealloc};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -81,7 +87,7 @@ pub const FLEXLOOP_D: usize = 19;
 /// Flexible coordinates (D - 3).
 const FLEXLOOP_N: usize = 16;
 
-type Ctrl = Controller<FLEXLOOP_NE, FLEXLOOP_D, FLEXLOOP_N>;
+type Ctrl<T = f64> = Controller<FLEXLOOP_NE, FLEXLOOP_D, FLEXLOOP_N, T>;
 type Arm = Plant<FLEXLOOP_NE, FLEXLOOP_D, FLEXLOOP_N>;
 
 /// A status code: `FLEXLOOP_OK` or one of the `FLEXLOOP_ERR_*`, which
@@ -220,9 +226,57 @@ pub struct FlexloopReference {
 /// `flexloop_controller_init`, ended by `flexloop_controller_destroy`. Not
 /// thread-safe: one thread at a time per handle.
 pub struct FlexloopController {
-    ctrl: Ctrl,
+    ctrl: Law,
     /// Allocated by `flexloop_controller_create` (else the caller's memory).
     owned: bool,
+}
+
+/// The law a handle steps: double precision (`flexloop_controller_create`,
+/// `_init`) or single (`flexloop_controller_f32_create`, `_init`).
+// The f32 variant is ~4 KB smaller; boxing the larger one is no option, as
+// `flexloop_controller_init` builds the handle in caller memory and
+// allocates nothing.
+#[allow(clippy::large_enum_variant)]
+enum Law {
+    Double(Ctrl),
+    Single(Ctrl<f32>),
+}
+
+impl Law {
+    fn step(&mut self, t: f64, m: &Measurement<FLEXLOOP_D>) -> Command {
+        match self {
+            Self::Double(c) => c.step(t, m),
+            Self::Single(c) => c.step(t, m),
+        }
+    }
+
+    fn hold(&mut self, q: &[f64; 3], m: &Measurement<FLEXLOOP_D>) -> Command {
+        match self {
+            Self::Double(c) => c.hold(q, m),
+            Self::Single(c) => c.hold(q, m),
+        }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            Self::Double(c) => c.reset(),
+            Self::Single(c) => c.reset(),
+        }
+    }
+
+    fn stage(&self, t: f64) -> Stage {
+        match self {
+            Self::Double(c) => c.stage(t),
+            Self::Single(c) => c.stage(t),
+        }
+    }
+
+    fn trajectory(&self) -> &Helix {
+        match self {
+            Self::Double(c) => c.trajectory(),
+            Self::Single(c) => c.trajectory(),
+        }
+    }
 }
 
 /// The plant emulator (opaque to C), for C test and bench rigs: made by
@@ -268,11 +322,15 @@ fn stage_code(s: Stage) -> u32 {
     }
 }
 
-/// Validates `*params` and builds the controller it describes.
+/// Validates `*params` and builds the controller it describes, its law in
+/// single precision if `single`.
 ///
 /// # Safety
 /// `params` must be null (refused) or point to a parameter block.
-unsafe fn build(params: *const FlexloopControllerParams) -> Result<Ctrl, FlexloopStatus> {
+unsafe fn build(
+    params: *const FlexloopControllerParams,
+    single: bool,
+) -> Result<Law, FlexloopStatus> {
     // SAFETY: null or a parameter block (contract).
     let p = unsafe { params.as_ref() }.ok_or(FLEXLOOP_ERR_NULL_POINTER)?;
     let case = PaperCase::from_number(p.paper_case).ok_or(FLEXLOOP_ERR_PAPER_CASE)?;
@@ -280,7 +338,12 @@ unsafe fn build(params: *const FlexloopControllerParams) -> Result<Ctrl, Flexloo
     cfg.period = p.period;
     cfg.torque_limit = p.torque_limit;
     cfg.switch_time = (!p.switch_time.is_nan()).then_some(p.switch_time);
-    Ctrl::new(cfg).map_err(config_status)
+    let ctrl = Ctrl::new(cfg).map_err(config_status)?;
+    Ok(if single {
+        Law::Single(ctrl.cast())
+    } else {
+        Law::Double(ctrl)
+    })
 }
 
 /// Nulls the handle slot `out`, so that it is null on every error path;
@@ -329,7 +392,8 @@ pub extern "C" fn flexloop_controller_params_default() -> FlexloopControllerPara
     }
 }
 
-/// Bytes a controller needs in caller memory (`flexloop_controller_init`).
+/// Bytes a controller needs in caller memory (`flexloop_controller_init`,
+/// `flexloop_controller_f32_init`).
 #[unsafe(no_mangle)]
 pub extern "C" fn flexloop_controller_size() -> usize {
     size_of::<FlexloopController>()
@@ -358,6 +422,39 @@ pub unsafe extern "C" fn flexloop_controller_init(
     params: *const FlexloopControllerParams,
     out: *mut *mut FlexloopController,
 ) -> FlexloopStatus {
+    // SAFETY: the caller's contract is init_as's.
+    unsafe { init_as(mem, len, params, out, false) }
+}
+
+/// `flexloop_controller_init` with the law stepping in single precision
+/// (construction in double precision, its constants rounded once): for a
+/// processor whose FPU is single precision. The same contract; the handle
+/// takes every `flexloop_controller_*` function.
+///
+/// # Safety
+/// As `flexloop_controller_init`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn flexloop_controller_f32_init(
+    mem: *mut c_void,
+    len: usize,
+    params: *const FlexloopControllerParams,
+    out: *mut *mut FlexloopController,
+) -> FlexloopStatus {
+    // SAFETY: the caller's contract is init_as's.
+    unsafe { init_as(mem, len, params, out, true) }
+}
+
+/// `flexloop_controller_init`, the law's precision chosen.
+///
+/// # Safety
+/// As `flexloop_controller_init`.
+unsafe fn init_as(
+    mem: *mut c_void,
+    len: usize,
+    params: *const FlexloopControllerParams,
+    out: *mut *mut FlexloopController,
+    single: bool,
+) -> FlexloopStatus {
     guarded(|| {
         // SAFETY: out is null or writable (contract).
         if !unsafe { clear(out) } {
@@ -374,7 +471,7 @@ pub unsafe extern "C" fn flexloop_controller_init(
             return FLEXLOOP_ERR_MISALIGNED;
         }
         // SAFETY: params is null or a parameter block (contract).
-        let ctrl = match unsafe { build(params) } {
+        let ctrl = match unsafe { build(params, single) } {
             Ok(c) => c,
             Err(code) => return code,
         };
@@ -399,13 +496,42 @@ pub unsafe extern "C" fn flexloop_controller_create(
     params: *const FlexloopControllerParams,
     out: *mut *mut FlexloopController,
 ) -> FlexloopStatus {
+    // SAFETY: the caller's contract is create_as's.
+    unsafe { create_as(params, out, false) }
+}
+
+/// `flexloop_controller_create` with the law stepping in single precision
+/// (construction in double precision, its constants rounded once): for a
+/// processor whose FPU is single precision. The same contract; the handle
+/// takes every `flexloop_controller_*` function.
+///
+/// # Safety
+/// As `flexloop_controller_create`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn flexloop_controller_f32_create(
+    params: *const FlexloopControllerParams,
+    out: *mut *mut FlexloopController,
+) -> FlexloopStatus {
+    // SAFETY: the caller's contract is create_as's.
+    unsafe { create_as(params, out, true) }
+}
+
+/// `flexloop_controller_create`, the law's precision chosen.
+///
+/// # Safety
+/// As `flexloop_controller_create`.
+unsafe fn create_as(
+    params: *const FlexloopControllerParams,
+    out: *mut *mut FlexloopController,
+    single: bool,
+) -> FlexloopStatus {
     guarded(|| {
         // SAFETY: out is null or writable (contract).
         if !unsafe { clear(out) } {
             return FLEXLOOP_ERR_NULL_POINTER;
         }
         // SAFETY: params is null or a parameter block (contract).
-        let ctrl = match unsafe { build(params) } {
+        let ctrl = match unsafe { build(params, single) } {
             Ok(c) => c,
             Err(code) => return code,
         };

@@ -419,3 +419,64 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
         flexloop_controller_destroy(c);
     }
 }
+
+#[test]
+fn the_f32_variants_check_alike_and_step_without_allocating() {
+    let p = flexloop_controller_params_default();
+    let mut buf = Buffer::new();
+    let size = flexloop_controller_size();
+    let (mut own, mut heap) = (ptr::null_mut(), ptr::null_mut());
+    let mut bad = p;
+    bad.period = 0.0;
+    // SAFETY (all calls): valid pointers into buf, within its length.
+    unsafe {
+        assert_eq!(
+            flexloop_controller_f32_init(buf.ptr(), size - 1, &p, &mut own),
+            FLEXLOOP_ERR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(
+            flexloop_controller_f32_create(&bad, &mut heap),
+            FLEXLOOP_ERR_PERIOD
+        );
+        assert!(heap.is_null());
+    }
+    let n = allocations_in(|| {
+        // SAFETY: buf is aligned, large enough and outlives the handle.
+        let s = unsafe { flexloop_controller_f32_init(buf.ptr(), size, &p, &mut own) };
+        assert_eq!(s, FLEXLOOP_OK);
+    });
+    assert_eq!(n, 0, "f32 init allocated");
+    let n = allocations_in(|| {
+        // SAFETY: valid pointers.
+        let s = unsafe { flexloop_controller_f32_create(&p, &mut heap) };
+        assert_eq!(s, FLEXLOOP_OK);
+    });
+    assert_eq!(n, 1, "f32 create allocates the handle once");
+    let m = start_measurement(heap);
+    let mut a = FlexloopCommand::default();
+    let (mut b, mut d) = (a, a);
+    let double = create(&p).unwrap();
+    let n = allocations_in(|| {
+        // SAFETY (all calls): live handles, valid in/out pointers.
+        unsafe {
+            assert_eq!(flexloop_controller_step(own, 0.0, &m, &mut a), FLEXLOOP_OK);
+            assert_eq!(flexloop_controller_step(heap, 0.0, &m, &mut b), FLEXLOOP_OK);
+            assert_eq!(
+                flexloop_controller_step(double, 0.0, &m, &mut d),
+                FLEXLOOP_OK
+            );
+        }
+    });
+    assert_eq!(n, 0, "allocations in the f32 step");
+    assert_eq!(a, b, "caller memory and heap f32 controllers step alike");
+    assert_ne!(a.torque, d.torque, "the f32 law is not the f64 law");
+    for i in 0..3 {
+        assert!((a.torque[i] - d.torque[i]).abs() < 1e-4 * d.torque[i].abs().max(1.0));
+    }
+    // SAFETY: handles from init/create, not used again.
+    unsafe {
+        flexloop_controller_destroy(own);
+        flexloop_controller_destroy(heap);
+        flexloop_controller_destroy(double);
+    }
+}

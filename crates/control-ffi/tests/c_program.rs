@@ -6,7 +6,7 @@
 //! The staticlib is the one `cargo test` built with the rlib (see
 //! `find_staticlib`). Needs a C compiler: `$CC`, else `cc`.
 
-use flexloop_control::{Controller, PaperCase};
+use flexloop_control::{Controller, PaperCase, Real};
 use flexloop_control_ffi::{
     FLEXLOOP_ERR_PERIOD, FlexloopCommand, FlexloopControllerParams, FlexloopMeasurement,
     FlexloopReference,
@@ -95,8 +95,14 @@ fn drive_loop() -> &'static Path {
 }
 
 fn run_c(case: u32, cycles: usize) -> String {
+    run_c_law(case, cycles, &[])
+}
+
+/// `law`: `[]` for the f64 law, `["f32"]` for the f32 one.
+fn run_c_law(case: u32, cycles: usize, law: &[&str]) -> String {
     let out = Command::new(drive_loop())
         .args([case.to_string(), cycles.to_string()])
+        .args(law)
         .output()
         .expect("run drive_loop");
     assert!(
@@ -128,8 +134,11 @@ struct RustRun {
 
 /// The C program's loop, on the crates directly.
 fn run_rust(case: PaperCase, cycles: usize) -> RustRun {
+    run_rust_with(Controller::<2, 19, 16>::new(case.config()).unwrap(), cycles)
+}
+
+fn run_rust_with<T: Real>(mut ctrl: Controller<2, 19, 16, T>, cycles: usize) -> RustRun {
     let period = 1e-3;
-    let mut ctrl = Controller::<2, 19, 16>::new(case.config()).unwrap();
     let cfg = PlantConfig {
         period,
         substeps: None,
@@ -164,7 +173,11 @@ fn run_rust(case: PaperCase, cycles: usize) -> RustRun {
 fn assert_same(case: PaperCase, cycles: usize) -> RustRun {
     let c = run_c(case.number(), cycles);
     let rust = run_rust(case, cycles);
-    let steps = record(&c, "step");
+    assert_outputs_equal(case, cycles, &c, rust)
+}
+
+fn assert_outputs_equal(case: PaperCase, cycles: usize, c: &str, rust: RustRun) -> RustRun {
+    let steps = record(c, "step");
     assert_eq!(steps.len(), cycles, "C printed {} steps", steps.len());
     for (k, (line, (torque, stage, flags))) in steps.iter().zip(&rust.steps).enumerate() {
         assert_eq!(line[0], k.to_string());
@@ -180,11 +193,8 @@ fn assert_same(case: PaperCase, cycles: usize) -> RustRun {
         assert_eq!(line[4], stage.to_string(), "{case:?}, k = {k}: stage");
         assert_eq!(line[5], flags.to_string(), "{case:?}, k = {k}: flags");
     }
-    assert_eq!(
-        bits(record(&c, "peak_tip_error")[0][0]),
-        rust.peak.to_bits()
-    );
-    let tip = &record(&c, "final_tip")[0];
+    assert_eq!(bits(record(c, "peak_tip_error")[0][0]), rust.peak.to_bits());
+    let tip = &record(c, "final_tip")[0];
     for i in 0..3 {
         assert_eq!(bits(tip[i]), rust.final_tip[i].to_bits(), "final tip {i}");
     }
@@ -198,6 +208,20 @@ fn the_c_loop_equals_the_rust_loop_bit_for_bit_in_case_3() {
     assert!(run.steps.iter().any(|s| s.1 == 1) && run.steps.iter().any(|s| s.1 == 2));
     // What examples/drive_side.rs prints for this case: 1.10 cm, 0.24 cm.
     assert!((run.peak - 0.0110).abs() < 5e-4, "peak {}", run.peak);
+}
+
+#[test]
+fn the_c_loop_with_the_f32_law_equals_the_rust_loop_bit_for_bit() {
+    // flexloop_controller_f32_create / _f32_init against
+    // Controller::new(..).cast::<f32>(): the same torques to the bit, 1.5 s
+    // of case 3 (stage I with the compensator, the switch, stage II).
+    let case = PaperCase::MassLowStiffHighRobust;
+    let c = run_c_law(case.number(), 1500, &["f32"]);
+    let ctrl = Controller::<2, 19, 16>::new(case.config()).unwrap();
+    let rust = assert_outputs_equal(case, 1500, &c, run_rust_with(ctrl.cast::<f32>(), 1500));
+    assert!(rust.steps.iter().any(|s| s.1 == 2), "reaches stage II");
+    // The f32 law tracks like the f64 one (1.10 cm peak tip error).
+    assert!((rust.peak - 0.0110).abs() < 5e-4, "peak {}", rust.peak);
 }
 
 #[test]

@@ -4,7 +4,9 @@
  * per cycle, and prints what tests/c_program.rs compares with the same
  * loop in Rust.
  *
- * Usage: drive_loop PAPER_CASE CYCLES
+ * Usage: drive_loop PAPER_CASE CYCLES [f32]
+ *   f32: both controllers step the single-precision law
+ *   (flexloop_controller_f32_create, flexloop_controller_f32_init).
  * Output, one record a line:
  *   layout <sizeof params> <sizeof measurement> <sizeof command> <sizeof reference> <offsetof command.stage>
  *   refused <status> <message>          (a zero period, refused)
@@ -32,12 +34,19 @@ static int fail(const char *what, FlexloopStatus s) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 3) {
-        fprintf(stderr, "usage: drive_loop PAPER_CASE CYCLES\n");
+    if (argc != 3 && !(argc == 4 && strcmp(argv[3], "f32") == 0)) {
+        fprintf(stderr, "usage: drive_loop PAPER_CASE CYCLES [f32]\n");
         return 2;
     }
     const unsigned paper_case = (unsigned)strtoul(argv[1], NULL, 10);
     const long cycles = strtol(argv[2], NULL, 10);
+    /* The same handle and calls for either law; only construction differs. */
+    const int single = argc == 4;
+    FlexloopStatus (*const create)(const FlexloopControllerParams *, FlexloopController **) =
+        single ? flexloop_controller_f32_create : flexloop_controller_create;
+    FlexloopStatus (*const init)(void *, size_t, const FlexloopControllerParams *,
+                                 FlexloopController **) =
+        single ? flexloop_controller_f32_init : flexloop_controller_init;
 
     printf("layout %zu %zu %zu %zu %zu\n", sizeof(FlexloopControllerParams),
            sizeof(FlexloopMeasurement), sizeof(FlexloopCommand), sizeof(FlexloopReference),
@@ -49,7 +58,7 @@ int main(int argc, char **argv) {
     FlexloopControllerParams bad = params;
     bad.period = 0.0;
     FlexloopController *refused = NULL;
-    FlexloopStatus s = flexloop_controller_create(&bad, &refused);
+    FlexloopStatus s = create(&bad, &refused);
     printf("refused %d %s\n", (int)s, flexloop_error_message(s));
     if (refused != NULL) {
         fprintf(stderr, "drive_loop: a refused create left a handle\n");
@@ -57,7 +66,7 @@ int main(int argc, char **argv) {
     }
 
     FlexloopController *heap = NULL;
-    s = flexloop_controller_create(&params, &heap);
+    s = create(&params, &heap);
     if (s != FLEXLOOP_OK) {
         return fail("create", s);
     }
@@ -68,7 +77,7 @@ int main(int argc, char **argv) {
         return 1;
     }
     FlexloopController *own = NULL;
-    s = flexloop_controller_init(controller_memory, sizeof controller_memory, &params, &own);
+    s = init(controller_memory, sizeof controller_memory, &params, &own);
     if (s != FLEXLOOP_OK) {
         return fail("init", s);
     }
