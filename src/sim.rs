@@ -2,9 +2,22 @@
 //! processes run, stepped in turn with no transport between them.
 
 use anyhow::{Context, Result, anyhow};
-use flexloop_control::Command;
-use flexloop_model::Measurement;
+use flexloop_control::{Command, Controller, Real};
+use flexloop_model::{Measurement, MeshMap};
 use flexloop_node::{RunConfig, Sample, build, fill_sample, with_meshes};
+use flexloop_plant::Plant;
+
+/// The scalar the controller's law steps in (docs/embedding.md). The plant
+/// is f64 whatever the law's scalar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scalar {
+    /// `Controller<NE, D, N>`: the project's law.
+    #[default]
+    F64,
+    /// `Controller<NE, D, N, f32>`, cast from the f64 one: the law for a
+    /// single-precision FPU.
+    F32,
+}
 
 /// What an offline run produced.
 #[derive(Debug, Clone)]
@@ -32,11 +45,21 @@ pub struct SimOutput {
 /// plant's a multiple of the controller's): the controller then reads the
 /// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
+    simulate_as(cfg, Scalar::F64, progress)
+}
+
+/// [`simulate`] with the controller's law in the given scalar (the plant
+/// is f64 in both).
+pub fn simulate_as(
+    cfg: &RunConfig,
+    scalar: Scalar,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
     cfg.validate()?;
     with_meshes!(
         cfg.controller_elements,
         cfg.plant_elements,
-        simulate_sized(cfg, progress)
+        simulate_sized(cfg, scalar, progress)
     )
 }
 
@@ -49,9 +72,32 @@ fn simulate_sized<
     const PN: usize,
 >(
     cfg: &RunConfig,
+    scalar: Scalar,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
-    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    let (ctrl, map, plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    match scalar {
+        Scalar::F64 => run_loop(cfg, ctrl, map, plant, progress),
+        Scalar::F32 => run_loop(cfg, ctrl.cast::<f32>(), map, plant, progress),
+    }
+}
+
+/// The offline loop itself, for a controller of either scalar.
+fn run_loop<
+    T: Real,
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
+    cfg: &RunConfig,
+    mut ctrl: Controller<CNE, CD, CN, T>,
+    map: MeshMap<CD>,
+    mut plant: Plant<PNE, PD, PN>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
     // What the controller senses of the plant (its own nodes).
     let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
         let mut c = Measurement::<CD>::zeros();
@@ -83,7 +129,9 @@ fn simulate_sized<
         fill_sample::<PNE, PD, PN>(t, &m, &r, &applied, &mut out.samples[k]);
         if cmd.phi > out.phi_max {
             out.phi_max = cmd.phi;
-            out.layer_width = ctrl.compensator().map_or(0.0, |c| c.layer_width(cmd.phi));
+            out.layer_width = ctrl
+                .compensator()
+                .map_or(0.0, |c| c.layer_width(T::of(cmd.phi)).to_f64());
         }
         let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
         out.delta_u_max = out.delta_u_max.max(du);

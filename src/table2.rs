@@ -3,7 +3,7 @@
 
 use crate::results::{PeakFinal, TrackingErrors};
 use crate::scenario::Scenario;
-use crate::sim::{SimOutput, simulate};
+use crate::sim::{Scalar, SimOutput, simulate_as};
 use anyhow::Result;
 use serde::Serialize;
 
@@ -185,6 +185,17 @@ pub fn run_on(
     progress: &mut dyn FnMut(&str, f64),
     each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
 ) -> Result<Table2> {
+    run_as(plant_elements, Scalar::F64, progress, each)
+}
+
+/// [`run_on`] with the controller's law in the given scalar (`F32`: the
+/// single-precision law on the same f64 plant, docs/embedding.md).
+pub fn run_as(
+    plant_elements: usize,
+    scalar: Scalar,
+    progress: &mut dyn FnMut(&str, f64),
+    each: &mut dyn FnMut(&Scenario, &SimOutput) -> Result<()>,
+) -> Result<Table2> {
     let mut ours = Vec::new();
     let mut meshes = String::new();
     for name in CASES {
@@ -203,7 +214,10 @@ pub fn run_on(
                 s.plant.integrator
             )
         };
-        let out = simulate(&s.to_config()?, &mut |f| progress(name, f))?;
+        if scalar == Scalar::F32 {
+            meshes += ", f32 law";
+        }
+        let out = simulate_as(&s.to_config()?, scalar, &mut |f| progress(name, f))?;
         each(&s, &out)?;
         ours.push(TrackingErrors::of(&out.samples));
     }
