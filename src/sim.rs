@@ -2,10 +2,29 @@
 //! processes run, stepped in turn with no transport between them.
 
 use anyhow::{Context, Result, anyhow};
-use flexloop_control::Command;
-use flexloop_model::Measurement;
+use flexloop_control::{Command, Controller, Real};
+use flexloop_model::{Measurement, MeshMap};
 use flexloop_node::{RunConfig, Sample, build, fill_sample, with_meshes};
-use flexloop_plant::PlantError;
+use flexloop_plant::{Plant, PlantError};
+
+/// The scalar the controller's law steps in (docs/embedding.md). The plant
+/// is f64 whatever the law's scalar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scalar {
+    /// `Controller<NE, D, N>`: the project's law.
+    #[default]
+    F64,
+    /// `Controller<NE, D, N, f32>`, cast from the f64 one: the law for a
+    /// single-precision FPU.
+    F32,
+}
+
+/// How an offline run is set up beyond its configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Setup {
+    start: Start,
+    scalar: Scalar,
+}
 
 /// What an offline run produced.
 #[derive(Debug, Clone)]
@@ -54,7 +73,15 @@ pub fn simulate_from(
     start: Start,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
-    let (out, stop) = simulate_sized_any(cfg, start, progress, &mut |_| false)?;
+    let (out, stop) = simulate_sized_any(
+        cfg,
+        Setup {
+            start,
+            ..Setup::default()
+        },
+        progress,
+        &mut |_| false,
+    )?;
     match stop {
         None => Ok(out),
         // Without a watcher the only early end is the plant's.
@@ -117,12 +144,34 @@ pub fn simulate_watched(
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
-    simulate_sized_any(cfg, Start::StaticDeflection, progress, watch)
+    simulate_sized_any(cfg, Setup::default(), progress, watch)
+}
+
+/// [`simulate`] with the controller's law in the given scalar (the plant
+/// is f64 in both).
+pub fn simulate_as(
+    cfg: &RunConfig,
+    scalar: Scalar,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SimOutput> {
+    let (out, stop) = simulate_sized_any(
+        cfg,
+        Setup {
+            scalar,
+            ..Setup::default()
+        },
+        progress,
+        &mut |_| false,
+    )?;
+    match stop {
+        None => Ok(out),
+        Some(Stop { t_s, cause }) => Err(anyhow!("at t = {t_s:.3} s: {cause}")),
+    }
 }
 
 fn simulate_sized_any(
     cfg: &RunConfig,
-    start: Start,
+    setup: Setup,
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
@@ -130,7 +179,7 @@ fn simulate_sized_any(
     with_meshes!(
         cfg.controller_elements,
         cfg.plant_elements,
-        simulate_sized(cfg, start, progress, watch)
+        simulate_sized(cfg, setup, progress, watch)
     )
 }
 
@@ -143,16 +192,39 @@ fn simulate_sized<
     const PN: usize,
 >(
     cfg: &RunConfig,
-    start: Start,
+    setup: Setup,
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&Sample) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
-    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
-    if start == Start::Undeformed {
+    let (ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+    if setup.start == Start::Undeformed {
         let mut q = *plant.q();
         q.fixed_rows_mut::<PN>(3).fill(0.0);
         plant.set_state(&q, &nalgebra::SVector::zeros());
     }
+    match setup.scalar {
+        Scalar::F64 => run_loop(cfg, ctrl, map, plant, progress, watch),
+        Scalar::F32 => run_loop(cfg, ctrl.cast::<f32>(), map, plant, progress, watch),
+    }
+}
+
+/// The offline loop itself, for a controller of either scalar.
+fn run_loop<
+    T: Real,
+    const CNE: usize,
+    const CD: usize,
+    const CN: usize,
+    const PNE: usize,
+    const PD: usize,
+    const PN: usize,
+>(
+    cfg: &RunConfig,
+    mut ctrl: Controller<CNE, CD, CN, T>,
+    map: MeshMap<CD>,
+    mut plant: Plant<PNE, PD, PN>,
+    progress: &mut dyn FnMut(f64),
+    watch: &mut dyn FnMut(&Sample) -> bool,
+) -> Result<(SimOutput, Option<Stop>)> {
     // What the controller senses of the plant (its own nodes).
     let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
         let mut c = Measurement::<CD>::zeros();
@@ -184,7 +256,9 @@ fn simulate_sized<
         fill_sample::<PNE, PD, PN>(t, &m, &r, &applied, &mut out.samples[k]);
         if cmd.phi > out.phi_max {
             out.phi_max = cmd.phi;
-            out.layer_width = ctrl.compensator().map_or(0.0, |c| c.layer_width(cmd.phi));
+            out.layer_width = ctrl
+                .compensator()
+                .map_or(0.0, |c| c.layer_width(T::of(cmd.phi)).to_f64());
         }
         let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
         out.delta_u_max = out.delta_u_max.max(du);

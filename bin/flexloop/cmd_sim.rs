@@ -126,6 +126,7 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
         let table = flexloop::table2::run_cases(
             cases,
             args.plant_elements,
+            flexloop::sim::Scalar::F64,
             &mut progress,
             &mut |s, out| write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ()),
         )?;
