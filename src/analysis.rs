@@ -42,6 +42,34 @@ pub struct Analysis {
     pub samples: Vec<PathPoint>,
 }
 
+/// Checks the inputs of [`section_3_1`] as a user gave them: scales finite
+/// and positive, 1, 2, 4 or 8 elements, at least 2 points along the path.
+/// The error is [`BadInput`](crate::BadInput), named by the command-line
+/// flag (`flexloop analyze` and the Python package say the same).
+pub fn check_inputs(
+    mass_scale: f64,
+    stiffness_scale: f64,
+    elements: usize,
+    samples: usize,
+) -> Result<()> {
+    let bad = |e| Err(crate::BadInput::wrap(e));
+    for (name, v) in [
+        ("--mass-scale", mass_scale),
+        ("--stiffness-scale", stiffness_scale),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(anyhow!("{name} must be finite and positive, got {v}"));
+        }
+    }
+    if ![1, 2, 4, 8].contains(&elements) {
+        return bad(anyhow!("--elements must be 1, 2, 4 or 8, got {elements}"));
+    }
+    if samples < 2 {
+        return bad(anyhow!("--samples must be at least 2"));
+    }
+    Ok(())
+}
+
 /// The analysis at `samples` points along the built-in cases' helix, for a
 /// computed model with these scales against Table 1's arm.
 pub fn section_3_1(

@@ -2,24 +2,15 @@
 //! one pair of model scales, as text or JSON.
 
 use crate::cli::AnalyzeArgs;
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 
 pub fn run(args: &AnalyzeArgs) -> Result<()> {
-    for (name, v) in [
-        ("--mass-scale", args.mass_scale),
-        ("--stiffness-scale", args.stiffness_scale),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(flexloop::BadInput::wrap(anyhow!(
-                "{name} must be finite and positive, got {v}"
-            )));
-        }
-    }
-    if args.samples < 2 {
-        return Err(flexloop::BadInput::wrap(anyhow!(
-            "--samples must be at least 2"
-        )));
-    }
+    flexloop::analysis::check_inputs(
+        args.mass_scale,
+        args.stiffness_scale,
+        args.elements,
+        args.samples,
+    )?;
     let a = flexloop::analysis::section_3_1(
         args.mass_scale,
         args.stiffness_scale,

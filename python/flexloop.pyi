@@ -1,0 +1,60 @@
+"""flexloop: the offline simulation, the paper's section 3.1 analysis and
+single sweep points of the flexloop flexible-arm controller (docs/python.md).
+
+Bad input raises ValueError with the one-line message the CLI prints after
+``error: ``; a failure while running raises RuntimeError. Every function
+releases the GIL while it computes.
+"""
+
+import os
+from typing import Any, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+DEFAULT_CASE: str
+"""The case the CLI runs when none is named."""
+
+Scenario = Union[dict[str, Any], str, "os.PathLike[str]"]
+"""A dict with the TOML file's structure, or a str: TOML text if it holds a
+newline, a file path if it ends in ".toml" or holds a "/", else a built-in
+case's name (see presets()); or an os.PathLike (a file path)."""
+
+def simulate(scenario: Scenario) -> dict[str, npt.NDArray[Any]]:
+    """Runs a scenario offline, as ``flexloop sim`` does, and returns its
+    trajectory, one row per control period:
+
+    - "t_s": (n,) time, s
+    - "q", "qd", "q_des", "qd_des": (n, 3) joint angles and rates, measured
+      and desired
+    - "qf", "qfd": (n, 8 NE) the plant's flexible coordinates and rates
+    - "tip", "tip_vel", "tip_des", "tip_vel_des": (n, 3) tip position and
+      velocity, measured and desired, m and m/s
+    - "torque": (n, 3) joint torques applied, N m
+    - "stage": (n,) uint8, 1 tracking, 2 impedance
+    - "plant_mode": (n,) uint8, 0 controller, 1 safe mode, 2 resuming
+    - "link2_tip_v", "link2_tip_v_rate", "link3_tip_slope",
+      "link3_tip_slope_rate": (n,) the deflections of paper Fig. 4
+
+    The values are trajectory.csv's, bit for bit.
+    """
+
+def analyze(
+    mass_scale: float = 1.0,
+    stiffness_scale: float = 1.25,
+    elements: int = 2,
+    samples: int = 201,
+) -> dict[str, Any]:
+    """The paper's section 3.1 along the built-in cases' helix for a computed
+    model with these scales: the dict ``flexloop analyze --json`` prints
+    (mass_scale, stiffness_scale, elements_per_link, min_lambda_closed_loop,
+    at_t_s, lambda_min_w_there, positive_definite_along_path, and "samples",
+    a list of {t_s, lambda_min_closed_loop, lambda_min_w})."""
+
+def presets() -> list[str]:
+    """The names of the built-in cases, in order."""
+
+def preset(name: str) -> dict[str, Any]:
+    """A built-in case as a scenario dict with every key filled in, to change
+    and pass to simulate()."""
