@@ -58,3 +58,40 @@ def presets() -> list[str]:
 def preset(name: str) -> dict[str, Any]:
     """A built-in case as a scenario dict with every key filled in, to change
     and pass to simulate()."""
+
+SWEEP_COLUMNS: list[str]
+"""The columns of ``flexloop sweep``'s points.csv, in order: the keys of
+sweep_point()'s dict."""
+
+def sweep_point(
+    scenario: Scenario,
+    mass_scale: float,
+    stiffness_scale: float,
+    compensator: bool,
+) -> dict[str, Any]:
+    """One point of a sweep: `scenario` with the computed model's mass and
+    stiffness scaled and the robust compensator on or off, simulated to its
+    end or to divergence (a non-finite state, a deflection beyond 0.5 m, a
+    plant step refused), and the section 3.1 analysis of that model. The
+    dict holds SWEEP_COLUMNS: mass_scale, stiffness_scale, compensator,
+    peak_tip_error_m, final_tip_error_m, peak_joint_error_deg,
+    peak_deflection_m, diverged, diverged_at_s (None if bounded),
+    simulated_s, phi_max_rad_s2, analysis_min_eigenvalue, analysis_at_s,
+    analysis_positive. The same numbers as that point's row of
+    ``flexloop sweep``. Divergence is a result; a point whose scenario does
+    not build raises ValueError."""
+
+def sweep_grid(
+    mass: str = "0.3:1.7:29",
+    stiffness: str = "0.5:1.5:21",
+    compensator: str = "both",
+) -> list[tuple[float, float, bool]]:
+    """The points of ``flexloop sweep --mass M --stiffness S --compensator
+    C`` (ranges LO:HI:N or one value; compensator "on", "off" or "both"), in
+    its order, as (mass_scale, stiffness_scale, compensator): the same
+    floats, bit for bit. Bad ranges raise ValueError with the CLI's
+    message."""
+
+def sweep_csv(results: list[dict[str, Any]]) -> str:
+    """points.csv as ``flexloop sweep`` writes it: the header and one line
+    per result (sweep_point()'s dicts), the same text for the same values."""

@@ -1,6 +1,7 @@
 //! The `flexloop` Python module: the offline simulation, the paper's
-//! section 3.1 analysis, the built-in cases and single sweep points, for
-//! notebooks and for Dask (docs/python.md).
+//! section 3.1 analysis, the built-in cases and single sweep points
+//! (`flexloop sweep`'s grid as independent points), for notebooks and for
+//! Dask (docs/python.md).
 //!
 //! Every function releases the GIL while it computes (`Python::detach`),
 //! so Python threads, a Dask worker's among them, run simulations side by
@@ -15,6 +16,7 @@
 //! ```
 
 mod scenario_arg;
+mod sweep;
 mod trajectory;
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -101,13 +103,17 @@ fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
     Ok(pythonize::pythonize(py, &s)?)
 }
 
-/// The module: its functions and DEFAULT_CASE.
+/// The module: its functions, DEFAULT_CASE and SWEEP_COLUMNS.
 #[pymodule(name = "flexloop")]
 fn flexloop_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_point, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_csv, m)?)?;
+    m.add("SWEEP_COLUMNS", flexloop::sweep::COLUMNS.to_vec())?;
     m.add("DEFAULT_CASE", flexloop::scenario::DEFAULT_CASE)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1,6 +1,7 @@
 """Shared helpers: the real `flexloop` binary, run as the CLI user runs it."""
 
 import csv
+import io
 import os
 import pathlib
 import subprocess
@@ -73,3 +74,44 @@ def assert_bits_equal(a: np.ndarray, b: np.ndarray, what: str) -> None:
     if not same.all():
         i = np.argwhere(~same)[0]
         raise AssertionError(f"{what}: first difference at {tuple(i)}: {a[tuple(i)]!r} != {b[tuple(i)]!r} ({(~same).sum()} differ)")
+
+
+# Paper case 3 (NE = 2, 1 kHz), 0.4 s instead of 3 s: quick points.
+SHORT_CASE3 = (REPO / "scenarios/paper-case3.toml").read_text().replace("duration_s = 3.0", "duration_s = 0.4")
+assert "duration_s = 0.4" in SHORT_CASE3
+GRID = ("0.3:0.75:2", "1:1.25:2", "both")
+
+
+def parse_points_csv(text: str) -> dict[tuple, dict]:
+    """points.csv's rows by (mass, stiffness, compensator), typed as
+    sweep_point() returns them (floats parsed exactly)."""
+    rows = {}
+    for r in csv.DictReader(io.StringIO(text)):
+        typed = {}
+        for k, v in r.items():
+            if v in ("true", "false"):
+                typed[k] = v == "true"
+            elif v == "":
+                typed[k] = None
+            else:
+                typed[k] = float(v)
+        rows[(typed["mass_scale"], typed["stiffness_scale"], typed["compensator"])] = typed
+    return rows
+
+
+@pytest.fixture(scope="session")
+def cli_sweep(flexloop_bin, tmp_path_factory):
+    """`flexloop sweep` of GRID around SHORT_CASE3: (points.csv text, the
+    base's path)."""
+    d = tmp_path_factory.mktemp("sweep")
+    base = d / "short-case3.toml"
+    base.write_text(SHORT_CASE3)
+    mass, stiffness, comp = GRID
+    proc = subprocess.run(
+        [str(flexloop_bin), "sweep", "--scenario", str(base), "--mass", mass, "--stiffness", stiffness, "--compensator", comp, "--out", str(d / "out"), "--jobs", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return (d / "out" / "points.csv").read_text(), base
