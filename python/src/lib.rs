@@ -4,8 +4,8 @@
 //! Dask (docs/python.md).
 //!
 //! Every function releases the GIL while it computes (`Python::detach`),
-//! so Python threads, a Dask worker's among them, run simulations side by
-//! side. Bad input raises `ValueError` with the one-line message the CLI
+//! so that Python threads, a Dask worker's among them, can run simulations
+//! side by side. Bad input raises `ValueError` with the one-line message the CLI
 //! prints after `error: `; a failure while running raises `RuntimeError`
 //! (the CLI's exit codes 2 and 1).
 //!
