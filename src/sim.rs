@@ -73,18 +73,21 @@ pub fn simulate_from(
     start: Start,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
-    let (out, stop) = simulate_sized_any(
+    unwatched(
         cfg,
         Setup {
             start,
             ..Setup::default()
         },
         progress,
-        &mut |_| false,
-    )?;
+    )
+}
+
+/// A run no watcher ends: an early end (the plant's) is an error.
+fn unwatched(cfg: &RunConfig, setup: Setup, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
+    let (out, stop) = simulate_sized_any(cfg, setup, progress, &mut |_| false)?;
     match stop {
         None => Ok(out),
-        // Without a watcher the only early end is the plant's.
         Some(Stop { t_s, cause }) => Err(anyhow!("at t = {t_s:.3} s: {cause}")),
     }
 }
@@ -154,19 +157,14 @@ pub fn simulate_as(
     scalar: Scalar,
     progress: &mut dyn FnMut(f64),
 ) -> Result<SimOutput> {
-    let (out, stop) = simulate_sized_any(
+    unwatched(
         cfg,
         Setup {
             scalar,
             ..Setup::default()
         },
         progress,
-        &mut |_| false,
-    )?;
-    match stop {
-        None => Ok(out),
-        Some(Stop { t_s, cause }) => Err(anyhow!("at t = {t_s:.3} s: {cause}")),
-    }
+    )
 }
 
 fn simulate_sized_any(
