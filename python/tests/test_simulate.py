@@ -83,8 +83,12 @@ def test_a_preset_dict_changed_and_run_differs_only_where_it_should():
     assert not np.array_equal(changed["torque"], baseline["torque"][:500])
 
 
-def test_presets_are_the_clis_cases():
-    assert flexloop.presets() == ["paper-case1", "paper-case2", "paper-case3", "paper-case3-fine"]
+def test_presets_are_the_clis_cases(cli):
+    # The CLI names its built-in cases when refusing an unknown one.
+    message = cli_error(cli("sim", "--case", "no-such-case", "--no-plots"))
+    listed = message.split("(built in: ", 1)[1].rstrip(")").split(", ")
+    assert flexloop.presets() == listed
+    assert "paper-case1" in listed and "paper-case3-fine" in listed
     assert flexloop.DEFAULT_CASE in flexloop.presets()
 
 
