@@ -13,6 +13,7 @@ pub mod process;
 pub mod report;
 pub mod results;
 pub mod scenario;
+pub mod scene;
 pub mod sim;
 pub mod summary;
 pub mod sweep;

@@ -48,6 +48,8 @@ fn announcing(
         "deadline_us": settings.deadline_ns as f64 / 1e3,
         "wake": settings.wake.to_string(),
         "instance": settings.instance,
+        // Whole, overrides applied: the recorder draws the arm from it.
+        "scenario": scenario,
     });
     LoopSettings {
         announce: config.to_string(),

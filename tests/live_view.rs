@@ -1,8 +1,8 @@
 //! The live view through the real binaries: `flexloop run --live ADDR`
 //! serves the recording's channels over the Foxglove WebSocket protocol
 //! while the arm moves. A client on loopback does the protocol's subscribe
-//! handshake and state messages of the running loop arrive. Behaviour
-//! only: no rate or latency is asserted.
+//! handshake and state messages of the running loop arrive, and the 3D
+//! scene's arm. Behaviour only: no rate or latency is asserted.
 
 mod common;
 
@@ -56,14 +56,29 @@ fn a_client_subscribes_to_a_running_loop_and_its_states_arrive() {
     }
     let mut c = client::Client::connect(addr);
     c.expect_op("serverInfo");
-    let channels = c.expect_advertised(&["/flexloop/state", "/flexloop/events"]);
+    let channels =
+        c.expect_advertised(&["/flexloop/state", "/flexloop/events", "/flexloop/scene/arm"]);
     let state = &channels["/flexloop/state"];
     assert_eq!(state.json["schemaName"], "flexloop.State");
     assert_eq!(state.json["encoding"], "json");
-    c.subscribe(&[(7, state.id)]);
+    // The 3D scene: Foxglove's own SceneUpdate, in protobuf.
+    let arm = &channels["/flexloop/scene/arm"];
+    assert_eq!(arm.json["schemaName"], "foxglove.SceneUpdate");
+    assert_eq!(arm.json["encoding"], "protobuf");
+    assert_eq!(arm.json["schemaEncoding"], "protobuf");
+    c.subscribe(&[(7, state.id), (8, arm.id)]);
     let mut times = Vec::new();
-    while times.len() < 5 {
+    let mut frames = 0;
+    while times.len() < 5 || frames < 2 {
         let d = c.next_data();
+        if d.subscription == 8 {
+            use foxglove::Decode;
+            let u = foxglove::messages::SceneUpdate::decode(d.payload.as_slice())
+                .expect("a SceneUpdate");
+            assert_eq!(u.entities[0].id, "arm");
+            frames += 1;
+            continue;
+        }
         assert_eq!(d.subscription, 7);
         let v: Value = serde_json::from_slice(&d.payload).expect("a state as JSON");
         times.push(v["t"].as_f64().expect("the state's time"));

@@ -24,6 +24,10 @@ pub struct RecorderArgs {
     /// on a full disk (to try that failure).
     #[arg(long, hide = true)]
     pub max_bytes: Option<u64>,
+    /// Most arm frames per second of the 3D scene (Foxglove's 3D panel:
+    /// /flexloop/scene/*), in the file and the live view alike.
+    #[arg(long, default_value_t = 50.0, value_parser = positive_hz)]
+    pub scene_rate_hz: f64,
     /// The live view.
     #[command(flatten)]
     pub live: LiveArgs,
@@ -62,6 +66,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         path: a.out.clone(),
         poll_ms: a.poll_ms,
         max_bytes: a.max_bytes,
+        scene_rate_hz: a.scene_rate_hz,
     };
     let ready = || {
         let mut out = std::io::stdout();
@@ -80,7 +85,9 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         }
         None => None,
     };
-    let o = flexloop_recorder::record(&opts, ready, live)?;
+    let geometry: std::sync::Arc<flexloop_recorder::GeometryFactory> =
+        std::sync::Arc::new(flexloop::scene::geometry);
+    let o = flexloop_recorder::record(&opts, ready, live, Some(geometry))?;
     let c = &o.counts;
     eprintln!(
         "flexloop-recorder: {} records ({} lost), {} torques, {} events ({} lost), {} messages not written, {:.2} s CPU; {}",

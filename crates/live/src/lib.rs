@@ -171,6 +171,25 @@ impl LiveView {
         self.make_channel(topic, schema_name, json_schema, None)
     }
 
+    /// A channel on `topic` that shows every message logged on it, in
+    /// protobuf: `schema_name` is the message type's full name (for
+    /// example `foxglove.SceneUpdate`, which the 3D panel draws) and
+    /// `descriptor` its serialized `FileDescriptorSet` (the Foxglove SDK's
+    /// `Encode::get_schema` gives it for the well-known types). The caller
+    /// thins it, if it needs thinning.
+    ///
+    /// # Errors
+    /// [`LiveError::DuplicateTopic`] if this view has `topic` already.
+    pub fn channel_protobuf(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        descriptor: &[u8],
+    ) -> Result<LiveChannel, LiveError> {
+        let schema = Schema::new(schema_name, "protobuf", descriptor.to_vec());
+        self.build(topic, "protobuf", schema, None)
+    }
+
     fn make_channel(
         &self,
         topic: &str,
@@ -178,9 +197,6 @@ impl LiveView {
         json_schema: &str,
         period_ns: Option<u64>,
     ) -> Result<LiveChannel, LiveError> {
-        if self.context.get_channel_by_topic(topic).is_some() {
-            return Err(LiveError::DuplicateTopic(topic.into()));
-        }
         serde_json::from_str::<serde_json::Value>(json_schema).map_err(|source| {
             LiveError::BadSchema {
                 topic: topic.into(),
@@ -188,10 +204,23 @@ impl LiveView {
             }
         })?;
         let schema = Schema::new(schema_name, "jsonschema", json_schema.as_bytes().to_vec());
+        self.build(topic, "json", schema, period_ns)
+    }
+
+    fn build(
+        &self,
+        topic: &str,
+        message_encoding: &str,
+        schema: Schema,
+        period_ns: Option<u64>,
+    ) -> Result<LiveChannel, LiveError> {
+        if self.context.get_channel_by_topic(topic).is_some() {
+            return Err(LiveError::DuplicateTopic(topic.into()));
+        }
         let raw = self
             .context
             .channel_builder(topic)
-            .message_encoding("json")
+            .message_encoding(message_encoding)
             .schema(schema)
             .build_raw()
             .expect("the message encoding is set");
@@ -201,7 +230,8 @@ impl LiveView {
         })
     }
 
-    /// Shows `json` (one JSON value of the channel's schema) to every client
+    /// Shows `json` (one message of the channel's schema: JSON, or
+    /// protobuf bytes on a [`LiveView::channel_protobuf`]) to every client
     /// subscribed to `channel`, stamped with `log_time_ns` (nanoseconds;
     /// Foxglove reads them as since the Unix epoch, so use one time base
     /// for all channels). Returns whether the message passed thinning.

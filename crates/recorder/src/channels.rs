@@ -1,6 +1,9 @@
-//! The recording's channels: topic, schema name and JSON Schema of each,
-//! and the JSON of every message (floats written shortest round-trip, so
-//! they read back to the same bits).
+//! The recording's channels: topic, schema name and schema of each, and
+//! the JSON of every data message (floats written shortest round-trip, so
+//! they read back to the same bits). The data channels are JSON with a
+//! JSON Schema; the 3D scene's are Foxglove's own `foxglove.SceneUpdate`
+//! in protobuf (its schema from the Foxglove SDK), which Foxglove's 3D
+//! panel draws without plugins.
 
 use flexloop_msgs::event_kind as k;
 use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_CONTROLLER, SOURCE_PLANT, TorqueCommand};
@@ -21,16 +24,27 @@ pub enum Channel {
     Config,
     /// The recorder's own counts, about once a second and at the end.
     Recorder,
+    /// 3D scene: the arm as it is (links with their deflection, joints,
+    /// tip) and the desired tip, at the scene rate.
+    SceneArm,
+    /// 3D scene: the desired tip path (the helix), whole, at the start
+    /// and once a second.
+    SceneDesired,
+    /// 3D scene: the tip's path so far, whole, ten times a second.
+    SceneTipPath,
 }
 
 /// Every channel, in the order they are declared in a file.
-pub const ALL: [Channel; 6] = [
+pub const ALL: [Channel; 9] = [
     Channel::State,
     Channel::Torque,
     Channel::Latency,
     Channel::Events,
     Channel::Config,
     Channel::Recorder,
+    Channel::SceneArm,
+    Channel::SceneDesired,
+    Channel::SceneTipPath,
 ];
 
 impl Channel {
@@ -43,6 +57,9 @@ impl Channel {
             Channel::Events => "/flexloop/events",
             Channel::Config => "/flexloop/config",
             Channel::Recorder => "/flexloop/recorder",
+            Channel::SceneArm => "/flexloop/scene/arm",
+            Channel::SceneDesired => "/flexloop/scene/desired",
+            Channel::SceneTipPath => "/flexloop/scene/tip_path",
         }
     }
 
@@ -55,6 +72,9 @@ impl Channel {
             Channel::Events => "flexloop.Event",
             Channel::Config => "flexloop.Config",
             Channel::Recorder => "flexloop.RecorderStatus",
+            Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {
+                "foxglove.SceneUpdate"
+            }
         }
     }
 
@@ -63,8 +83,49 @@ impl Channel {
         ALL.into_iter().find(|c| c.topic() == topic)
     }
 
-    /// The JSON Schema (draft 2020-12) of its messages.
-    pub fn schema(self) -> String {
+    /// Whether its messages are JSON (the data channels) rather than
+    /// protobuf (the 3D scene).
+    pub fn is_json(self) -> bool {
+        !self.is_scene()
+    }
+
+    /// Whether it is one of the 3D scene's channels.
+    pub fn is_scene(self) -> bool {
+        matches!(
+            self,
+            Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath
+        )
+    }
+
+    /// The messages' encoding as MCAP and Foxglove name it: `json` or
+    /// `protobuf`.
+    pub fn message_encoding(self) -> &'static str {
+        if self.is_json() { "json" } else { "protobuf" }
+    }
+
+    /// The schema's encoding: `jsonschema` or `protobuf`.
+    pub fn schema_encoding(self) -> &'static str {
+        if self.is_json() {
+            "jsonschema"
+        } else {
+            "protobuf"
+        }
+    }
+
+    /// The schema's bytes: the JSON Schema of a data channel, or the
+    /// Foxglove SDK's protobuf descriptor of `foxglove.SceneUpdate`.
+    pub fn schema_data(self) -> Vec<u8> {
+        if self.is_json() {
+            return self.json_schema().into_bytes();
+        }
+        <foxglove::messages::SceneUpdate as foxglove::Encode>::get_schema()
+            .map(|s| s.data.into_owned())
+            .unwrap_or_default()
+    }
+
+    /// The JSON Schema (draft 2020-12) of a data channel's messages (empty
+    /// for the scene's channels, which are protobuf).
+    pub fn json_schema(self) -> String {
         let num = r#"{"type":"number"}"#;
         let int = r#"{"type":"integer"}"#;
         let v3 = r#"{"type":"array","items":{"type":"number"},"minItems":3,"maxItems":3}"#;
@@ -134,12 +195,15 @@ impl Channel {
                 ("records", int),
                 ("records_lost", int),
                 ("torques", int),
-                ("torques_lost", int),
+                ("torque_gaps", int),
                 ("events", int),
                 ("events_lost", int),
                 ("messages_not_written", int),
                 ("write_error", r#"{"type":["string","null"]}"#),
             ],
+            Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {
+                return String::new();
+            }
         };
         let body: Vec<String> = props.iter().map(|(n, t)| format!("\"{n}\":{t}")).collect();
         format!(

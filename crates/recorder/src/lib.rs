@@ -15,9 +15,10 @@
 //!     path: "results/lab1/run.mcap".into(),
 //!     poll_ms: 2,
 //!     max_bytes: None,
+//!     scene_rate_hz: 50.0,
 //! };
 //! // Runs until SIGINT or SIGTERM.
-//! let outcome = flexloop_recorder::record(&opts, || println!("ready"), None)?;
+//! let outcome = flexloop_recorder::record(&opts, || println!("ready"), None, None)?;
 //! println!("{} records, {} lost", outcome.counts.records, outcome.counts.records_lost);
 //! let rec = flexloop_recorder::read(&opts.path)?;
 //! assert!(rec.finished);
@@ -32,6 +33,7 @@ mod mcap_file;
 mod read;
 mod recorder;
 mod run;
+pub mod scene;
 mod sink;
 
 pub use channels::Channel;
@@ -40,6 +42,7 @@ pub use mcap_file::McapFile;
 pub use read::{Read, Recording, read};
 pub use recorder::{Counts, Recorder};
 pub use run::{Options, Outcome, record};
+pub use scene::{ArmGeometry, ArmShape, GeometryFactory};
 pub use sink::{OutMessage, Sink, Tee};
 
 /// The longest time between two closed chunks, ms: a recorder killed with

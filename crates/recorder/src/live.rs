@@ -13,7 +13,8 @@ use crate::sink::{OutMessage, Sink};
 
 /// Serves the recording's channels live. The per-period streams (state,
 /// torque, latency) are thinned to `max_rate_hz` by log time; events,
-/// configurations and the recorder's status pass whole.
+/// configurations, the recorder's status and the 3D scene (which the
+/// recorder makes at its own scene rate) pass whole.
 ///
 /// ```no_run
 /// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, 50.0)?;
@@ -23,8 +24,9 @@ use crate::sink::{OutMessage, Sink};
 ///     path: "results/lab1/run.mcap".into(),
 ///     poll_ms: 2,
 ///     max_bytes: None,
+///     scene_rate_hz: 50.0,
 /// };
-/// flexloop_recorder::record(&opts, || {}, Some(Box::new(live)))?;
+/// flexloop_recorder::record(&opts, || {}, Some(Box::new(live)), None)?;
 /// # Ok::<(), anyhow::Error>(())
 /// ```
 pub struct LiveSink {
@@ -56,13 +58,16 @@ impl LiveSink {
         )?;
         let mut channels = BTreeMap::new();
         for c in ALL {
-            let schema = c.schema();
             let live = match c {
                 Channel::State | Channel::Torque | Channel::Latency => {
-                    view.channel(c.topic(), c.schema_name(), &schema)?
+                    view.channel(c.topic(), c.schema_name(), &c.json_schema())?
                 }
                 Channel::Events | Channel::Config | Channel::Recorder => {
-                    view.channel_unthinned(c.topic(), c.schema_name(), &schema)?
+                    view.channel_unthinned(c.topic(), c.schema_name(), &c.json_schema())?
+                }
+                // Thinned already, at the recorder's scene rate.
+                Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {
+                    view.channel_protobuf(c.topic(), c.schema_name(), &c.schema_data())?
                 }
             };
             channels.insert(c, live);

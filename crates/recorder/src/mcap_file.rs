@@ -44,7 +44,8 @@ impl std::io::Seek for Limited {
 }
 
 /// An MCAP file being written: zstd-compressed chunks with message
-/// indexes, one channel per [`Channel`] (JSON messages, JSON Schema), the
+/// indexes, one channel per [`Channel`] (JSON messages with a JSON Schema;
+/// the 3D scene's in protobuf with its descriptor), the
 /// summary (statistics, chunk and channel indexes) written at
 /// [`Sink::close`]. Each [`Sink::tick`] closes the open chunk and flushes
 /// it to the file, so a reader sees everything up to the last tick even
@@ -93,8 +94,8 @@ impl McapFile {
             .map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut ids = BTreeMap::new();
         for c in ALL {
-            let schema = w.add_schema(c.schema_name(), "jsonschema", c.schema().as_bytes())?;
-            let id = w.add_channel(schema, c.topic(), "json", &BTreeMap::new())?;
+            let schema = w.add_schema(c.schema_name(), c.schema_encoding(), &c.schema_data())?;
+            let id = w.add_channel(schema, c.topic(), c.message_encoding(), &BTreeMap::new())?;
             ids.insert(c, id);
         }
         w.write_metadata(&mcap::records::Metadata {

@@ -20,7 +20,8 @@ pub struct Read {
 /// A recording, read.
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
-    /// Every message of a known channel, in file order.
+    /// Every message of a known data channel (not the 3D scene), in file
+    /// order.
     pub messages: Vec<Read>,
     /// The file has its summary and footer: the recorder closed it.
     pub finished: bool,
@@ -64,7 +65,8 @@ pub fn read(path: &Path) -> Result<Recording> {
                 break;
             }
         };
-        let Some(channel) = Channel::of_topic(&m.channel.topic) else {
+        // The 3D scene is drawing, not data: protobuf, left to Foxglove.
+        let Some(channel) = Channel::of_topic(&m.channel.topic).filter(|c| c.is_json()) else {
             continue;
         };
         let value = serde_json::from_slice(&m.data).with_context(|| {

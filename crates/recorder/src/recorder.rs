@@ -2,10 +2,12 @@
 //! a [`Sink`], and counts what it lost.
 
 use crate::channels::{self, Channel};
+use crate::scene::{GeometryFactory, Scene};
 use crate::sink::{OutMessage, Sink};
 use flexloop_ipc::Recorded;
-use flexloop_msgs::{PeriodRecord, RunEvent, TorqueCommand, event_kind};
+use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_PLANT, TorqueCommand, event_kind};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// Torques kept for matching with the plant's record of the same period.
 const TORQUE_RING: usize = 256;
@@ -45,6 +47,7 @@ pub struct Recorder<S: Sink> {
     torques: Vec<Option<TorqueCommand>>,
     config: [String; 3],
     first_error: Option<String>,
+    scene: Option<Scene>,
 }
 
 impl<S: Sink> Recorder<S> {
@@ -64,7 +67,22 @@ impl<S: Sink> Recorder<S> {
             torques: vec![None; TORQUE_RING],
             config: Default::default(),
             first_error: None,
+            scene: None,
         }
+    }
+
+    /// Draws the arm for Foxglove's 3D panel as well, at most `rate_hz`
+    /// times per second of log time, with the geometry `factory` makes of
+    /// each plant's configuration (see [`crate::scene`]).
+    pub fn with_scene(mut self, factory: Arc<GeometryFactory>, rate_hz: f64) -> Self {
+        self.scene = Some(Scene::new(factory, rate_hz));
+        self
+    }
+
+    /// Why the run has no 3D scene, if the geometry could not be made of
+    /// the plant's configuration.
+    pub fn scene_error(&self) -> Option<&str> {
+        self.scene.as_ref().and_then(Scene::error)
     }
 
     /// What was counted so far.
@@ -84,12 +102,17 @@ impl<S: Sink> Recorder<S> {
     /// Sends one message to the sink, counting a refusal. Returns `true`
     /// for the first refusal (the caller says so once).
     fn emit(&mut self, channel: Channel, mono_ns: u64, data: &[u8]) -> bool {
+        self.emit_wall(channel, self.wall(mono_ns), data)
+    }
+
+    /// [`Self::emit`] at a time already in ns since 1970.
+    fn emit_wall(&mut self, channel: Channel, wall_ns: u64, data: &[u8]) -> bool {
         let seq = self.sequence.entry(channel).or_insert(0);
         let m = OutMessage {
             channel,
             sequence: *seq,
-            log_time: (mono_ns as i128 + self.wall_offset).max(0) as u64,
-            publish_time: (mono_ns as i128 + self.wall_offset).max(0) as u64,
+            log_time: wall_ns,
+            publish_time: wall_ns,
             data,
         };
         *seq = seq.wrapping_add(1);
@@ -129,7 +152,18 @@ impl<S: Sink> Recorder<S> {
         let a = self.emit(Channel::State, r.state_publish_ns, &channels::state_json(r));
         let lat = channels::latency_json(r, torque.as_ref());
         let b = self.emit(Channel::Latency, r.state_publish_ns, &lat);
-        a || b
+        let wall = self.wall(r.state_publish_ns);
+        let scene = self.scene.as_mut().map(|s| s.record(r, wall));
+        let c = self.emit_scene(scene.unwrap_or_default());
+        a || b || c
+    }
+
+    fn emit_scene(&mut self, messages: Vec<crate::scene::SceneMessage>) -> bool {
+        let mut first = false;
+        for (channel, wall, data) in messages {
+            first |= self.emit_wall(channel, wall, &data);
+        }
+        first
     }
 
     fn torque(&mut self, t: &TorqueCommand) -> bool {
@@ -157,10 +191,18 @@ impl<S: Sink> Recorder<S> {
         if e.kind == event_kind::CONFIG {
             // Pieces of one JSON document; complete once it parses.
             self.config[src].push_str(e.text());
-            if serde_json::from_str::<serde_json::Value>(&self.config[src]).is_ok() {
+            if let Ok(config) = serde_json::from_str::<serde_json::Value>(&self.config[src]) {
                 let text = std::mem::take(&mut self.config[src]);
                 let msg = channels::config_json(e.source, &text);
-                return self.emit(Channel::Config, e.time_ns, &msg);
+                let a = self.emit(Channel::Config, e.time_ns, &msg);
+                // A plant's configuration is a new arm (and path) to draw.
+                let wall = self.wall(e.time_ns);
+                let scene = match &mut self.scene {
+                    Some(s) if e.source == SOURCE_PLANT => s.configure(&config, wall),
+                    _ => Vec::new(),
+                };
+                let b = self.emit_scene(scene);
+                return a || b;
             }
             return false;
         }
@@ -191,6 +233,8 @@ impl<S: Sink> Recorder<S> {
 
     /// Writes the final status and closes the sink.
     pub fn close(mut self) -> (Counts, anyhow::Result<()>) {
+        let scene = self.scene.as_mut().map(Scene::finish);
+        self.emit_scene(scene.unwrap_or_default());
         self.status();
         let c = self.counts.clone();
         let notes = [

@@ -4,11 +4,13 @@
 
 use crate::mcap_file::McapFile;
 use crate::recorder::{Counts, Recorder};
+use crate::scene::GeometryFactory;
 use crate::sink::Sink;
 use anyhow::{Result, anyhow};
 use flexloop_ipc::RecorderPorts;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// What to record, where.
@@ -23,6 +25,9 @@ pub struct Options {
     /// Let the file grow to at most this many bytes; writes beyond fail as
     /// on a full disk (for trying that failure).
     pub max_bytes: Option<u64>,
+    /// Most arm frames of the 3D scene per second of log time (with a
+    /// geometry given to [`record`]).
+    pub scene_rate_hz: f64,
 }
 
 /// What a recording came to.
@@ -38,10 +43,12 @@ pub struct Outcome {
 /// Records the instance to `opts.path` until SIGINT or SIGTERM; calls
 /// `ready` once subscribed and the file is open (the launcher starts the
 /// loops only then). `extra` sinks (a live view) get every message too.
+/// With `geometry`, the arm is drawn on the 3D scene's channels too.
 pub fn record(
     opts: &Options,
     ready: impl FnOnce(),
     extra: Option<Box<dyn Sink>>,
+    geometry: Option<Arc<GeometryFactory>>,
 ) -> Result<Outcome> {
     flexloop_ipc::quiet_iceoryx2_logs();
     let ports = RecorderPorts::create(&opts.instance).map_err(|e| anyhow!("{e}"))?;
@@ -57,7 +64,11 @@ pub fn record(
         None => Box::new(file),
     };
     let mut rec = Recorder::new(sink);
+    if let Some(g) = geometry {
+        rec = rec.with_scene(g, opts.scene_rate_hz);
+    }
     ready();
+    let mut scene_said = false;
     let mut last_tick = Instant::now();
     let mut last_status = Instant::now();
     let mut warned = false;
@@ -79,6 +90,12 @@ pub fn record(
             .map_err(|e| anyhow!("{e}"))?;
         if rec.first_error().is_some() {
             warn(&rec, &mut warned);
+        }
+        if let Some(e) = rec.scene_error()
+            && !scene_said
+        {
+            scene_said = true;
+            eprintln!("flexloop-recorder: warning: no 3D scene: {e}; everything else is recorded");
         }
         if last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
