@@ -18,6 +18,7 @@ pub mod sim;
 pub mod summary;
 pub mod sweep;
 pub mod table2;
+pub mod top;
 
 /// An error in what the user gave (a scenario, a command-line value), as
 /// opposed to a failure while running: the binaries exit with code 2 for

@@ -49,6 +49,14 @@ pub enum Command {
         after_help = "Example:\n  flexloop report results/default/run.mcap --out results/replay"
     )]
     Report(ReportArgs),
+    /// Counters and latency percentiles of a run while it goes, redrawn
+    /// every interval, read from the recording as it is written (start it
+    /// with or after `flexloop run`; it ends when the recorder closes the
+    /// file).
+    #[command(
+        after_help = "Example:\n  flexloop run --out results/lab1 &\n  flexloop top results/lab1"
+    )]
+    Top(TopArgs),
     /// Latency benchmark: flexloop's loop against the OS timer, a raw
     /// iceoryx2 ping-pong and a Unix socket ping-pong, on the same CPUs in
     /// one run; or, with --scaling, cost and highest rate by element count.
@@ -275,6 +283,29 @@ pub struct RunArgs {
     /// The live view (served by the recorder, so not with --no-record).
     #[command(flatten)]
     pub live: crate::recorder_main::LiveArgs,
+}
+
+/// `flexloop top`.
+#[derive(Debug, Args)]
+pub struct TopArgs {
+    /// The recording (an MCAP file, or a run's output directory holding
+    /// run.mcap).
+    #[arg(default_value = "results/run.mcap")]
+    pub recording: std::path::PathBuf,
+    /// Redraw every this many seconds.
+    #[arg(long, default_value_t = 1.0, value_parser = positive_s)]
+    pub interval_s: f64,
+    /// Give up when the file does not appear, or stops growing while
+    /// unfinished, for this many seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_s)]
+    pub idle_s: f64,
+}
+
+fn positive_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a time in (0, 3600] s")),
+    }
 }
 
 /// `flexloop report`.

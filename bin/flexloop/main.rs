@@ -12,6 +12,7 @@ mod cmd_report;
 mod cmd_run;
 mod cmd_sim;
 mod cmd_sweep;
+mod cmd_top;
 #[path = "../common/loop_args.rs"]
 mod loop_args;
 #[path = "../common/parse.rs"]
@@ -39,6 +40,7 @@ fn main() -> ExitCode {
         cli::Command::Controller(args) => process_main::controller(&args),
         cli::Command::Recorder(args) => recorder_main::recorder(&args),
         cli::Command::Report(args) => cmd_report::run(&args),
+        cli::Command::Top(args) => cmd_top::run(&args),
         cli::Command::Bench(args) => cmd_bench::run(&args),
         cli::Command::BenchPeer(args) => cmd_bench::peer(&args),
         // Their only failures are refused arguments.

@@ -28,6 +28,7 @@
 #![deny(missing_docs)]
 
 pub mod channels;
+mod follow;
 mod live;
 mod mcap_file;
 mod read;
@@ -37,6 +38,7 @@ pub mod scene;
 mod sink;
 
 pub use channels::Channel;
+pub use follow::{Follow, Raw};
 pub use live::LiveSink;
 pub use mcap_file::McapFile;
 pub use read::{Read, Recording, read};

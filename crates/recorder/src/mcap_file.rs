@@ -90,6 +90,12 @@ impl McapFile {
             .library(concat!("flexloop-recorder ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_BYTES))
+            // Each chunk is built in memory and written whole when it
+            // closes, instead of streamed with its header patched after:
+            // the file is then always whole records (a reader following
+            // it, `flexloop top`, never meets a half-written chunk), and
+            // a kill leaves at most a cut-off last record.
+            .disable_seeking(true)
             .create(BufWriter::new(file))
             .map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut ids = BTreeMap::new();

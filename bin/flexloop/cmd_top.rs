@@ -1,0 +1,71 @@
+//! `flexloop top RUN.mcap`: the run's counters and latency percentiles,
+//! redrawn every interval while the recorder writes the file.
+
+use crate::cli::TopArgs;
+use anyhow::{Result, bail};
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant};
+
+pub fn run(args: &TopArgs) -> Result<()> {
+    let idle = Duration::from_secs_f64(args.idle_s);
+    let bad = flexloop::BadInput::wrap;
+    // A run's directory means its run.mcap; the run may not have made
+    // either yet.
+    let path = || {
+        if args.recording.is_dir() {
+            args.recording.join("run.mcap")
+        } else {
+            args.recording.clone()
+        }
+    };
+    let start = Instant::now();
+    while !path().is_file() {
+        if start.elapsed() >= idle {
+            return Err(bad(anyhow::anyhow!(
+                "no recording at {} after {:.1} s",
+                path().display(),
+                args.idle_s
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let path = path();
+    let mut follow = flexloop_recorder::Follow::open(&path).map_err(bad)?;
+    let mut top = flexloop::top::Top::default();
+    let terminal = std::io::stdout().is_terminal();
+    let interval = Duration::from_secs_f64(args.interval_s);
+    let mut last_growth = Instant::now();
+    let mut next = Instant::now() + interval;
+    let mut out = std::io::stdout();
+    loop {
+        if follow.poll(|m| top.take(&m))? > 0 {
+            last_growth = Instant::now();
+        }
+        if follow.ended() {
+            break;
+        }
+        if last_growth.elapsed() >= idle {
+            writeln!(out, "{}", top.table())?;
+            bail!(
+                "{} has not grown for {:.1} s and is unfinished: the recorder was stopped or killed",
+                path.display(),
+                args.idle_s
+            );
+        }
+        if Instant::now() >= next {
+            next += interval;
+            if terminal {
+                // Home, clear, redraw.
+                write!(out, "\x1b[H\x1b[2J{}", top.table())?;
+            } else {
+                writeln!(out, "{}", top.line())?;
+            }
+            out.flush()?;
+            top.next_interval();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    writeln!(out, "{}", top.table())?;
+    writeln!(out, "the recorder closed {}", path.display())?;
+    Ok(())
+}
