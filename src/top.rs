@@ -59,9 +59,11 @@ struct Event {
 }
 
 #[derive(Deserialize, Default, Clone)]
+#[serde(default)]
 struct Status {
     records_lost: u64,
     torque_gaps: u64,
+    torques_lost: u64,
     events_lost: u64,
     messages_not_written: u64,
 }
@@ -206,8 +208,12 @@ impl Top {
         let st = &self.status;
         let _ = writeln!(
             s,
-            "\nrecorder: {} records lost, {} torque gaps, {} events lost, {} messages not written",
-            st.records_lost, st.torque_gaps, st.events_lost, st.messages_not_written
+            "\nrecorder: {} records lost, {} torques lost, {} events lost, {} messages not written, {} torque gaps",
+            st.records_lost,
+            st.torques_lost,
+            st.events_lost,
+            st.messages_not_written,
+            st.torque_gaps
         );
         if !self.events.is_empty() {
             let _ = writeln!(s, "\nnewest events:");

@@ -90,10 +90,11 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
     let o = flexloop_recorder::record(&opts, ready, live, Some(geometry))?;
     let c = &o.counts;
     eprintln!(
-        "flexloop-recorder: {} records ({} lost), {} torques, {} events ({} lost), {} messages not written, {:.2} s CPU; {}",
+        "flexloop-recorder: {} records ({} lost), {} torques ({} lost), {} events ({} lost), {} messages not written, {:.2} s CPU; {}",
         c.records,
         c.records_lost,
         c.torques,
+        c.torques_lost,
         c.events,
         c.events_lost,
         c.messages_not_written,

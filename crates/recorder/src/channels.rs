@@ -196,6 +196,7 @@ impl Channel {
                 ("records_lost", int),
                 ("torques", int),
                 ("torque_gaps", int),
+                ("torques_lost", int),
                 ("events", int),
                 ("events_lost", int),
                 ("messages_not_written", int),

@@ -6,11 +6,16 @@ use crate::scene::{GeometryFactory, Scene};
 use crate::sink::{OutMessage, Sink};
 use flexloop_ipc::Recorded;
 use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_PLANT, TorqueCommand, event_kind};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 
 /// Torques kept for matching with the plant's record of the same period.
 const TORQUE_RING: usize = 256;
+
+/// Periods whose torque the plant received and this recorder has not seen
+/// yet, kept at most (beyond, the oldest is counted lost): the torque
+/// buffer's depth and then some.
+const AWAITED: usize = 8192;
 
 /// What the recorder counted.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -23,8 +28,12 @@ pub struct Counts {
     /// Torques written.
     pub torques: u64,
     /// Gaps in the torques' sequence numbers: states the controller did
-    /// not answer, or torques this recorder lost (the two look the same).
+    /// not answer, and torques this recorder lost.
     pub torque_gaps: u64,
+    /// Torques this recorder lost: periods whose record says the plant
+    /// received its torque (a round trip was measured) whose torque the
+    /// recorder never got.
+    pub torques_lost: u64,
     /// Events written (configuration pieces included).
     pub events: u64,
     /// Events never received (gaps in each source's event numbers).
@@ -45,6 +54,10 @@ pub struct Recorder<S: Sink> {
     next_torque: Option<(u64, u64)>,
     next_event: [Option<u64>; 3],
     torques: Vec<Option<TorqueCommand>>,
+    /// (epoch, seq) of answered periods whose torque is still to come, in
+    /// order; and the newest torque seen.
+    awaited: VecDeque<(u64, u64)>,
+    newest_torque: Option<(u64, u64)>,
     config: [String; 3],
     first_error: Option<String>,
     scene: Option<Scene>,
@@ -65,6 +78,8 @@ impl<S: Sink> Recorder<S> {
             next_torque: None,
             next_event: [None; 3],
             torques: vec![None; TORQUE_RING],
+            awaited: VecDeque::new(),
+            newest_torque: None,
             config: Default::default(),
             first_error: None,
             scene: None,
@@ -149,6 +164,19 @@ impl<S: Sink> Recorder<S> {
         self.counts.records += 1;
         let slot = &self.torques[r.seq as usize % TORQUE_RING];
         let torque = slot.filter(|t| t.seq == r.seq && t.plant_epoch == r.epoch);
+        if r.round_trip_ns != u64::MAX && torque.is_none() {
+            // The plant got this period's torque; the recorder has not.
+            let key = (r.epoch, r.seq);
+            if self.newest_torque.is_some_and(|n| n > key) {
+                self.counts.torques_lost += 1;
+            } else {
+                self.awaited.push_back(key);
+                if self.awaited.len() > AWAITED {
+                    self.awaited.pop_front();
+                    self.counts.torques_lost += 1;
+                }
+            }
+        }
         let a = self.emit(Channel::State, r.state_publish_ns, &channels::state_json(r));
         let lat = channels::latency_json(r, torque.as_ref());
         let b = self.emit(Channel::Latency, r.state_publish_ns, &lat);
@@ -175,6 +203,16 @@ impl<S: Sink> Recorder<S> {
         }
         self.next_torque = Some((t.plant_epoch, t.seq + 1));
         self.counts.torques += 1;
+        // Torques come in order: an awaited one older than this never will.
+        let key = (t.plant_epoch, t.seq);
+        while let Some(&front) = self.awaited.front() {
+            if front > key {
+                break;
+            }
+            self.awaited.pop_front();
+            self.counts.torques_lost += u64::from(front < key);
+        }
+        self.newest_torque = Some(self.newest_torque.map_or(key, |n| n.max(key)));
         self.torques[t.seq as usize % TORQUE_RING] = Some(*t);
         self.emit(Channel::Torque, t.publish_ns, &channels::torque_json(t))
     }
@@ -217,6 +255,7 @@ impl<S: Sink> Recorder<S> {
             "records_lost": c.records_lost,
             "torques": c.torques,
             "torque_gaps": c.torque_gaps,
+            "torques_lost": c.torques_lost,
             "events": c.events,
             "events_lost": c.events_lost,
             "messages_not_written": c.messages_not_written,
@@ -233,6 +272,9 @@ impl<S: Sink> Recorder<S> {
 
     /// Writes the final status and closes the sink.
     pub fn close(mut self) -> (Counts, anyhow::Result<()>) {
+        // Drained to the end: an awaited torque did not come.
+        self.counts.torques_lost += self.awaited.len() as u64;
+        self.awaited.clear();
         let scene = self.scene.as_mut().map(Scene::finish);
         self.emit_scene(scene.unwrap_or_default());
         self.status();
@@ -242,6 +284,7 @@ impl<S: Sink> Recorder<S> {
             ("records_lost", c.records_lost.to_string()),
             ("torques", c.torques.to_string()),
             ("torque_gaps", c.torque_gaps.to_string()),
+            ("torques_lost", c.torques_lost.to_string()),
             ("events", c.events.to_string()),
             ("events_lost", c.events_lost.to_string()),
             ("messages_not_written", c.messages_not_written.to_string()),
@@ -249,5 +292,83 @@ impl<S: Sink> Recorder<S> {
         ];
         let r = self.sink.close(&notes);
         (c, r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sink that takes everything.
+    struct Null;
+    impl Sink for Null {
+        fn message(&mut self, _: &OutMessage<'_>) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn record(seq: u64, answered: bool) -> Recorded {
+        Recorded::Record(PeriodRecord {
+            seq,
+            epoch: 1,
+            round_trip_ns: if answered { 50_000 } else { u64::MAX },
+            ..PeriodRecord::default()
+        })
+    }
+
+    fn torque(seq: u64) -> Recorded {
+        Recorded::Torque(TorqueCommand {
+            seq,
+            plant_epoch: 1,
+            ..TorqueCommand::default()
+        })
+    }
+
+    fn counts(samples: &[Recorded]) -> Counts {
+        let mut rec = Recorder::new(Null);
+        for s in samples {
+            rec.handle(*s);
+        }
+        rec.close().0
+    }
+
+    /// A torque the plant got but the recorder did not is lost, whichever
+    /// of the record and the torques the recorder reads first; a state
+    /// the controller did not answer is a gap, not a loss.
+    #[test]
+    fn lost_torques_are_told_from_unanswered_states() {
+        // Torque before its record, record before its torque: nothing lost.
+        let c = counts(&[torque(0), record(0, true), record(1, true), torque(1)]);
+        assert_eq!((c.torques_lost, c.torque_gaps), (0, 0));
+        // Period 1 unanswered (a miss): a gap, no loss.
+        let c = counts(&[
+            record(0, true),
+            torque(0),
+            record(1, false),
+            record(2, true),
+            torque(2),
+        ]);
+        assert_eq!((c.torques_lost, c.torque_gaps), (0, 1));
+        // Torque 1 answered but never read, seen as a gap once torque 2
+        // comes, before or after record 1.
+        let c = counts(&[
+            record(0, true),
+            torque(0),
+            record(1, true),
+            torque(2),
+            record(2, true),
+        ]);
+        assert_eq!((c.torques_lost, c.torque_gaps), (1, 1));
+        let c = counts(&[
+            record(0, true),
+            torque(0),
+            torque(2),
+            record(1, true),
+            record(2, true),
+        ]);
+        assert_eq!((c.torques_lost, c.torque_gaps), (1, 1));
+        // The last torques never read: lost at the end.
+        let c = counts(&[record(0, true), torque(0), record(1, true), record(2, true)]);
+        assert_eq!((c.torques_lost, c.torque_gaps), (2, 0));
     }
 }
