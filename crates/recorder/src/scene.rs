@@ -234,36 +234,15 @@ fn period_ns(rate_hz: f64) -> u64 {
     ((1e9 / rate_hz).round() as u64).max(1)
 }
 
-const STEEL: Color = Color {
-    r: 0.27,
-    g: 0.51,
-    b: 0.71,
-    a: 1.0,
-};
-const ORANGE: Color = Color {
-    r: 1.0,
-    g: 0.55,
-    b: 0.0,
-    a: 0.8,
-};
-const GREY: Color = Color {
-    r: 0.35,
-    g: 0.35,
-    b: 0.35,
-    a: 1.0,
-};
-const RED: Color = Color {
-    r: 0.85,
-    g: 0.15,
-    b: 0.15,
-    a: 1.0,
-};
-const GREEN: Color = Color {
-    r: 0.2,
-    g: 0.75,
-    b: 0.2,
-    a: 1.0,
-};
+const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+const STEEL: Color = rgba(0.27, 0.51, 0.71, 1.0);
+const ORANGE: Color = rgba(1.0, 0.55, 0.0, 0.8);
+const GREY: Color = rgba(0.35, 0.35, 0.35, 1.0);
+const RED: Color = rgba(0.85, 0.15, 0.15, 1.0);
+const GREEN: Color = rgba(0.2, 0.75, 0.2, 1.0);
 
 /// The arm entity: its centreline and the exaggerated one, the joints, the
 /// tip and the desired tip.
