@@ -29,3 +29,22 @@ pub fn parse_or_exit<P: Parser>(prefix: &str) -> Result<P, ExitCode> {
         }
     })
 }
+
+/// The whole `main` of a process binary named `name`: parse, run `body`,
+/// and turn its error into one line (`name: error: ...`) and the exit code
+/// [`flexloop::exit_code`] gives it.
+// Each binary includes this file; not all of them use every function.
+#[allow(dead_code)]
+pub fn main_of<P: Parser>(name: &str, body: impl FnOnce(P) -> anyhow::Result<()>) -> ExitCode {
+    let cli = match parse_or_exit::<P>(&format!("{name}: ")) {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match body(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            ExitCode::from(flexloop::exit_code(&e))
+        }
+    }
+}

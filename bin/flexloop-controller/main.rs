@@ -29,15 +29,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = match parse::parse_or_exit::<Cli>("flexloop-controller: ") {
-        Ok(cli) => cli,
-        Err(code) => return code,
-    };
-    match process_main::controller(&cli.args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("flexloop-controller: error: {e:#}");
-            ExitCode::from(flexloop::exit_code(&e))
-        }
-    }
+    parse::main_of("flexloop-controller", |cli: Cli| {
+        process_main::controller(&cli.args)
+    })
 }

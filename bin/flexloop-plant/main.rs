@@ -30,15 +30,5 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = match parse::parse_or_exit::<Cli>("flexloop-plant: ") {
-        Ok(cli) => cli,
-        Err(code) => return code,
-    };
-    match process_main::plant(&cli.args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("flexloop-plant: error: {e:#}");
-            ExitCode::from(flexloop::exit_code(&e))
-        }
-    }
+    parse::main_of("flexloop-plant", |cli: Cli| process_main::plant(&cli.args))
 }

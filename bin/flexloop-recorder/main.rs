@@ -24,15 +24,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = match parse::parse_or_exit::<Cli>("flexloop-recorder: ") {
-        Ok(cli) => cli,
-        Err(code) => return code,
-    };
-    match recorder_main::recorder(&cli.args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("flexloop-recorder: error: {e:#}");
-            ExitCode::from(flexloop::exit_code(&e))
-        }
-    }
+    parse::main_of("flexloop-recorder", |cli: Cli| {
+        recorder_main::recorder(&cli.args)
+    })
 }
