@@ -1,20 +1,25 @@
 //! The recorder through the real binaries: `flexloop run` records run.mcap
 //! as the run goes, `flexloop report` makes tables from it alone, and a
 //! kill of the plant or of the recorder loses what docs/recording.md says
-//! and no more. Behaviour only; short runs, unique instance names.
+//! and no more, and a killed or stopped recorder changes nothing in the
+//! loops (lockstep runs, compared with the same run without it). Behaviour
+//! only; short runs, unique instance names.
 
 mod common;
 
 use common::{TempDir, flexloop, instance};
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// Messages per topic, and the `seq` of each state, of an MCAP file read
 /// with the `mcap` crate's own reader: a finished file through
-/// `MessageStream`, an unfinished one as far as it goes.
-fn read_mcap(path: &std::path::Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
+/// `MessageStream`, an unfinished one as far as it goes. Every channel is
+/// JSON with a JSON Schema but the 3D scene's (`/flexloop/scene/...`,
+/// protobuf).
+fn read_mcap(path: &Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
     let buf = std::fs::read(path).unwrap();
     let finished = matches!(mcap::Summary::read(&buf), Ok(Some(_)));
     let mut topics = BTreeMap::new();
@@ -25,9 +30,11 @@ fn read_mcap(path: &std::path::Path) -> (BTreeMap<String, usize>, Vec<u64>, bool
     for m in stream {
         let Ok(m) = m else { break };
         *topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
-        assert_eq!(m.channel.message_encoding, "json");
-        let schema = m.channel.schema.as_ref().unwrap();
-        assert_eq!(schema.encoding, "jsonschema");
+        if !m.channel.topic.starts_with("/flexloop/scene/") {
+            assert_eq!(m.channel.message_encoding, "json", "{}", m.channel.topic);
+            let schema = m.channel.schema.as_ref().unwrap();
+            assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
+        }
         if m.channel.topic == "/flexloop/state" {
             let v: Value = serde_json::from_slice(&m.data).unwrap();
             seqs.push(v["seq"].as_u64().unwrap());
@@ -38,7 +45,7 @@ fn read_mcap(path: &std::path::Path) -> (BTreeMap<String, usize>, Vec<u64>, bool
 
 /// State messages in closed chunks of a file being written (0 while it
 /// does not exist or has no chunk yet).
-fn states_so_far(path: &std::path::Path) -> usize {
+fn states_so_far(path: &Path) -> usize {
     let Ok(buf) = std::fs::read(path) else {
         return 0;
     };
@@ -52,8 +59,32 @@ fn states_so_far(path: &std::path::Path) -> usize {
         .count()
 }
 
-fn json(path: impl AsRef<std::path::Path>) -> Value {
+fn json(path: impl AsRef<Path>) -> Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// `flexloop run` on instance `inst` into `out`, unprivileged (`--no-rt`)
+/// and without figures, with `flags` (the case, the duration, ...).
+fn run_command(inst: &str, out: &str, flags: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_flexloop"));
+    c.args([
+        "run",
+        "--no-rt",
+        "--no-plots",
+        "--instance",
+        inst,
+        "--out",
+        out,
+    ])
+    .args(flags);
+    c
+}
+
+/// [`run_command`], run to its end.
+fn run(inst: &str, out: &str, flags: &[&str]) -> Output {
+    run_command(inst, out, flags)
+        .output()
+        .expect("run flexloop")
 }
 
 #[test]
@@ -61,20 +92,11 @@ fn a_run_records_one_state_and_one_torque_per_period_and_report_remakes_its_tabl
     let dir = TempDir::new("rec-normal");
     let inst = instance("rec-normal");
     let out = dir.path("run");
-    let o = flexloop(&[
-        "run",
-        "--case",
-        "paper-case3",
-        "--lockstep",
-        "--duration",
-        "0.5",
-        "--no-rt",
-        "--instance",
+    let o = run(
         &inst,
-        "--out",
         &out,
-        "--no-plots",
-    ]);
+        &["--case", "paper-case3", "--lockstep", "--duration", "0.5"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (topics, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
     assert!(finished, "the recorder closes its file: summary and footer");
@@ -120,23 +142,20 @@ fn a_killed_plant_leaves_every_state_up_to_its_death_and_a_report() {
     let inst = instance("rec-plant");
     let out = dir.path("run");
     let started = Instant::now();
-    let o = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--duration",
-        "3",
-        "--no-rt",
-        "--instance",
+    let o = run(
         &inst,
-        "--out",
         &out,
-        "--no-plots",
-        "--inject-plant",
-        "exit=400",
-        "--liveness-s",
-        "5",
-    ]);
+        &[
+            "--case",
+            "paper-case1",
+            "--duration",
+            "3",
+            "--inject-plant",
+            "exit=400",
+            "--liveness-s",
+            "5",
+        ],
+    );
     // The launcher noticed the death at once, not after the 5 s liveness.
     assert!(
         started.elapsed() < Duration::from_secs(5),
@@ -180,56 +199,181 @@ fn recorder_pid(inst: &str) -> Option<i32> {
     None
 }
 
-#[test]
-fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
-    let dir = TempDir::new("rec-kill");
-    let inst = instance("rec-kill");
-    let out = dir.path("run");
-    let run = Command::new(env!("CARGO_BIN_EXE_flexloop"))
-        .args([
-            "run",
-            "--case",
-            "paper-case1",
-            "--duration",
-            "1",
-            "--no-rt",
-            "--instance",
-            &inst,
-            "--out",
-            &out,
-            "--no-plots",
-        ])
+/// Sends `sig` to `pid` (the recorder of this test's own run).
+fn signal(pid: i32, sig: libc::c_int) {
+    // SAFETY: kill with a pid and a signal number.
+    #[allow(unsafe_code)]
+    let r = unsafe { libc::kill(pid, sig) };
+    assert_eq!(
+        r,
+        0,
+        "kill {pid} {sig}: {}",
+        std::io::Error::last_os_error()
+    );
+}
+
+/// Waits until `pid` is stopped (state `T` in /proc/PID/stat): its
+/// SIGSTOP has taken effect.
+fn wait_until_stopped(pid: i32) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+        // "PID (COMM) STATE ...": the state follows the last ')'.
+        let state = stat
+            .rsplit_once(')')
+            .and_then(|(_, r)| r.trim().chars().next());
+        if state == Some('T') {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{pid} does not stop: {stat}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Starts [`run_command`] with `flags` on `inst` into `dir`/run and, once
+/// the recorder has at least 50 states in closed chunks of its file (the
+/// loops are running and recorded), calls `at` with the recorder's pid;
+/// the loops must still be running after it. The run's output.
+fn run_and_at_recording(dir: &TempDir, inst: &str, flags: &[&str], at: impl FnOnce(i32)) -> Output {
+    let run = run_command(inst, &dir.path("run"), flags)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Kill the recorder once the plant is recording (state messages in a
-    // closed chunk), well before the 1 s run ends.
     let mcap = dir.0.join("run/run.mcap");
     let deadline = Instant::now() + Duration::from_secs(20);
     let pid = loop {
         assert!(Instant::now() < deadline, "no recording appeared");
-        if let Some(pid) = recorder_pid(&inst)
+        if let Some(pid) = recorder_pid(inst)
             && states_so_far(&mcap) >= 50
         {
             break pid;
         }
         std::thread::sleep(Duration::from_millis(5));
     };
-    // SAFETY-free: a signal to a process this test's launcher started.
+    at(pid);
+    // The plant writes plant.json at its end.
     assert!(
-        Command::new("kill")
-            .args(["-9", &pid.to_string()])
-            .status()
-            .unwrap()
-            .success()
+        !dir.0.join("run/plant.json").exists(),
+        "the loops ended before the recorder was signalled"
     );
-    let o = run.wait_with_output().unwrap();
+    run.wait_with_output().unwrap()
+}
+
+/// What a run's loops did, from its output directory: trajectory.csv, and
+/// summary.json, plant.json and controller.json without what the
+/// machine's timing decides (the latency percentiles: their counts stay;
+/// the plant's epoch, a clock reading, in the controller's last state)
+/// and without the recording's part.
+fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
+    let reports = ["summary.json", "plant.json", "controller.json"].map(|name| {
+        let mut v = json(dir.join(name));
+        let o = v.as_object_mut().unwrap();
+        o.remove("recording");
+        if let Some(Value::Object(latency)) = o.get_mut("latency_us") {
+            for h in latency.values_mut() {
+                *h = h["count"].clone();
+            }
+        }
+        for epoch in [
+            "/counters/last_state/0",
+            "/counters/controller/last_state/0",
+        ] {
+            if let Some(e) = v.pointer_mut(epoch) {
+                *e = Value::Null;
+            }
+        }
+        v
+    });
+    (std::fs::read(dir.join("trajectory.csv")).unwrap(), reports)
+}
+
+/// Runs `flags` again without the recorder into `dir`/base and asserts
+/// that the loops of `dir`/run did what they do without it: the same
+/// trajectory, byte for byte, and the same counts (periods, misses, safe
+/// mode, takeovers, rejected states, gaps, allocations, events, ...).
+fn assert_loops_as_without_recorder(dir: &TempDir, inst: &str, flags: &[&str]) {
+    let mut without = flags.to_vec();
+    without.push("--no-record");
+    let o = run(&format!("{inst}-base"), &dir.path("base"), &without);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (trajectory, reports) = loops(&dir.0.join("run"));
+    let (base_trajectory, base_reports) = loops(&dir.0.join("base"));
+    assert!(
+        trajectory == base_trajectory,
+        "the trajectory differs from the run without the recorder"
+    );
+    for (name, (a, b)) in ["summary.json", "plant.json", "controller.json"]
+        .iter()
+        .zip(reports.iter().zip(&base_reports))
+    {
+        assert_eq!(a, b, "{name} differs from the run without the recorder");
+    }
+}
+
+/// A sorted run of numbers as its stretches of consecutive ones, each as
+/// (first, one past the last).
+fn stretches(seqs: &[u64]) -> Vec<(u64, u64)> {
+    let mut out: Vec<(u64, u64)> = Vec::new();
+    for &s in seqs {
+        match out.last_mut() {
+            Some((_, end)) if *end == s => *end += 1,
+            _ => out.push((s, s + 1)),
+        }
+    }
+    out
+}
+
+/// The deterministic run the recorder-fault tests compare with the same
+/// run without the recorder: lockstep (the plant waits for every torque;
+/// no deadlines), 1000 periods, fewer than the recorder's buffers hold.
+/// Every torque is published 1 ms late (an injected delay: the plant waits
+/// for it, so the trajectory is lockstep's), so the run takes over a second
+/// and the recorder is signalled while the loops still run.
+const PACED_LOCKSTEP: [&str; 7] = [
+    "--lockstep",
+    "--case",
+    "paper-case1",
+    "--duration",
+    "1",
+    "--inject-controller",
+    "delay=1:1ms",
+];
+
+#[test]
+fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
+    let dir = TempDir::new("rec-kill");
+    let inst = instance("rec-kill");
+    let o = run_and_at_recording(&dir, &inst, &PACED_LOCKSTEP, |pid| {
+        signal(pid, libc::SIGKILL)
+    });
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("the recorder ended"), "{err}");
+    assert_loops_as_without_recorder(&dir, &inst, &PACED_LOCKSTEP);
+    let s = json(dir.0.join("run/summary.json"));
+    assert_eq!(s["cycles"], 1000);
+    assert_eq!(s["recording"]["finished"], false);
+    // The file: unfinished, readable front to back, the states in order
+    // from period 0 up to the last closed chunk before the kill.
+    let (_, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
+    assert!(!finished);
+    assert!(seqs.len() >= 50 && seqs.len() < 1000, "{}", seqs.len());
+    assert_eq!(stretches(&seqs), [(0, seqs.len() as u64)]);
+}
+
+#[test]
+fn a_recorder_killed_in_a_real_time_run_leaves_every_period_run_and_a_readable_file() {
+    let dir = TempDir::new("rec-kill-rt");
+    let inst = instance("rec-kill-rt");
+    let flags = ["--case", "paper-case1", "--duration", "1"];
+    let o = run_and_at_recording(&dir, &inst, &flags, |pid| signal(pid, libc::SIGKILL));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("the recorder ended"), "{err}");
     // The loops: every period run, to the end, nothing allocated (misses
-    // are not asserted: a busy machine makes them with or without it).
+    // are not asserted: a busy machine makes them with or without it; the
+    // lockstep test above compares the loops with a run without it).
     let s = json(dir.0.join("run/summary.json"));
     assert_eq!(s["cycles"], 1000);
     assert_eq!(s["stopped_early"], false);
@@ -244,6 +388,7 @@ fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
     }
     // The file: unfinished, readable front to back, the states in order
     // from period 0 up to the last closed chunk.
+    let mcap = dir.0.join("run/run.mcap");
     let (_, seqs, finished) = read_mcap(&mcap);
     assert!(!finished);
     assert!(seqs.len() >= 50 && seqs.len() < 1000, "{}", seqs.len());
@@ -265,22 +410,97 @@ fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
 }
 
 #[test]
+fn a_stopped_recorder_changes_nothing_in_the_loops_and_once_continued_loses_nothing() {
+    let dir = TempDir::new("rec-stop");
+    let inst = instance("rec-stop");
+    let o = run_and_at_recording(&dir, &inst, &PACED_LOCKSTEP, |pid| {
+        signal(pid, libc::SIGSTOP);
+        wait_until_stopped(pid);
+        // The loops go on meanwhile, some 200 periods. However long this
+        // pause, the run's 1000 periods fit in the recorder's buffers.
+        std::thread::sleep(Duration::from_millis(200));
+        signal(pid, libc::SIGCONT);
+    });
+    const { assert!(1000 < flexloop_ipc::RECORDER_BUFFER) };
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("the recorder ended"), "{err}");
+    assert_loops_as_without_recorder(&dir, &inst, &PACED_LOCKSTEP);
+    // Continued, the recorder caught up: every period, nothing lost, the
+    // file closed.
+    let s = json(dir.0.join("run/summary.json"));
+    assert_eq!(s["cycles"], 1000);
+    assert_eq!(s["recording"]["finished"], true);
+    let c = &s["recording"]["recorder"];
+    assert_eq!(c["records"], 1000, "{c}");
+    assert_eq!(c["records_lost"], 0, "{c}");
+    assert_eq!(c["torques"], 1000, "{c}");
+    assert_eq!(c["torque_gaps"], 0, "{c}");
+    assert_eq!(c["events_lost"], 0, "{c}");
+    let (topics, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
+    assert!(finished);
+    assert_eq!(stretches(&seqs), [(0, 1000)]);
+    assert_eq!(topics["/flexloop/state"], 1000, "{topics:?}");
+    assert_eq!(topics["/flexloop/torque"], 1000, "{topics:?}");
+}
+
+#[test]
+fn a_recorder_stopped_for_longer_than_its_buffer_counts_exactly_what_it_lost() {
+    let dir = TempDir::new("rec-behind");
+    let inst = instance("rec-behind");
+    // 8000 periods, paced at 200 µs or more each (as PACED_LOCKSTEP): the
+    // recorder, stopped within the first 150 ms or so, misses more than
+    // its 4096-deep buffers hold.
+    let flags = [
+        "--lockstep",
+        "--case",
+        "paper-case1",
+        "--duration",
+        "8",
+        "--inject-controller",
+        "delay=1:200us",
+    ];
+    // Stopped from then to the run's end: the launcher, ending it,
+    // continues it.
+    let o = run_and_at_recording(&dir, &inst, &flags, |pid| {
+        signal(pid, libc::SIGSTOP);
+        wait_until_stopped(pid);
+    });
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("the recorder ended"), "{err}");
+    assert_loops_as_without_recorder(&dir, &inst, &flags);
+    let n: u64 = 8000;
+    let buffer = flexloop_ipc::RECORDER_BUFFER as u64;
+    let s = json(dir.0.join("run/summary.json"));
+    assert_eq!(s["cycles"], n);
+    // Continued by the launcher's SIGTERM, the recorder wrote what it
+    // had and closed the file.
+    assert_eq!(s["recording"]["finished"], true);
+    // What it lost, counted exactly.
+    let c = &s["recording"]["recorder"];
+    let count = |k: &str| c[k].as_u64().unwrap();
+    assert!(count("records_lost") > 0, "{c}");
+    assert_eq!(count("records") + count("records_lost"), n, "{c}");
+    assert_eq!(count("torques") + count("torque_gaps"), n, "{c}");
+    assert_eq!(count("events_lost"), 0, "{c}");
+    // The file: the states up to the stop, then the newest the buffer
+    // held; the lost ones between.
+    let (_, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
+    assert!(finished);
+    assert_eq!(seqs.len() as u64, count("records"));
+    let before = count("records") - buffer;
+    assert_eq!(stretches(&seqs), [(0, before), (n - buffer, n)], "{c}");
+}
+
+#[test]
 fn an_output_path_that_cannot_be_written_is_refused_before_anything_starts() {
     let dir = TempDir::new("rec-bad");
     let file = dir.0.join("a-file");
     std::fs::write(&file, "not a directory").unwrap();
     let out = file.join("run").display().to_string();
     let inst = instance("rec-bad");
-    let o = flexloop(&[
-        "run",
-        "--duration",
-        "0.2",
-        "--no-rt",
-        "--instance",
-        &inst,
-        "--out",
-        &out,
-    ]);
+    let o = run(&inst, &out, &["--duration", "0.2"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
@@ -311,21 +531,18 @@ fn a_full_disk_is_reported_by_the_recorder_and_the_loops_go_on() {
     let out = dir.path("run");
     // The file may not grow past 60 kB: from then on every write fails
     // with ENOSPC, as on a full disk.
-    let o = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--duration",
-        "1",
-        "--no-rt",
-        "--instance",
+    let o = run(
         &inst,
-        "--out",
         &out,
-        "--no-plots",
-        "--record-max-bytes",
-        "60000",
-    ]);
+        &[
+            "--case",
+            "paper-case1",
+            "--duration",
+            "1",
+            "--record-max-bytes",
+            "60000",
+        ],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(

@@ -48,12 +48,15 @@ pub fn live_args(live: &crate::recorder_main::LiveArgs) -> Vec<String> {
     }
 }
 
-/// Sends SIGTERM to `child`.
+/// Sends SIGTERM to `child`, then SIGCONT: a stopped child (SIGSTOP)
+/// would hold the SIGTERM unhandled until [`wait_or_kill`] ran out and
+/// killed it (a stopped recorder then lost all it had not yet written).
 pub fn terminate(child: &Child) {
-    // SAFETY: kill with a child's pid and SIGTERM.
+    // SAFETY: kill with a child's pid and SIGTERM, then SIGCONT.
     #[allow(unsafe_code)]
     unsafe {
         libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+        libc::kill(child.id() as libc::pid_t, libc::SIGCONT);
     }
 }
 
