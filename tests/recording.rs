@@ -436,6 +436,7 @@ fn a_stopped_recorder_changes_nothing_in_the_loops_and_once_continued_loses_noth
     assert_eq!(c["records_lost"], 0, "{c}");
     assert_eq!(c["torques"], 1000, "{c}");
     assert_eq!(c["torque_gaps"], 0, "{c}");
+    assert_eq!(c["torques_lost"], 0, "{c}");
     assert_eq!(c["events_lost"], 0, "{c}");
     let (topics, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
     assert!(finished);
@@ -483,6 +484,12 @@ fn a_recorder_stopped_for_longer_than_its_buffer_counts_exactly_what_it_lost() {
     assert!(count("records_lost") > 0, "{c}");
     assert_eq!(count("records") + count("records_lost"), n, "{c}");
     assert_eq!(count("torques") + count("torque_gaps"), n, "{c}");
+    // In lockstep the controller answers every state, so every torque gap
+    // is a torque the recorder lost: counted as lost where it read the
+    // period's record, unknown where it lost that too.
+    let lost = count("torques_lost");
+    assert!(lost <= count("torque_gaps"), "{c}");
+    assert!(count("torque_gaps") <= lost + count("records_lost"), "{c}");
     assert_eq!(count("events_lost"), 0, "{c}");
     // The file: the states up to the stop, then the newest the buffer
     // held; the lost ones between.

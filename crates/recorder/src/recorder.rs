@@ -30,9 +30,11 @@ pub struct Counts {
     /// Gaps in the torques' sequence numbers: states the controller did
     /// not answer, and torques this recorder lost.
     pub torque_gaps: u64,
-    /// Torques this recorder lost: periods whose record says the plant
-    /// received its torque (a round trip was measured) whose torque the
-    /// recorder never got.
+    /// Torques this recorder lost: periods whose record it read, which
+    /// says the plant received their torque (a round trip was measured),
+    /// and whose torque it never got. (Of a period whose record it lost
+    /// too, it cannot tell.) With no record lost, `torque_gaps -
+    /// torques_lost` is the states the controller did not answer.
     pub torques_lost: u64,
     /// Events written (configuration pieces included).
     pub events: u64,
