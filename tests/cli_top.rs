@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{TempDir, bin, flexloop, instance};
+use common::{TempDir, bin, flexloop, instance, run};
 use serde_json::Value;
 use std::process::{Command, Stdio};
 
@@ -22,23 +22,11 @@ fn top_follows_a_running_loop_and_ends_with_its_counts() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let run = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--duration",
-        "2",
-        "--no-rt",
-        "--no-plots",
-        "--instance",
-        &inst,
-        "--out",
-        &out,
-    ]);
+    let ran = run(&inst, &out, &["--case", "paper-case1", "--duration", "2"]);
     assert!(
-        run.status.success(),
+        ran.status.success(),
         "{}",
-        String::from_utf8_lossy(&run.stderr)
+        String::from_utf8_lossy(&ran.stderr)
     );
     let o = top.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
@@ -82,24 +70,15 @@ fn a_recording_that_stops_growing_unfinished_ends_top_with_one_line() {
     let dir = TempDir::new("top-cut");
     let inst = instance("top-cut");
     let out = dir.path("run");
-    let run = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--lockstep",
-        "--duration",
-        "0.3",
-        "--no-rt",
-        "--no-plots",
-        "--instance",
+    let ran = run(
         &inst,
-        "--out",
         &out,
-    ]);
+        &["--case", "paper-case1", "--lockstep", "--duration", "0.3"],
+    );
     assert!(
-        run.status.success(),
+        ran.status.success(),
         "{}",
-        String::from_utf8_lossy(&run.stderr)
+        String::from_utf8_lossy(&ran.stderr)
     );
     // As a killed recorder leaves it: cut in the middle of a chunk.
     let whole = std::fs::read(dir.0.join("run/run.mcap")).unwrap();

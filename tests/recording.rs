@@ -7,11 +7,11 @@
 
 mod common;
 
-use common::{TempDir, flexloop, instance};
+use common::{TempDir, flexloop, instance, run, run_command};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 /// Messages per topic, and the `seq` of each state, of an MCAP file read
@@ -61,30 +61,6 @@ fn states_so_far(path: &Path) -> usize {
 
 fn json(path: impl AsRef<Path>) -> Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
-
-/// `flexloop run` on instance `inst` into `out`, unprivileged (`--no-rt`)
-/// and without figures, with `flags` (the case, the duration, ...).
-fn run_command(inst: &str, out: &str, flags: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_flexloop"));
-    c.args([
-        "run",
-        "--no-rt",
-        "--no-plots",
-        "--instance",
-        inst,
-        "--out",
-        out,
-    ])
-    .args(flags);
-    c
-}
-
-/// [`run_command`], run to its end.
-fn run(inst: &str, out: &str, flags: &[&str]) -> Output {
-    run_command(inst, out, flags)
-        .output()
-        .expect("run flexloop")
 }
 
 #[test]

@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{TempDir, flexloop, instance};
+use common::{TempDir, instance, run};
 use foxglove::Decode;
 use foxglove::messages::{Point3, SceneEntity, SceneUpdate};
 use serde_json::Value;
@@ -94,19 +94,11 @@ fn a_run_draws_the_arm_the_plant_recorded_and_the_path_the_controller_followed()
     let inst = instance("scene");
     // A real-time run, so that the arm frames are thinned in real time
     // (50 Hz of 1 kHz); its plant has another mesh than the default case's.
-    let o = flexloop(&[
-        "run",
-        "--case",
-        "paper-case1",
-        "--duration",
-        "1",
-        "--no-rt",
-        "--instance",
+    let o = run(
         &inst,
-        "--out",
         &dir.path("run"),
-        "--no-plots",
-    ]);
+        &["--case", "paper-case1", "--duration", "1"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rec = read(&dir.0.join("run/run.mcap"));
     assert_eq!(rec.states.len(), 1000);

@@ -12,6 +12,30 @@ pub fn flexloop(args: &[&str]) -> Output {
         .expect("run flexloop")
 }
 
+/// `flexloop run` on instance `inst` into `out`, unprivileged (`--no-rt`)
+/// and without figures, with `flags` (the case, the duration, ...).
+pub fn run_command(inst: &str, out: &str, flags: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_flexloop"));
+    c.args([
+        "run",
+        "--no-rt",
+        "--no-plots",
+        "--instance",
+        inst,
+        "--out",
+        out,
+    ])
+    .args(flags);
+    c
+}
+
+/// [`run_command`], run to its end.
+pub fn run(inst: &str, out: &str, flags: &[&str]) -> Output {
+    run_command(inst, out, flags)
+        .output()
+        .expect("run flexloop")
+}
+
 /// An iceoryx2 instance name no other test process uses (tests in one
 /// process give distinct tags).
 pub fn instance(tag: &str) -> String {
