@@ -249,7 +249,7 @@ impl ServiceShape for RunEvent {
     const MAX_BUFFER: usize = crate::recorder::EVENT_BUFFER;
 }
 
-fn open_pubsub<T: Debug + ZeroCopySend + ServiceShape>(
+pub(crate) fn open_pubsub<T: Debug + ZeroCopySend + ServiceShape>(
     node: &Node<Svc>,
     (name, name_str): &(ServiceName, String),
 ) -> Result<PubSubFactory<Svc, T, ()>, IpcError> {

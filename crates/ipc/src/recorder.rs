@@ -10,8 +10,10 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::error::{IpcError, Role};
 use crate::ports::{
-    Names, RECORDER_BUFFER, ServiceShape, Svc, create_node, create_subscriber, receive_err,
+    Names, RECORDER_BUFFER, ServiceShape, Svc, create_node, create_subscriber, open_pubsub,
+    receive_err,
 };
+use iceoryx2::service::port_factory::PortFactory;
 
 /// The recorder's buffer on each event service: events it may fall behind
 /// by (they are rare: mode changes, misses, the configuration at start).
@@ -33,6 +35,7 @@ pub struct RecorderPorts {
     plant_events: Subscriber<Svc, RunEvent, ()>,
     controller_events: Subscriber<Svc, RunEvent, ()>,
     instance: String,
+    late: bool,
     _node: Node<Svc>,
 }
 
@@ -65,6 +68,16 @@ impl RecorderPorts {
         let names = Names::new(instance)?;
         let role = Role::Recorder;
         let node = create_node(role)?;
+        // Publishers already there: the loops are running (or waiting
+        // for each other).
+        let late = open_pubsub::<PeriodRecord>(&node, &names.record)?
+            .dynamic_config()
+            .number_of_publishers()
+            > 0
+            || open_pubsub::<TorqueCommand>(&node, &names.torque)?
+                .dynamic_config()
+                .number_of_publishers()
+                > 0;
         let sub = |s| create_subscriber::<PeriodRecord>(role, &names, &node, s, RECORDER_BUFFER);
         let record = sub(&names.record)?;
         let torque = create_subscriber::<TorqueCommand>(
@@ -83,8 +96,17 @@ impl RecorderPorts {
             plant_events,
             controller_events,
             instance: names.instance,
+            late,
             _node: node,
         })
+    }
+
+    /// Whether the plant or the controller had published on the instance
+    /// before this recorder subscribed. If their loop had begun, their
+    /// next publish connects to it, which allocates inside the loop
+    /// (their summaries count it): start the recorder first.
+    pub fn joined_running_loops(&self) -> bool {
+        self.late
     }
 
     /// The instance name.

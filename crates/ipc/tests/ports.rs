@@ -453,3 +453,22 @@ fn ports_are_debug_printable() {
     assert!(format!("{plant:?}").contains(&instance));
     assert!(format!("{controller:?}").contains(&instance));
 }
+
+/// A recorder subscribing after the loops' publishers exist knows it: if
+/// their loops had begun, their next publish connects to it inside the
+/// loop (`flexloop-recorder` says so).
+#[test]
+fn a_recorder_knows_whether_the_loops_published_before_it() {
+    let instance = unique_instance("late-recorder");
+    let first = flexloop_ipc::RecorderPorts::create(&instance).unwrap();
+    assert!(!first.joined_running_loops(), "before any loop");
+    drop(first);
+    let plant = PlantPorts::create(&instance).unwrap();
+    let late = flexloop_ipc::RecorderPorts::create(&instance).unwrap();
+    assert!(late.joined_running_loops(), "after the plant");
+    drop((late, plant));
+    let controller = ControllerPorts::create(&instance).unwrap();
+    let late = flexloop_ipc::RecorderPorts::create(&instance).unwrap();
+    assert!(late.joined_running_loops(), "after the controller");
+    drop((late, controller));
+}

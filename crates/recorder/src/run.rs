@@ -52,6 +52,12 @@ pub fn record(
 ) -> Result<Outcome> {
     flexloop_ipc::quiet_iceoryx2_logs();
     let ports = RecorderPorts::create(&opts.instance).map_err(|e| anyhow!("{e}"))?;
+    if ports.joined_running_loops() {
+        eprintln!(
+            "flexloop-recorder: warning: the loops of instance `{}` were running before the recorder: if their loop had begun, connecting to it allocates inside it (start the recorder first)",
+            opts.instance
+        );
+    }
     // After the ports: iceoryx2 installs signal handlers of its own.
     flexloop_rt::install_stop_handler();
     let meta = BTreeMap::from([
