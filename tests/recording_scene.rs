@@ -177,3 +177,31 @@ fn a_run_draws_the_arm_the_plant_recorded_and_the_path_the_controller_followed()
     let tips: Vec<[f64; 3]> = arms.iter().map(|(_, _, e)| sphere_at(e, 3)).collect();
     assert_eq!(path, tips);
 }
+
+#[test]
+fn no_scene_leaves_the_scene_out_and_everything_else_in() {
+    let dir = TempDir::new("no-scene");
+    let inst = instance("no-scene");
+    let o = run(
+        &inst,
+        &dir.path("run"),
+        &[
+            "--case",
+            "paper-case1",
+            "--lockstep",
+            "--duration",
+            "0.3",
+            "--no-scene",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rec = read(&dir.0.join("run/run.mcap"));
+    assert_eq!(rec.states.len(), 300);
+    assert!(rec.scene.is_empty(), "{} scene messages", rec.scene.len());
+    // A rate that is not one is refused, in one line.
+    let o = run(&inst, &dir.path("bad"), &["--scene-rate-hz", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("--scene-rate-hz"), "{err}");
+}

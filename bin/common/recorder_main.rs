@@ -24,10 +24,9 @@ pub struct RecorderArgs {
     /// on a full disk (to try that failure).
     #[arg(long, hide = true)]
     pub max_bytes: Option<u64>,
-    /// Most arm frames per second of the 3D scene (Foxglove's 3D panel:
-    /// /flexloop/scene/*), in the file and the live view alike.
-    #[arg(long, default_value_t = 50.0, value_parser = positive_hz)]
-    pub scene_rate_hz: f64,
+    /// The 3D scene.
+    #[command(flatten)]
+    pub scene: SceneArgs,
     /// The live view.
     #[command(flatten)]
     pub live: LiveArgs,
@@ -48,6 +47,19 @@ pub struct LiveArgs {
     pub live_rate_hz: f64,
 }
 
+/// The 3D scene for Foxglove's 3D panel (`flexloop run` and the recorder
+/// take the same flags).
+#[derive(Debug, Clone, Args)]
+pub struct SceneArgs {
+    /// Most arm frames per second of the 3D scene (/flexloop/scene/*), in
+    /// the file and the live view alike.
+    #[arg(long, default_value_t = 50.0, value_parser = positive_hz)]
+    pub scene_rate_hz: f64,
+    /// Leave the 3D scene out of the recording and the live view.
+    #[arg(long)]
+    pub no_scene: bool,
+}
+
 fn positive_hz(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
@@ -66,7 +78,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         path: a.out.clone(),
         poll_ms: a.poll_ms,
         max_bytes: a.max_bytes,
-        scene_rate_hz: a.scene_rate_hz,
+        scene_rate_hz: a.scene.scene_rate_hz,
     };
     let ready = || {
         let mut out = std::io::stdout();
@@ -85,9 +97,9 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         }
         None => None,
     };
-    let geometry: std::sync::Arc<flexloop_recorder::GeometryFactory> =
-        std::sync::Arc::new(flexloop::scene::geometry);
-    let o = flexloop_recorder::record(&opts, ready, live, Some(geometry))?;
+    let geometry: Option<std::sync::Arc<flexloop_recorder::GeometryFactory>> =
+        (!a.scene.no_scene).then(|| std::sync::Arc::new(flexloop::scene::geometry) as _);
+    let o = flexloop_recorder::record(&opts, ready, live, geometry)?;
     let c = &o.counts;
     eprintln!(
         "flexloop-recorder: {} records ({} lost), {} torques ({} lost), {} events ({} lost), {} messages not written, {:.2} s CPU; {}",

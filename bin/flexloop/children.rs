@@ -48,6 +48,14 @@ pub fn live_args(live: &crate::recorder_main::LiveArgs) -> Vec<String> {
     }
 }
 
+/// The 3D scene's flags, to pass on to the recorder process.
+pub fn scene_args(scene: &crate::recorder_main::SceneArgs) -> Vec<String> {
+    match scene.no_scene {
+        true => vec!["--no-scene".into()],
+        false => vec![format!("--scene-rate-hz={}", scene.scene_rate_hz)],
+    }
+}
+
 /// Sends SIGTERM to `child`, then SIGCONT: a stopped child (SIGSTOP)
 /// would hold the SIGTERM unhandled until [`wait_or_kill`] ran out and
 /// killed it (a stopped recorder then lost all it had not yet written).

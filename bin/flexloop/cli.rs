@@ -283,6 +283,9 @@ pub struct RunArgs {
     /// The live view (served by the recorder, so not with --no-record).
     #[command(flatten)]
     pub live: crate::recorder_main::LiveArgs,
+    /// The recording's 3D scene.
+    #[command(flatten)]
+    pub scene: crate::recorder_main::SceneArgs,
 }
 
 /// `flexloop top`.

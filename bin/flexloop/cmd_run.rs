@@ -87,6 +87,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         true => None,
         false => {
             let mut extra = crate::children::live_args(&args.live);
+            extra.extend(crate::children::scene_args(&args.scene));
             if let Some(n) = args.record_max_bytes {
                 extra.push(format!("--max-bytes={n}"));
             }
