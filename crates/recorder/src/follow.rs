@@ -7,7 +7,7 @@ use crate::channels::Channel;
 use anyhow::{Context, Result, bail};
 use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
 use std::fs::File;
-use std::io::Read as _;
+use std::io::{Read as _, Seek as _};
 use std::path::{Path, PathBuf};
 
 /// One message of a data channel, as written.
@@ -62,7 +62,8 @@ impl Follow {
         if n > 0 && !mcap::MAGIC.starts_with(&magic[..n.min(mcap::MAGIC.len())]) {
             bail!("{} is not an MCAP file", path.display());
         }
-        let file = File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+        file.rewind()
+            .with_context(|| format!("cannot read {}", path.display()))?;
         Ok(Self {
             path: path.to_owned(),
             file,
