@@ -11,7 +11,7 @@ use std::time::Duration;
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
 
 pub use error::LiveError;
-use thin::Thinner;
+pub use thin::{Thinner, period_ns};
 
 /// Where the live view listens unless told otherwise: localhost only, on
 /// the port the Foxglove app suggests for a WebSocket connection.

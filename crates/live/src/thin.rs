@@ -18,9 +18,15 @@ const NO_SLOT: u64 = u64::MAX;
 
 /// The per-channel thinning state: the slot of the last message that
 /// passed. Shared through `&self` (an atomic), so several threads may log
-/// on one channel.
+/// on one channel. The recorder thins its 3D scene with it too.
+///
+/// ```
+/// let t = flexloop_live::Thinner::new(flexloop_live::period_ns(50.0).unwrap());
+/// let shown = (0..1000u64).filter(|k| t.admit(k * 1_000_000)).count();
+/// assert_eq!(shown, 50);
+/// ```
 #[derive(Debug)]
-pub(crate) struct Thinner {
+pub struct Thinner {
     /// Display period in nanoseconds, at least 1.
     period_ns: u64,
     last_slot: AtomicU64,
@@ -29,7 +35,7 @@ pub(crate) struct Thinner {
 impl Thinner {
     /// A thinner that passes at most one message per `period_ns` of log
     /// time (`period_ns` at least 1).
-    pub(crate) fn new(period_ns: u64) -> Self {
+    pub fn new(period_ns: u64) -> Self {
         Self {
             period_ns: period_ns.max(1),
             last_slot: AtomicU64::new(NO_SLOT),
@@ -40,7 +46,7 @@ impl Thinner {
     /// slot other than the last shown one passes; so a log time that goes
     /// backwards (a new run on the same view) starts thinning anew instead
     /// of being dropped until time catches up.
-    pub(crate) fn admit(&self, log_time_ns: u64) -> bool {
+    pub fn admit(&self, log_time_ns: u64) -> bool {
         let slot = log_time_ns / self.period_ns;
         self.last_slot.swap(slot, Ordering::Relaxed) != slot
     }
@@ -49,7 +55,7 @@ impl Thinner {
 /// The display period in nanoseconds for `max_rate_hz`, or `None` for a
 /// rate that is not finite and positive or is above 1 GHz (a period under
 /// one nanosecond).
-pub(crate) fn period_ns(max_rate_hz: f64) -> Option<u64> {
+pub fn period_ns(max_rate_hz: f64) -> Option<u64> {
     if !(max_rate_hz > 0.0) || !max_rate_hz.is_finite() || max_rate_hz > 1e9 {
         return None;
     }

@@ -9,6 +9,8 @@ use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_PLANT, TorqueCommand, event_k
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 
+use anyhow::{Result, anyhow};
+
 /// Torques kept for matching with the plant's record of the same period.
 const TORQUE_RING: usize = 256;
 
@@ -91,9 +93,14 @@ impl<S: Sink> Recorder<S> {
     /// Draws the arm for Foxglove's 3D panel as well, at most `rate_hz`
     /// times per second of log time, with the geometry `factory` makes of
     /// each plant's configuration (see [`crate::scene`]).
-    pub fn with_scene(mut self, factory: Arc<GeometryFactory>, rate_hz: f64) -> Self {
-        self.scene = Some(Scene::new(factory, rate_hz));
-        self
+    ///
+    /// # Errors
+    /// A rate that is not finite and positive (at most 1 GHz).
+    pub fn with_scene(mut self, factory: Arc<GeometryFactory>, rate_hz: f64) -> Result<Self> {
+        let frame_ns = flexloop_live::period_ns(rate_hz)
+            .ok_or_else(|| anyhow!("the scene's rate must be positive, got {rate_hz} Hz"))?;
+        self.scene = Some(Scene::new(factory, frame_ns));
+        Ok(self)
     }
 
     /// Why the run has no 3D scene, if the geometry could not be made of

@@ -71,7 +71,7 @@ pub fn record(
     };
     let mut rec = Recorder::new(sink);
     if let Some(g) = geometry {
-        rec = rec.with_scene(g, opts.scene_rate_hz);
+        rec = rec.with_scene(g, opts.scene_rate_hz)?;
     }
     ready();
     let mut scene_said = false;

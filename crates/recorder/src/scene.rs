@@ -13,6 +13,7 @@
 //! from the configuration the plant announced (its model and trajectory).
 
 use crate::channels::Channel;
+use flexloop_live::Thinner;
 use flexloop_msgs::PeriodRecord;
 use foxglove::Encode;
 use foxglove::messages::{
@@ -25,9 +26,13 @@ use std::sync::Arc;
 /// along -z0), m.
 pub const FRAME: &str = "world";
 
-/// How often the tip's path is written, Hz (it grows by one point per arm
-/// frame).
-pub const TIP_PATH_HZ: f64 = 10.0;
+/// How often the tip's path is written, once per this many ns of log
+/// time (10 Hz; it grows by one point per arm frame).
+pub const TIP_PATH_NS: u64 = 100_000_000;
+
+/// How often the desired path is written again, once per this many ns of
+/// log time (and at each plant's start).
+pub const DESIRED_NS: u64 = 1_000_000_000;
 
 /// Most points the tip's path keeps: beyond, every other point is dropped
 /// and the path samples half as often from then on (a long run stays one
@@ -75,9 +80,11 @@ pub(crate) struct Scene {
     /// Arm frames: the first record of each slot of this many ns of log
     /// time.
     frame_ns: u64,
-    last_frame: Option<u64>,
-    last_path: Option<u64>,
-    last_desired: Option<u64>,
+    /// Which records make an arm frame, a tip path, a desired path (the
+    /// live view's rule: the first of each slot of log time).
+    frames_at: Thinner,
+    paths_at: Thinner,
+    desired_at: Thinner,
     path: Vec<[f64; 3]>,
     /// One arm frame in `stride` adds a point to the path.
     stride: usize,
@@ -102,17 +109,16 @@ impl std::fmt::Debug for Scene {
 pub(crate) type SceneMessage = (Channel, u64, Vec<u8>);
 
 impl Scene {
-    /// A scene drawing the arm at most `rate_hz` times per second of log
-    /// time.
-    pub(crate) fn new(factory: Arc<GeometryFactory>, rate_hz: f64) -> Self {
+    /// A scene drawing the arm at most once per `frame_ns` of log time.
+    pub(crate) fn new(factory: Arc<GeometryFactory>, frame_ns: u64) -> Self {
         Self {
             factory,
             geometry: None,
             desired: Vec::new(),
-            frame_ns: period_ns(rate_hz),
-            last_frame: None,
-            last_path: None,
-            last_desired: None,
+            frame_ns,
+            frames_at: Thinner::new(frame_ns),
+            paths_at: Thinner::new(TIP_PATH_NS),
+            desired_at: Thinner::new(DESIRED_NS),
             path: Vec::new(),
             stride: 1,
             frames: 0,
@@ -150,9 +156,11 @@ impl Scene {
         self.stride = 1;
         self.frames = 0;
         self.last = None;
-        self.last_frame = None;
-        self.last_path = None;
-        self.last_desired = Some(log_ns / 1_000_000_000);
+        self.frames_at = Thinner::new(self.frame_ns);
+        self.paths_at = Thinner::new(TIP_PATH_NS);
+        self.desired_at = Thinner::new(DESIRED_NS);
+        // This second's desired path is the one returned here.
+        self.desired_at.admit(log_ns);
         if self.geometry.is_none() {
             return Vec::new();
         }
@@ -166,21 +174,15 @@ impl Scene {
         if self.geometry.is_none() {
             return out;
         }
-        let slot = log_ns / self.frame_ns;
-        let drawn = self.last_frame != Some(slot);
+        let drawn = self.frames_at.admit(log_ns);
         self.last = Some((*r, log_ns, drawn));
         if drawn {
-            self.last_frame = Some(slot);
             out.extend(self.frame(r, log_ns));
         }
-        let path_slot = log_ns / period_ns(TIP_PATH_HZ);
-        if self.last_path != Some(path_slot) {
-            self.last_path = Some(path_slot);
+        if self.paths_at.admit(log_ns) {
             out.push(self.path_message(log_ns));
         }
-        let second = log_ns / 1_000_000_000;
-        if self.last_desired != Some(second) {
-            self.last_desired = Some(second);
+        if self.desired_at.admit(log_ns) {
             out.push(self.desired_message(log_ns));
         }
         out
@@ -227,11 +229,6 @@ impl Scene {
         let update = one_entity("desired_path", log_ns, vec![line], Vec::new(), Vec::new());
         (Channel::SceneDesired, log_ns, encode(&update))
     }
-}
-
-/// Slots of log time for a rate: at least 1 ns.
-fn period_ns(rate_hz: f64) -> u64 {
-    ((1e9 / rate_hz).round() as u64).max(1)
 }
 
 const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
@@ -405,7 +402,7 @@ mod tests {
     /// the first record of each; the tip path ten times, growing.
     #[test]
     fn frames_are_thinned_by_log_time_and_paths_are_whole() {
-        let mut s = Scene::new(Arc::new(stick), 50.0);
+        let mut s = Scene::new(Arc::new(stick), 20_000_000);
         let start = 7_000_000_000;
         let first = s.configure(&serde_json::json!({}), start);
         assert_eq!(first.len(), 1);
@@ -450,7 +447,7 @@ mod tests {
 
     #[test]
     fn a_long_run_keeps_a_bounded_path_from_its_start() {
-        let mut s = Scene::new(Arc::new(stick), 1000.0);
+        let mut s = Scene::new(Arc::new(stick), 1_000_000);
         s.configure(&serde_json::json!({}), 0);
         for k in 0..10 * TIP_PATH_POINTS as u64 {
             s.record(&record(k), k * 1_000_000);
@@ -464,7 +461,7 @@ mod tests {
 
     #[test]
     fn a_refused_configuration_leaves_no_scene_and_says_why() {
-        let mut s = Scene::new(Arc::new(refuse), 50.0);
+        let mut s = Scene::new(Arc::new(refuse), 20_000_000);
         assert!(s.configure(&serde_json::json!({}), 0).is_empty());
         assert_eq!(s.error(), Some("no arm here"));
         assert!(s.record(&record(0), 0).is_empty());
