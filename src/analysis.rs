@@ -96,13 +96,7 @@ pub fn section_3_1_of(
     samples: usize,
 ) -> Result<Analysis> {
     let (m, s) = (mass_scale, stiffness_scale);
-    match elements {
-        1 => along_path::<1, 11, 8>(base, m, s, samples),
-        2 => along_path::<2, 19, 16>(base, m, s, samples),
-        4 => along_path::<4, 35, 32>(base, m, s, samples),
-        8 => along_path::<8, 67, 64>(base, m, s, samples),
-        n => Err(anyhow!("unsupported element count {n} (use 1, 2, 4 or 8)")),
-    }
+    flexloop_node::with_elements!(elements, along_path(base, m, s, samples))
 }
 
 fn dm<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {

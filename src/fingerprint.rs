@@ -107,13 +107,7 @@ impl Fingerprint {
         if samples < 1 {
             bail!("the path needs at least 2 points");
         }
-        let m = match elements {
-            1 => measure::<1, 11, 8>(arm, helix, samples),
-            2 => measure::<2, 19, 16>(arm, helix, samples),
-            4 => measure::<4, 35, 32>(arm, helix, samples),
-            8 => measure::<8, 67, 64>(arm, helix, samples),
-            other => bail!("unsupported element count {other} (use 1, 2, 4 or 8)"),
-        }?;
+        let m = flexloop_node::with_elements!(elements, measure(arm, helix, samples))?;
         let v = helix.peak_joint_speed().map(f64::to_degrees);
         let mut f = Self {
             elements_per_link: elements,

@@ -14,7 +14,7 @@
 //! ```
 
 use crate::scenario::Scenario;
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use flexloop_control::Helix;
 use flexloop_model::{FlexArm, FlexLink};
 use flexloop_msgs::PeriodRecord;
@@ -46,13 +46,7 @@ pub fn geometry(config: &serde_json::Value) -> Result<Box<dyn ArmGeometry>> {
         .context("the plant's announced scenario does not read")?;
     let cfg = scenario.to_config()?;
     let path = cfg.controller.trajectory;
-    match cfg.plant_elements {
-        1 => built::<1, 11, 8>(cfg.plant, path),
-        2 => built::<2, 19, 16>(cfg.plant, path),
-        4 => built::<4, 35, 32>(cfg.plant, path),
-        8 => built::<8, 67, 64>(cfg.plant, path),
-        n => bail!("no 3D scene for a plant of {n} elements per link"),
-    }
+    flexloop_node::with_elements!(cfg.plant_elements, built(cfg.plant, path))
 }
 
 fn built<const NE: usize, const D: usize, const N: usize>(

@@ -2,9 +2,9 @@
 
 use crate::cli::ModelArgs;
 use crate::cmd_fingerprint::scenario_of;
-use crate::sizes::with_elements;
 use anyhow::{Context, Result, bail};
 use flexloop_model::{ArmParams, FlexArm};
+use flexloop_node::with_elements;
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::json;
 

@@ -2,11 +2,11 @@
 
 use crate::cli::ModesArgs;
 use crate::cmd_fingerprint::scenario_of;
-use crate::sizes::with_elements;
 use anyhow::{Context, Result, bail};
 use core::f64::consts::PI;
 use flexloop_control::{Helix, HelixConfig};
 use flexloop_model::{ArmParams, FlexArm, RigidArm};
+use flexloop_node::with_elements;
 use nalgebra::{SVector, Vector3};
 use serde_json::json;
 

@@ -21,7 +21,6 @@ mod parse;
 mod process_main;
 #[path = "../common/recorder_main.rs"]
 mod recorder_main;
-mod sizes;
 
 // Counts allocations: `flexloop plant` and `flexloop controller` report
 // those made inside their loops.

@@ -189,6 +189,24 @@ pub fn build<
     Ok((ctrl, map, plant))
 }
 
+/// Calls `$f::<NE, D, N>($args)` for one mesh of `$ne` elements per link
+/// (1, 2, 4 or 8): the model is statically sized, this picks the instance
+/// for a run-time count. Another count is an `anyhow` error.
+#[macro_export]
+macro_rules! with_elements {
+    ($ne:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        match $ne {
+            1 => $f::<1, 11, 8>($($arg),*),
+            2 => $f::<2, 19, 16>($($arg),*),
+            4 => $f::<4, 35, 32>($($arg),*),
+            8 => $f::<8, 67, 64>($($arg),*),
+            other => Err(::anyhow::anyhow!(
+                "unsupported element count {other} (use 1, 2, 4 or 8)"
+            )),
+        }
+    };
+}
+
 /// Calls `$f::<CNE, CD, CN, PNE, PD, PN>($args)` for the run's two meshes
 /// (controller, plant): every pair of 1, 2, 4, 8 elements where the
 /// plant's count is a multiple of the controller's. Another pair is an
