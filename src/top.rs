@@ -174,7 +174,7 @@ impl Top {
             mode,
             self.misses,
             self.window_misses,
-            us(&self.window[1], |p| p.p99),
+            us(percentiles(&self.window[1]).map(|p| p.p99)),
         )
     }
 
@@ -190,19 +190,19 @@ impl Top {
             "µs", "last p50", "p99", "max", "run p50", "p99", "p99.9", "max", "count"
         );
         for i in 0..SHOWN.len() {
-            let (w, r) = (&self.window[i], &self.whole[i]);
+            let (w, r) = (percentiles(&self.window[i]), percentiles(&self.whole[i]));
             let _ = writeln!(
                 s,
                 "{:<18} {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} {:>9} {:>9}",
                 SHOWN[i],
-                us(w, |p| p.p50),
-                us(w, |p| p.p99),
-                us(w, |p| p.max),
-                us(r, |p| p.p50),
-                us(r, |p| p.p99),
-                us(r, |p| p.p999),
-                us(r, |p| p.max),
-                r.count()
+                us(w.map(|p| p.p50)),
+                us(w.map(|p| p.p99)),
+                us(w.map(|p| p.max)),
+                us(r.map(|p| p.p50)),
+                us(r.map(|p| p.p99)),
+                us(r.map(|p| p.p999)),
+                us(r.map(|p| p.max)),
+                self.whole[i].count()
             );
         }
         let st = &self.status;
@@ -229,10 +229,12 @@ fn roman(stage: u32) -> &'static str {
     if stage == 2 { "II" } else { "I" }
 }
 
+/// The percentiles of `h`, if it holds any sample.
+fn percentiles(h: &LatencyHistogram) -> Option<flexloop_rt::Percentiles> {
+    (h.count() > 0).then(|| h.percentiles())
+}
+
 /// A percentile in µs, or `-` for an empty histogram.
-fn us(h: &LatencyHistogram, pick: impl Fn(&flexloop_rt::Percentiles) -> f64) -> String {
-    if h.count() == 0 {
-        return "-".into();
-    }
-    format!("{:.1}", pick(&h.percentiles()))
+fn us(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.1}"))
 }
