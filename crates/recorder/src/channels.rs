@@ -357,11 +357,8 @@ pub fn event_json(e: &RunEvent) -> Vec<u8> {
     .unwrap_or_default()
 }
 
-/// The configuration message of `source` (its text, parsed; kept as a
-/// string if it is not JSON).
-pub fn config_json(source: u32, text: &str) -> Vec<u8> {
-    let config = serde_json::from_str::<serde_json::Value>(text)
-        .unwrap_or_else(|_| serde_json::Value::String(text.to_owned()));
+/// The configuration message of `source` (its announced text, parsed).
+pub fn config_json(source: u32, config: &serde_json::Value) -> Vec<u8> {
     serde_json::to_vec(&serde_json::json!({"source": source_name(source), "config": config}))
         .unwrap_or_default()
 }

@@ -59,9 +59,8 @@ pub struct Recorder<S: Sink> {
     next_event: [Option<u64>; 3],
     torques: Vec<Option<TorqueCommand>>,
     /// (epoch, seq) of answered periods whose torque is still to come, in
-    /// order; and the newest torque seen.
+    /// order.
     awaited: VecDeque<(u64, u64)>,
-    newest_torque: Option<(u64, u64)>,
     config: [String; 3],
     first_error: Option<String>,
     scene: Option<Scene>,
@@ -83,7 +82,6 @@ impl<S: Sink> Recorder<S> {
             next_event: [None; 3],
             torques: vec![None; TORQUE_RING],
             awaited: VecDeque::new(),
-            newest_torque: None,
             config: Default::default(),
             first_error: None,
             scene: None,
@@ -176,7 +174,11 @@ impl<S: Sink> Recorder<S> {
         if r.round_trip_ns != u64::MAX && torque.is_none() {
             // The plant got this period's torque; the recorder has not.
             let key = (r.epoch, r.seq);
-            if self.newest_torque.is_some_and(|n| n > key) {
+            // Torques come in order: one newer than this was read already.
+            if self
+                .next_torque
+                .is_some_and(|next| next > (r.epoch, r.seq + 1))
+            {
                 self.counts.torques_lost += 1;
             } else {
                 self.awaited.push_back(key);
@@ -221,7 +223,6 @@ impl<S: Sink> Recorder<S> {
             self.awaited.pop_front();
             self.counts.torques_lost += u64::from(front < key);
         }
-        self.newest_torque = Some(self.newest_torque.map_or(key, |n| n.max(key)));
         self.torques[t.seq as usize % TORQUE_RING] = Some(*t);
         self.emit(Channel::Torque, t.publish_ns, &channels::torque_json(t))
     }
@@ -239,8 +240,8 @@ impl<S: Sink> Recorder<S> {
             // Pieces of one JSON document; complete once it parses.
             self.config[src].push_str(e.text());
             if let Ok(config) = serde_json::from_str::<serde_json::Value>(&self.config[src]) {
-                let text = std::mem::take(&mut self.config[src]);
-                let msg = channels::config_json(e.source, &text);
+                self.config[src].clear();
+                let msg = channels::config_json(e.source, &config);
                 let a = self.emit(Channel::Config, e.time_ns, &msg);
                 // A plant's configuration is a new arm (and path) to draw.
                 let wall = self.wall(e.time_ns);
