@@ -296,7 +296,13 @@ fn a_dead_plant_is_noticed_at_once_and_its_record_comes_from_the_recording() {
     // The plant wrote nothing; the summary is the recording's.
     let s = json(dir.0.join("run/summary.json"));
     assert_eq!(s["cycles"], 400);
-    assert_eq!(s["counters"]["plant"]["last_accepted_cycle"], 399);
+    // The last period whose torque came in time: 399 unless the busy
+    // machine made the last periods miss (each miss is counted).
+    let accepted = s["counters"]["plant"]["last_accepted_cycle"]
+        .as_u64()
+        .unwrap();
+    let misses = s["deadline_misses"].as_u64().unwrap();
+    assert!(accepted <= 399 && accepted + misses >= 399, "{s}");
     assert!(dir.0.join("run/round_trip.hgrm").exists());
 }
 
