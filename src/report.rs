@@ -7,7 +7,9 @@
 
 use crate::results::{TrackingErrors, latency_map, write_hgrms, write_trajectory_csv};
 use anyhow::{Result, bail};
-use flexloop_node::Sample;
+use flexloop_msgs::record::Slot;
+use flexloop_msgs::{FIELDS, Kind};
+use flexloop_node::PeriodRecord;
 use flexloop_recorder::{Channel, Recording};
 use flexloop_rt::LatencyHistogram;
 use serde_json::{Value, json};
@@ -18,39 +20,45 @@ fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
-fn v3(v: &Value) -> [f64; 3] {
-    [f(&v[0]), f(&v[1]), f(&v[2])]
-}
-
-/// The plant's record of one period from its state message.
-pub fn sample_of(m: &Value) -> Sample {
-    let mut s = Sample {
-        t: f(&m["t"]),
-        q: v3(&m["q"]),
-        qd: v3(&m["qd"]),
-        q_des: v3(&m["q_des"]),
-        qd_des: v3(&m["qd_des"]),
-        tip: v3(&m["tip"]),
-        tip_vel: v3(&m["tip_vel"]),
-        tip_des: v3(&m["tip_des"]),
-        tip_vel_des: v3(&m["tip_vel_des"]),
-        torque: v3(&m["torque"]),
-        stage: m["stage"].as_u64().unwrap_or(1) as u8,
-        plant_mode: m["plant_mode"].as_u64().unwrap_or(0) as u8,
-        link2_tip_v: f(&m["link2_tip_v"]),
-        link2_tip_v_rate: f(&m["link2_tip_v_rate"]),
-        link3_tip_slope: f(&m["link3_tip_slope"]),
-        link3_tip_slope_rate: f(&m["link3_tip_slope_rate"]),
-        ..Sample::default()
-    };
-    let qf = m["q_f"].as_array().map_or(&[][..], |a| a.as_slice());
-    let qfd = m["qd_f"].as_array().map_or(&[][..], |a| a.as_slice());
-    let n = qf.len().min(qfd.len()).min(s.qf.len());
-    s.n_flex = n;
-    for i in 0..n {
-        s.qf[i] = f(&qf[i]);
-        s.qfd[i] = f(&qfd[i]);
+/// The plant's record of one period from its state message: every field
+/// the record's list sends to the state channel, read by its key. A
+/// missing integer keeps the default; floats missing or `null` are NaN;
+/// arrays take what fits.
+pub fn sample_of(m: &Value) -> PeriodRecord {
+    let mut s = PeriodRecord::default();
+    for field in FIELDS.iter().filter(|f| f.outputs.state) {
+        let v = &m[field.key];
+        match field.slot(&mut s) {
+            Slot::U64(x) => *x = v.as_u64().unwrap_or(*x),
+            Slot::U32(x) if field.kind == Kind::Flag => {
+                *x = v.as_bool().map_or(*x, u32::from);
+            }
+            Slot::U32(x) => *x = v.as_u64().and_then(|n| u32::try_from(n).ok()).unwrap_or(*x),
+            Slot::F64(x) => *x = f(v),
+            Slot::F64s(x) => {
+                let a = v.as_array().map_or(&[][..], |a| a.as_slice());
+                let n = if field.kind == Kind::Flex {
+                    a.len().min(x.len())
+                } else {
+                    x.len()
+                };
+                for i in 0..n {
+                    x[i] = a.get(i).map_or(f64::NAN, f);
+                }
+            }
+        }
     }
+    // The coordinates in use: as many as both arrays hold.
+    let len = |key: &str| m[key].as_array().map_or(0, Vec::len);
+    let (qf, qfd) = (
+        flexloop_msgs::record::field("qf"),
+        flexloop_msgs::record::field("qfd"),
+    );
+    let n = match (qf, qfd) {
+        (Some(a), Some(b)) => len(a.key).min(len(b.key)),
+        _ => 0,
+    };
+    s.n_flex = n.min(flexloop_msgs::MAX_FLEX) as u32;
     s
 }
 
@@ -70,7 +78,7 @@ pub const HISTOGRAMS: [&str; 6] = [
 pub struct FromRecording {
     /// The plant's record, one per period recorded (of the last plant run
     /// if there were several).
-    pub samples: Vec<Sample>,
+    pub samples: Vec<PeriodRecord>,
     /// The six latency histograms rebuilt from the per-period figures.
     pub histograms: Vec<LatencyHistogram>,
     /// The summary of what the recording holds.
@@ -212,4 +220,108 @@ pub fn title(rec: &Recording) -> String {
         c["case"].as_str().unwrap_or("recording"),
         c["description"].as_str().unwrap_or("")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flexloop_msgs::record::{Slot, field};
+    use flexloop_recorder::channels::{Channel, state_json};
+
+    /// A record whose every field holds a value of its own (the flexible
+    /// coordinates: 5 in use, the rest a value no reader may bring back).
+    fn distinct() -> PeriodRecord {
+        let mut r = PeriodRecord::default();
+        for (i, f) in FIELDS.iter().enumerate() {
+            let base = 1.0 + i as f64 * 100.0;
+            match f.slot(&mut r) {
+                Slot::U64(x) => *x = 1000 + i as u64,
+                Slot::U32(x) if f.kind == Kind::Flag => *x = 1,
+                Slot::U32(x) => *x = 2 + i as u32,
+                Slot::F64(x) => *x = base + 0.125,
+                Slot::F64s(x) => {
+                    for (j, v) in x.iter_mut().enumerate() {
+                        *v = base + j as f64 / 7.0;
+                    }
+                }
+            }
+        }
+        r.n_flex = 5;
+        r.qf[5..].fill(-1.0);
+        r.qfd[5..].fill(-1.0);
+        r
+    }
+
+    #[test]
+    fn every_state_field_is_written_and_read_back_bit_for_bit() {
+        let r = distinct();
+        let message: Value = serde_json::from_slice(&state_json(&r)).unwrap();
+        let back = sample_of(&message);
+        for f in FIELDS {
+            if f.outputs.state && f.kind == Kind::Flex {
+                assert_eq!(f.floats(&back), f.floats(&r), "{} differs", f.name);
+            } else if f.outputs.state {
+                assert_eq!(f.view(&back), f.view(&r), "{} differs", f.name);
+            }
+        }
+        assert_eq!(back.n_flex, 5);
+        assert_eq!(back.qf[..5], r.qf[..5]);
+        assert!(back.qf[5..].iter().all(|v| *v == 0.0), "beyond n_flex");
+        // The message has exactly the state fields' keys, and the schema
+        // declares each of them.
+        let keys: Vec<&str> = message
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
+        let schema: Value = serde_json::from_str(&Channel::State.json_schema()).unwrap();
+        let declared = schema["properties"].as_object().unwrap();
+        for f in FIELDS {
+            assert_eq!(keys.contains(&f.key), f.outputs.state, "{}", f.key);
+            assert_eq!(declared.contains_key(f.key), f.outputs.state, "{}", f.key);
+        }
+        assert_eq!(message["missed"], true);
+    }
+
+    #[test]
+    fn trajectory_csv_has_a_column_per_value_of_every_csv_field() {
+        let dir = std::env::temp_dir().join(format!("flexloop-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trajectory.csv");
+        let r = distinct();
+        crate::results::write_trajectory_csv(&path, &[r, r]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let row: Vec<f64> = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert_eq!(head.len(), row.len());
+        let mut col = 0;
+        for f in FIELDS.iter().filter(|f| f.outputs.csv) {
+            let names = f.columns(5);
+            let values: Vec<f64> = match f.view(&r) {
+                flexloop_msgs::record::View::U64(v) => vec![v as f64],
+                flexloop_msgs::record::View::U32(v) => vec![f64::from(v)],
+                flexloop_msgs::record::View::F64(v) => vec![v],
+                flexloop_msgs::record::View::F64s(_) => f.floats(&r).to_vec(),
+            };
+            assert_eq!(names.len(), values.len(), "{}", f.name);
+            for (name, v) in names.iter().zip(values) {
+                assert_eq!(head[col], name);
+                assert_eq!(row[col], v, "{name}");
+                col += 1;
+            }
+        }
+        assert_eq!(col, head.len(), "a column no field has");
+        // The columns trajectory.csv has always had, in their order.
+        assert_eq!(&head[..4], ["t_s", "q1", "q2", "q3"]);
+        assert_eq!(&head[head.len() - 2..], ["stage", "plant_mode"]);
+        assert_eq!(field("tip").unwrap().columns(5)[0], "tip_x");
+    }
 }

@@ -2,8 +2,11 @@
 //! trajectory.csv.
 
 use anyhow::{Context, Result};
-use flexloop_node::Sample;
+use flexloop_msgs::record::View;
+use flexloop_msgs::{FIELDS, Field, Kind};
+use flexloop_node::PeriodRecord;
 use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;
 
@@ -29,7 +32,7 @@ pub struct TrackingErrors {
     pub tip_vel_m_s: PeakFinal,
 }
 
-fn peak_final(samples: &[Sample], err: impl Fn(&Sample) -> [f64; 3]) -> PeakFinal {
+fn peak_final(samples: &[PeriodRecord], err: impl Fn(&PeriodRecord) -> [f64; 3]) -> PeakFinal {
     let mut peak = [0.0f64; 3];
     for s in samples {
         let e = err(s);
@@ -46,7 +49,7 @@ fn peak_final(samples: &[Sample], err: impl Fn(&Sample) -> [f64; 3]) -> PeakFina
 
 impl TrackingErrors {
     /// Computes the measures over a run.
-    pub fn of(samples: &[Sample]) -> Self {
+    pub fn of(samples: &[PeriodRecord]) -> Self {
         let deg = 180.0 / std::f64::consts::PI;
         let diff = |a: [f64; 3], b: [f64; 3], k: f64| {
             [(a[0] - b[0]) * k, (a[1] - b[1]) * k, (a[2] - b[2]) * k]
@@ -60,47 +63,35 @@ impl TrackingErrors {
     }
 }
 
-/// Writes trajectory.csv: one row per control period.
-pub fn write_trajectory_csv(path: &Path, samples: &[Sample]) -> Result<()> {
+/// Writes trajectory.csv: one row per control period, a column (or three,
+/// or one per flexible coordinate) per field of the record's list that
+/// goes to the CSV ([`flexloop_msgs::FIELDS`]).
+pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()> {
     let file =
         std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
-    let n = samples.first().map_or(0, |s| s.n_flex);
-    let mut header: Vec<String> = vec!["t_s".into()];
-    fn three(p: &str) -> Vec<String> {
-        (1..=3).map(|i| format!("{p}{i}")).collect()
-    }
-    header.extend(three("q"));
-    header.extend(three("qd"));
-    header.extend((1..=n).map(|i| format!("qf{i}")));
-    header.extend((1..=n).map(|i| format!("qfd{i}")));
-    for p in ["tip_", "tip_vel_", "tip_des_", "tip_vel_des_"] {
-        header.extend(["x", "y", "z"].iter().map(|a| format!("{p}{a}")));
-    }
-    header.extend(three("q_des"));
-    header.extend(three("qd_des"));
-    header.extend(three("torque"));
-    header.push("stage".into());
-    header.push("plant_mode".into());
+    let n = samples.first().map_or(0, PeriodRecord::n_flex);
+    let fields: Vec<&Field> = FIELDS.iter().filter(|f| f.outputs.csv).collect();
+    let header: Vec<String> = fields.iter().flat_map(|f| f.columns(n)).collect();
     writeln!(w, "{}", header.join(","))?;
+    let mut row = String::new();
     for s in samples {
-        let mut row: Vec<String> = vec![format!("{}", s.t)];
-        let push =
-            |row: &mut Vec<String>, v: &[f64]| row.extend(v.iter().map(|x| format!("{x:e}")));
-        push(&mut row, &s.q);
-        push(&mut row, &s.qd);
-        push(&mut row, &s.qf[..n]);
-        push(&mut row, &s.qfd[..n]);
-        push(&mut row, &s.tip);
-        push(&mut row, &s.tip_vel);
-        push(&mut row, &s.tip_des);
-        push(&mut row, &s.tip_vel_des);
-        push(&mut row, &s.q_des);
-        push(&mut row, &s.qd_des);
-        push(&mut row, &s.torque);
-        row.push(s.stage.to_string());
-        row.push(s.plant_mode.to_string());
-        writeln!(w, "{}", row.join(","))?;
+        row.clear();
+        for f in &fields {
+            // Scalars as Rust prints them, arrays in exponent form.
+            match f.view(s) {
+                View::U64(v) => write!(row, ",{v}")?,
+                View::U32(v) => write!(row, ",{v}")?,
+                View::F64(v) => write!(row, ",{v}")?,
+                View::F64s(v) => {
+                    let v = if f.kind == Kind::Flex { &v[..n] } else { v };
+                    for x in v {
+                        write!(row, ",{x:e}")?;
+                    }
+                }
+            }
+        }
+        writeln!(w, "{}", &row[1..])?;
     }
     w.flush()?;
     Ok(())

@@ -9,8 +9,9 @@ use flexloop_control::{
 };
 use flexloop_control::{ConfigError, TrajectoryError};
 use flexloop_model::ElbowBranch;
+use flexloop_node::RunConfig;
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
-use flexloop_node::{RunConfig, build, with_meshes};
+use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_plant::Integrator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -597,20 +598,8 @@ fn key_at(text: &str, at: usize) -> Option<String> {
 /// singular trajectory, arm parameters) is refused here, before any
 /// process starts, with the scenario key that holds it.
 pub fn check(cfg: &RunConfig) -> Result<()> {
-    cfg.validate()?;
-    fn built<
-        const CNE: usize,
-        const CD: usize,
-        const CN: usize,
-        const PNE: usize,
-        const PD: usize,
-        const PN: usize,
-    >(
-        cfg: &RunConfig,
-    ) -> Result<()> {
-        build::<CNE, CD, CN, PNE, PD, PN>(cfg).map(drop)
-    }
-    let built = with_meshes!(cfg.controller_elements, cfg.plant_elements, built(cfg));
+    // Both tasks, as every run builds them.
+    let built = Lockstep::new(cfg, Start::default(), Law::F64).map(drop);
     built.map_err(|e| match e.downcast_ref::<ConfigError>() {
         Some(c) => anyhow!(scenario_key_message(c, &cfg.controller)),
         None => e,

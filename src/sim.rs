@@ -1,11 +1,14 @@
-//! The offline simulation: the same plant and controller code the two
-//! processes run, stepped in turn with no transport between them.
+//! The offline simulation: the plant's and the controller's tasks, the
+//! two processes' own, stepped in turn with no transport between them
+//! ([`flexloop_node::task::Lockstep`]), guard included.
 
-use anyhow::{Context, Result, anyhow};
-use flexloop_control::{Command, Controller, Real};
-use flexloop_model::{Measurement, MeshMap};
-use flexloop_node::{RunConfig, Sample, build, fill_sample, with_meshes};
-use flexloop_plant::{Plant, PlantError};
+use anyhow::{Result, anyhow};
+use flexloop_node::safety::GuardCounts;
+use flexloop_node::task::{Law, Lockstep};
+use flexloop_node::{PeriodRecord, RunConfig};
+use flexloop_plant::PlantError;
+
+pub use flexloop_node::task::Start;
 
 /// The scalar the controller's law steps in (docs/embedding.md). The plant
 /// is f64 whatever the law's scalar.
@@ -30,7 +33,7 @@ struct Setup {
 #[derive(Debug, Clone)]
 pub struct SimOutput {
     /// One sample per control period.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<PeriodRecord>,
     /// Largest Phi (eq. 19) the compensator used, rad/s^2 (0 without one).
     pub phi_max: f64,
     /// Largest |Delta u| it applied, rad/s^2.
@@ -44,6 +47,9 @@ pub struct SimOutput {
     pub substeps: usize,
     /// The plant's estimated stiffest frequency, rad/s.
     pub omega_max: f64,
+    /// What the plant's guard counted: torques rejected or limited, safe
+    /// mode (as in the plant process's plant.json).
+    pub guard: GuardCounts,
 }
 
 /// Runs a scenario offline. `progress` is called with the fraction done
@@ -53,18 +59,6 @@ pub struct SimOutput {
 /// plant's state at its own nodes, as the controller process does.
 pub fn simulate(cfg: &RunConfig, progress: &mut dyn FnMut(f64)) -> Result<SimOutput> {
     simulate_from(cfg, Start::StaticDeflection, progress)
-}
-
-/// Where the plant starts, at rest at the trajectory's start.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Start {
-    /// The links at their static deflection under gravity (what every run
-    /// and both processes do).
-    #[default]
-    StaticDeflection,
-    /// The links straight (q_f = 0): an experiment on where the paper's
-    /// offsets come from (docs/results.md).
-    Undeformed,
 }
 
 /// [`simulate`] with the plant's start chosen.
@@ -145,7 +139,7 @@ pub struct Stop {
 pub fn simulate_watched(
     cfg: &RunConfig,
     progress: &mut dyn FnMut(f64),
-    watch: &mut dyn FnMut(&Sample) -> bool,
+    watch: &mut dyn FnMut(&PeriodRecord) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
     simulate_sized_any(cfg, Setup::default(), progress, watch)
 }
@@ -171,120 +165,59 @@ fn simulate_sized_any(
     cfg: &RunConfig,
     setup: Setup,
     progress: &mut dyn FnMut(f64),
-    watch: &mut dyn FnMut(&Sample) -> bool,
+    watch: &mut dyn FnMut(&PeriodRecord) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
-    cfg.validate()?;
-    with_meshes!(
-        cfg.controller_elements,
-        cfg.plant_elements,
-        simulate_sized(cfg, setup, progress, watch)
-    )
-}
-
-fn simulate_sized<
-    const CNE: usize,
-    const CD: usize,
-    const CN: usize,
-    const PNE: usize,
-    const PD: usize,
-    const PN: usize,
->(
-    cfg: &RunConfig,
-    setup: Setup,
-    progress: &mut dyn FnMut(f64),
-    watch: &mut dyn FnMut(&Sample) -> bool,
-) -> Result<(SimOutput, Option<Stop>)> {
-    let (ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
-    if setup.start == Start::Undeformed {
-        let mut q = *plant.q();
-        q.fixed_rows_mut::<PN>(3).fill(0.0);
-        plant.set_state(&q, &nalgebra::SVector::zeros());
-    }
-    match setup.scalar {
-        Scalar::F64 => run_loop(cfg, ctrl, map, plant, progress, watch),
-        Scalar::F32 => run_loop(cfg, ctrl.cast::<f32>(), map, plant, progress, watch),
-    }
-}
-
-/// The offline loop itself, for a controller of either scalar.
-fn run_loop<
-    T: Real,
-    const CNE: usize,
-    const CD: usize,
-    const CN: usize,
-    const PNE: usize,
-    const PD: usize,
-    const PN: usize,
->(
-    cfg: &RunConfig,
-    mut ctrl: Controller<CNE, CD, CN, T>,
-    map: MeshMap<CD>,
-    mut plant: Plant<PNE, PD, PN>,
-    progress: &mut dyn FnMut(f64),
-    watch: &mut dyn FnMut(&Sample) -> bool,
-) -> Result<(SimOutput, Option<Stop>)> {
-    // What the controller senses of the plant (its own nodes).
-    let sensed = move |m: &Measurement<PD>| -> Result<Measurement<CD>> {
-        let mut c = Measurement::<CD>::zeros();
-        map.measurement(&m.q, &m.qd, m.tip, m.tip_vel, &mut c)
-            .map_err(|e| anyhow!("{e}"))?;
-        Ok(c)
+    let law = match setup.scalar {
+        Scalar::F64 => Law::F64,
+        Scalar::F32 => Law::F32,
     };
+    let mut run = Lockstep::new(cfg, setup.start, law)?;
     let mut out = SimOutput {
-        samples: vec![Sample::default(); cfg.cycles],
+        samples: vec![PeriodRecord::default(); cfg.cycles],
         phi_max: 0.0,
         delta_u_max: 0.0,
         layer_width: 0.0,
         flags: 0,
-        substeps: plant.substeps(),
-        omega_max: plant.omega_max(),
+        substeps: run.plant().substeps(),
+        omega_max: run.plant().omega_max(),
+        guard: GuardCounts::default(),
     };
     let report_every = (cfg.cycles / 50).max(1);
+    let mut stop = None;
     for k in 0..cfg.cycles {
-        // Time from the cycle count, not by accumulation: the processes
-        // compute it the same way, so both see bit-identical t.
-        let t = k as f64 * cfg.period;
-        let m = plant.measurement();
-        let cmd = ctrl.step(t, &sensed(&m)?);
-        let r = ctrl.trajectory().at(t).context("reference")?;
-        let applied = Command {
-            torque: cfg.safety.clamp(&cmd.torque),
-            ..cmd
-        };
-        fill_sample::<PNE, PD, PN>(t, &m, &r, &applied, &mut out.samples[k]);
-        if cmd.phi > out.phi_max {
-            out.phi_max = cmd.phi;
-            out.layer_width = ctrl
-                .compensator()
-                .map_or(0.0, |c| c.layer_width(T::of(cmd.phi)).to_f64());
+        let p = run.settle(k as u64, &mut out.samples[k]);
+        if let Some(cmd) = p.command {
+            if cmd.phi > out.phi_max {
+                out.phi_max = cmd.phi;
+                out.layer_width = run.controller().layer_width(cmd.phi);
+            }
+            let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
+            out.delta_u_max = out.delta_u_max.max(du);
+            out.flags |= cmd.flags.0;
         }
-        let du = cmd.delta_u.iter().map(|v| v * v).sum::<f64>().sqrt();
-        out.delta_u_max = out.delta_u_max.max(du);
-        out.flags |= cmd.flags.0;
-        let stopped = |cause| Some(Stop { t_s: t, cause });
+        let t_s = out.samples[k].t;
         if watch(&out.samples[k]) {
-            out.samples.truncate(k + 1);
-            return Ok((out, stopped(StopCause::Watcher)));
+            stop = Some(Stop {
+                t_s,
+                cause: StopCause::Watcher,
+            });
+        } else if let Err(e) = run.advance() {
+            stop = Some(Stop {
+                t_s,
+                cause: StopCause::Plant(e),
+            });
         }
-        // The actuator limits, as the plant process applies them.
-        let limit = |c: [f64; 3]| cfg.safety.clamp(&c);
-        let stepped = if cfg.continuous {
-            plant.step_continuous(t, &mut |ts, ms| {
-                // Cannot fail: the map was built for this plant's size.
-                let c = sensed(ms).unwrap_or_else(|_| Measurement::zeros());
-                limit(ctrl.step(ts, &c).torque)
-            })
-        } else {
-            plant.step(&limit(cmd.torque))
-        };
-        if let Err(e) = stepped {
+        if stop.is_some() {
             out.samples.truncate(k + 1);
-            return Ok((out, stopped(StopCause::Plant(e))));
+            break;
         }
         if k % report_every == 0 {
             progress(k as f64 / cfg.cycles as f64);
         }
     }
-    progress(1.0);
-    Ok((out, None))
+    out.guard = run.plant().guard_counts();
+    if stop.is_none() {
+        progress(1.0);
+    }
+    Ok((out, stop))
 }

@@ -3,6 +3,7 @@
 //! outputs were written. No test asserts a latency; where a process must
 //! be in its loop first, the test waits for the line that says so.
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use common::{TempDir, bin, column, csv, flexloop, instance};
@@ -424,7 +425,7 @@ fn late_torques_are_counted_and_a_stall_trips_the_watchdog_and_recovers() {
     // each. It then arrives while the plant waits for a later one and is
     // discarded as stale, or, on a busy machine, is overwritten by the
     // next torque before the plant looks (latest-value QoS), so the stale
-    // count depends on timing here; crates/ipc/tests/ports.rs checks the
+    // count depends on timing here; crates/ipc/tests/it/ports.rs checks the
     // classification itself deterministically.
     assert!(pc["deadline_misses"].as_u64() >= cc["injected"][1].as_u64());
     assert!(cc["injected"][1].as_u64().unwrap() > 0, "{cc}");

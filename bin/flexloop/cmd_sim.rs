@@ -57,6 +57,10 @@ pub fn write_outputs(
         "cycles": out.samples.len(),
         "plant_substeps": out.substeps,
         "plant_omega_max_rad_s": out.omega_max,
+        // The plant's guard, as in a run's plant.json: the offline run is
+        // the plant process's period, guard included.
+        "safe_mode_entries": out.guard.safe_mode_entries,
+        "guard": out.guard,
         "controller": {
             "mass_scale": s.controller.mass_scale,
             "stiffness_scale": s.controller.stiffness_scale,

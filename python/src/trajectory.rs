@@ -1,59 +1,50 @@
-//! A run's samples as NumPy arrays, one per column group of trajectory.csv.
+//! A run's samples as NumPy arrays, one per field the record's list gives
+//! to Python ([`flexloop_msgs::FIELDS`]), keyed as trajectory.csv's column
+//! prefixes: floats 1-D, codes `uint8`, arrays (n, width).
 
-use flexloop_node::Sample;
+use flexloop_msgs::record::View;
+use flexloop_msgs::{FIELDS, Kind};
+use flexloop_node::PeriodRecord;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// Reads one array field of a sample.
-type Field = fn(&Sample) -> &[f64];
-
-/// An (n, width) float array of one field of every sample.
-fn rows<'py>(
-    py: Python<'py>,
-    samples: &[Sample],
-    width: usize,
-    field: Field,
-) -> PyResult<Bound<'py, PyAny>> {
-    let flat: Vec<f64> = samples
-        .iter()
-        .flat_map(|s| field(s)[..width].iter().copied())
-        .collect();
-    let a = Array2::from_shape_vec((samples.len(), width), flat)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    Ok(a.into_pyarray(py).into_any())
-}
-
 /// The dict simulate() returns: keys as trajectory.csv's column prefixes.
-pub fn to_dict<'py>(py: Python<'py>, samples: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
+pub fn to_dict<'py>(py: Python<'py>, samples: &[PeriodRecord]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let n = samples.first().map_or(0, |s| s.n_flex);
-    let col = |f: fn(&Sample) -> f64| PyArray1::from_vec(py, samples.iter().map(f).collect());
-    d.set_item("t_s", col(|s| s.t))?;
-    let groups: [(&str, Field); 11] = [
-        ("q", |s| &s.q),
-        ("qd", |s| &s.qd),
-        ("tip", |s| &s.tip),
-        ("tip_vel", |s| &s.tip_vel),
-        ("tip_des", |s| &s.tip_des),
-        ("tip_vel_des", |s| &s.tip_vel_des),
-        ("q_des", |s| &s.q_des),
-        ("qd_des", |s| &s.qd_des),
-        ("torque", |s| &s.torque),
-        ("qf", |s| &s.qf),
-        ("qfd", |s| &s.qfd),
-    ];
-    for (name, field) in groups {
-        let width = if name.starts_with("qf") { n } else { 3 };
-        d.set_item(name, rows(py, samples, width, field)?)?;
+    let n = samples.first().map_or(0, PeriodRecord::n_flex);
+    for f in FIELDS.iter().filter(|f| f.outputs.python) {
+        let views = samples.iter().map(|s| f.view(s));
+        let array = match f.kind {
+            Kind::Num => {
+                let v = views.map(|v| if let View::F64(x) = v { x } else { f64::NAN });
+                PyArray1::from_vec(py, v.collect()).into_any()
+            }
+            Kind::Int | Kind::Code | Kind::Flag => {
+                let code = |v| match v {
+                    View::U32(x) => u8::try_from(x).unwrap_or(u8::MAX),
+                    View::U64(x) => u8::try_from(x).unwrap_or(u8::MAX),
+                    _ => u8::MAX,
+                };
+                PyArray1::from_vec(py, views.map(code).collect()).into_any()
+            }
+            Kind::Joints | Kind::Axes | Kind::Flex => {
+                let width = if f.kind == Kind::Flex { n } else { 3 };
+                let flat: Vec<f64> = samples
+                    .iter()
+                    .flat_map(|s| match f.view(s) {
+                        View::F64s(v) => v[..width].to_vec(),
+                        _ => vec![f64::NAN; width],
+                    })
+                    .collect();
+                Array2::from_shape_vec((samples.len(), width), flat)
+                    .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
+                    .into_pyarray(py)
+                    .into_any()
+            }
+        };
+        d.set_item(f.column, array)?;
     }
-    let small = |f: fn(&Sample) -> u8| PyArray1::from_vec(py, samples.iter().map(f).collect());
-    d.set_item("stage", small(|s| s.stage))?;
-    d.set_item("plant_mode", small(|s| s.plant_mode))?;
-    d.set_item("link2_tip_v", col(|s| s.link2_tip_v))?;
-    d.set_item("link2_tip_v_rate", col(|s| s.link2_tip_v_rate))?;
-    d.set_item("link3_tip_slope", col(|s| s.link3_tip_slope))?;
-    d.set_item("link3_tip_slope_rate", col(|s| s.link3_tip_slope_rate))?;
     Ok(d)
 }

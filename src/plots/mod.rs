@@ -2,7 +2,7 @@
 //! Ghosal, "Robust Control of Multilink Flexible Manipulators", section 5),
 //! plus the joint torques.
 //!
-//! [`tracking_figures`] turns the per-period [`Sample`]s of a run into four
+//! [`tracking_figures`] turns the per-period [`PeriodRecord`]s of a run into four
 //! figures of [`FIGURE_SIZE`], each written as PNG and SVG:
 //!
 //! | file stem         | panels                                                          |
@@ -53,7 +53,7 @@ use plotters_backend::{
     BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
 };
 
-use flexloop_node::Sample;
+use flexloop_node::PeriodRecord;
 
 mod axes;
 mod heatmap;
@@ -124,7 +124,7 @@ const FIGURES: [Figure; 4] = [
 /// # Errors
 /// If `samples` is empty, or a directory or file cannot be written (the
 /// error names the path).
-pub fn tracking_figures(samples: &[Sample], title: &str, dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn tracking_figures(samples: &[PeriodRecord], title: &str, dir: &Path) -> Result<Vec<PathBuf>> {
     if samples.is_empty() {
         bail!("no samples to plot for {title:?}");
     }

@@ -27,7 +27,7 @@ impl Drop for TempDir {
 
 /// `n` samples 1 ms apart: the paper's helix for the first half, its end
 /// point after; a stage switch halfway; sine-wave errors and vibrations.
-fn synthetic(n: usize) -> Vec<Sample> {
+fn synthetic(n: usize) -> Vec<PeriodRecord> {
     let half = n / 2;
     (0..n)
         .map(|k| {
@@ -44,7 +44,7 @@ fn synthetic(n: usize) -> Vec<Sample> {
             let w = 2.0 * std::f64::consts::PI * 5.0;
             let decay = (-2.0 * t).exp();
             let e = 0.01 * decay * (w * t).sin();
-            Sample {
+            PeriodRecord {
                 t,
                 q: [th * 0.3 + e, 1.0 + e * 2.0, -2.0 + e * 3.0],
                 qd: [0.3, 0.0, e * w],
@@ -60,7 +60,7 @@ fn synthetic(n: usize) -> Vec<Sample> {
                 link2_tip_v_rate: 1e-4 * w * decay * (w * t).cos(),
                 link3_tip_slope: 2e-3 * decay * (3.0 * w * t).sin(),
                 link3_tip_slope_rate: 0.5 * decay * (3.0 * w * t).cos(),
-                ..Sample::default()
+                ..PeriodRecord::default()
             }
         })
         .collect()
@@ -141,7 +141,7 @@ const LONG_TITLE: &str = "odd data: NaN, ±inf, constant, tiny and huge values, 
 
 /// Synthetic samples spoilt with NaN, infinite, constant, tiny and huge
 /// values, all in stage 2.
-fn odd_samples() -> Vec<Sample> {
+fn odd_samples() -> Vec<PeriodRecord> {
     let mut samples = synthetic(300);
     for (k, s) in samples.iter_mut().enumerate() {
         // NaN and infinite stretches, constant and huge series.

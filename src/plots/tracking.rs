@@ -46,16 +46,16 @@ impl Figure {
 
 /// One run, with what every figure needs about its time axis and stages.
 pub(super) struct Run<'a> {
-    pub(super) samples: &'a [Sample],
+    pub(super) samples: &'a [PeriodRecord],
     pub(super) title: &'a str,
     /// Time axis range.
     pub(super) t_range: (f64, f64),
     /// Maximal runs of one controller stage: (start time, end time, stage).
-    pub(super) stages: Vec<(f64, f64, u8)>,
+    pub(super) stages: Vec<(f64, f64, u32)>,
 }
 
 impl<'a> Run<'a> {
-    pub(super) fn new(samples: &'a [Sample], title: &'a str) -> Self {
+    pub(super) fn new(samples: &'a [PeriodRecord], title: &'a str) -> Self {
         let times = || samples.iter().map(|s| s.t).filter(|&t| plottable(t));
         let t_range = match (times().reduce(f64::min), times().reduce(f64::max)) {
             // A millisecond (one control period) around a single time.
@@ -65,7 +65,7 @@ impl<'a> Run<'a> {
             (Some(lo), Some(hi)) => (lo, hi),
             _ => (-1.0, 1.0),
         };
-        let mut stages: Vec<(f64, f64, u8)> = Vec::new();
+        let mut stages: Vec<(f64, f64, u32)> = Vec::new();
         for s in samples.iter().filter(|s| plottable(s.t)) {
             match stages.last_mut() {
                 Some(last) if last.2 == s.stage => last.1 = s.t,
@@ -92,12 +92,12 @@ impl<'a> Run<'a> {
     }
 
     /// `(t, f(sample))` for every sample.
-    pub(super) fn series(&self, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
+    pub(super) fn series(&self, f: impl Fn(&PeriodRecord) -> f64) -> Vec<(f64, f64)> {
         self.samples.iter().map(|s| (s.t, f(s))).collect()
     }
 
     /// Times at which the stage changes, with the new stage.
-    pub(super) fn switches(&self) -> impl Iterator<Item = (f64, u8)> + '_ {
+    pub(super) fn switches(&self) -> impl Iterator<Item = (f64, u32)> + '_ {
         self.stages.iter().skip(1).map(|&(t, _, stage)| (t, stage))
     }
 
@@ -123,7 +123,7 @@ impl<'a> Run<'a> {
 }
 
 /// The controller stage `st`, named as in the paper.
-pub(super) fn stage_name(st: u8) -> String {
+pub(super) fn stage_name(st: u32) -> String {
     match st {
         1 => "stage 1 (model-based joint tracking, eq. 3/12)".into(),
         2 => "stage 2 (impedance control, eq. 5)".into(),
@@ -219,7 +219,7 @@ pub(super) fn three_lines(
     run: &Run<'_>,
     labels: [&str; 3],
     scale: f64,
-    f: impl Fn(&Sample) -> [f64; 3],
+    f: impl Fn(&PeriodRecord) -> [f64; 3],
 ) -> Vec<Line> {
     (0..3)
         .map(|i| Line {
@@ -231,7 +231,11 @@ pub(super) fn three_lines(
         .collect()
 }
 
-pub(super) fn single_line(run: &Run<'_>, label: &str, f: impl Fn(&Sample) -> f64) -> Vec<Line> {
+pub(super) fn single_line(
+    run: &Run<'_>,
+    label: &str,
+    f: impl Fn(&PeriodRecord) -> f64,
+) -> Vec<Line> {
     vec![Line {
         label: label.to_string(),
         color: PALETTE[0],

@@ -7,7 +7,7 @@ use crate::analysis::section_3_1_of;
 use crate::scenario::Scenario;
 use crate::sim::{Stop, StopCause, simulate_watched};
 use anyhow::{Context, Result};
-use flexloop_node::Sample;
+use flexloop_node::PeriodRecord;
 use serde::{Deserialize, Serialize};
 
 /// A run ends, diverged, when any flexible displacement (v or w at any
@@ -123,7 +123,7 @@ impl PointResult {
 
 /// |tip - tip_des| of one sample (Euclidean, m): the tip error of
 /// [`PointResult`], computed the same way from a trajectory.csv row.
-pub fn tip_error_m(s: &Sample) -> f64 {
+pub fn tip_error_m(s: &PeriodRecord) -> f64 {
     let d = [
         s.tip[0] - s.tip_des[0],
         s.tip[1] - s.tip_des[1],
@@ -134,22 +134,22 @@ pub fn tip_error_m(s: &Sample) -> f64 {
 
 /// Largest |v| or |w| over the nodes of one sample (the flexible
 /// coordinates come four per node: v, v', w, w').
-fn deflection_m(s: &Sample) -> f64 {
-    s.qf[..s.n_flex]
+fn deflection_m(s: &PeriodRecord) -> f64 {
+    s.qf[..s.n_flex()]
         .chunks(4)
         .flat_map(|node| [node[0].abs(), node[2].abs()])
         .fold(0.0, f64::max)
 }
 
-fn finite(s: &Sample) -> bool {
+fn finite(s: &PeriodRecord) -> bool {
     let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
     all(&s.q)
         && all(&s.qd)
         && all(&s.tip)
         && all(&s.tip_vel)
         && all(&s.torque)
-        && all(&s.qf[..s.n_flex])
-        && all(&s.qfd[..s.n_flex])
+        && all(&s.qf[..s.n_flex()])
+        && all(&s.qfd[..s.n_flex()])
 }
 
 /// Runs one point: `base` at the point's scales and switch, simulated

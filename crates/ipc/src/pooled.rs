@@ -16,7 +16,7 @@
 //! This leans on `iceoryx2::service::internal`, public but hidden from the
 //! docs: iceoryx2 is pinned to `=0.10.0` for it. Re-check this file (the
 //! list of associated types, and whether loans still allocate) on any
-//! upgrade; `tests/no_alloc.rs` fails if a publish allocates again.
+//! upgrade; `tests/it/no_alloc.rs` fails if a publish allocates again.
 
 #![allow(unsafe_code)]
 

@@ -6,6 +6,7 @@
 //! process would clean the dead node first (iceoryx2 cleans dead nodes
 //! when a node is created) and make the count below race.
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use std::io::{BufRead, BufReader};

@@ -11,7 +11,10 @@
 
 #![deny(missing_docs)]
 
+pub mod record;
+
 use iceoryx2::prelude::ZeroCopySend;
+pub use record::{FIELDS, Field, Kind, PeriodRecord};
 
 /// Generalized coordinates of the largest supported model (NE = 8).
 pub const MAX_COORDS: usize = 67;
@@ -130,99 +133,6 @@ impl Default for TorqueCommand {
 /// Flexible coordinates of the largest supported model (NE = 8).
 pub const MAX_FLEX: usize = MAX_COORDS - 3;
 
-/// What the plant recorded for period k, published once the period is
-/// over (after its integration step) for the recorder (`flexloop-recorder`):
-/// the measurement it published as state k, the reference, the torque it
-/// applied and who set it, and the period's latency figures. The fields
-/// are those of the plant's own record (`flexloop_node::Sample`), bit for
-/// bit, so a report made from a recording equals the plant's.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("flexloop::PeriodRecord::v1")]
-pub struct PeriodRecord {
-    /// Period number k.
-    pub seq: u64,
-    /// The plant run's epoch ([`PlantState::epoch`]).
-    pub epoch: u64,
-    /// Scheduled release of period k, CLOCK_MONOTONIC ns.
-    pub release_ns: u64,
-    /// When state k was published, ns.
-    pub state_publish_ns: u64,
-    /// How late the plant woke for the release (0 in lockstep and in the
-    /// handshake), ns.
-    pub wakeup_ns: u64,
-    /// State publish to torque receive, ns; [`u64::MAX`] when the torque
-    /// missed the deadline.
-    pub round_trip_ns: u64,
-    /// The period's integration step, ns.
-    pub integration_ns: u64,
-    /// Simulated time k T, s.
-    pub t: f64,
-    /// Controller stage of the last accepted torque (1 or 2).
-    pub stage: u32,
-    /// Who set the torque (`flexloop_node::Sample::plant_mode`).
-    pub plant_mode: u32,
-    /// Flexible coordinates in use (8 NE).
-    pub n_flex: u32,
-    /// 1 if the torque missed the deadline (the last one was held).
-    pub missed: u32,
-    /// Joint angles, rad.
-    pub q: [f64; 3],
-    /// Joint rates.
-    pub qd: [f64; 3],
-    /// Desired joint angles.
-    pub q_des: [f64; 3],
-    /// Desired joint rates.
-    pub qd_des: [f64; 3],
-    /// Measured tip position, m.
-    pub tip: [f64; 3],
-    /// Measured tip velocity.
-    pub tip_vel: [f64; 3],
-    /// Desired tip position.
-    pub tip_des: [f64; 3],
-    /// Desired tip velocity.
-    pub tip_vel_des: [f64; 3],
-    /// Torque applied over the period, N m.
-    pub torque: [f64; 3],
-    /// Link 2's tip deflection v, its rate, link 3's tip slope, its rate.
-    pub fig4: [f64; 4],
-    /// Flexible coordinates; the first `n_flex` are valid.
-    pub qf: [f64; MAX_FLEX],
-    /// Their rates.
-    pub qfd: [f64; MAX_FLEX],
-}
-
-impl Default for PeriodRecord {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            epoch: 0,
-            release_ns: 0,
-            state_publish_ns: 0,
-            wakeup_ns: 0,
-            round_trip_ns: 0,
-            integration_ns: 0,
-            t: 0.0,
-            stage: 1,
-            plant_mode: 0,
-            n_flex: 0,
-            missed: 0,
-            q: [0.0; 3],
-            qd: [0.0; 3],
-            q_des: [0.0; 3],
-            qd_des: [0.0; 3],
-            tip: [0.0; 3],
-            tip_vel: [0.0; 3],
-            tip_des: [0.0; 3],
-            tip_vel_des: [0.0; 3],
-            torque: [0.0; 3],
-            fig4: [0.0; 4],
-            qf: [0.0; MAX_FLEX],
-            qfd: [0.0; MAX_FLEX],
-        }
-    }
-}
-
 /// [`RunEvent::source`]: the plant process.
 pub const SOURCE_PLANT: u32 = 1;
 /// [`RunEvent::source`]: the controller process.
@@ -329,7 +239,7 @@ const _: () =
 const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
 const _: () =
-    assert!(core::mem::size_of::<PeriodRecord>() == 8 * 8 + 4 * 4 + 8 * (9 * 3 + 4 + 2 * MAX_FLEX));
+    assert!(core::mem::size_of::<PeriodRecord>() == 8 * 12 + 4 * 4 + 8 * (9 * 3 + 2 * MAX_FLEX));
 const _: () = assert!(core::mem::size_of::<RunEvent>() == 8 * 5 + 4 * 4 + EVENT_TEXT);
 
 #[cfg(test)]
@@ -345,7 +255,7 @@ mod tests {
         assert!(a.ends_with(&v) && b.ends_with(&v), "{a} {b}");
         #[allow(unsafe_code)]
         let (c, d) = unsafe { (PeriodRecord::type_name(), RunEvent::type_name()) };
-        assert!(c.ends_with("::v1") && d.ends_with("::v1"), "{c} {d}");
+        assert!(c.ends_with("::v2") && d.ends_with("::v1"), "{c} {d}");
     }
 
     #[test]

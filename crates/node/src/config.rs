@@ -101,6 +101,29 @@ impl RunConfig {
         Ok(())
     }
 
+    /// A paper case on one mesh of `elements` per link for plant and
+    /// controller (RK4 plant, the law once per period, default safety):
+    /// the run tests and examples start from.
+    pub fn of_case(
+        case: flexloop_control::PaperCase,
+        elements: usize,
+        period: f64,
+        cycles: usize,
+    ) -> Self {
+        Self {
+            plant_elements: elements,
+            controller_elements: elements,
+            period,
+            cycles,
+            plant: flexloop_control::PaperCase::arm(),
+            substeps: None,
+            integrator: Integrator::Rk4,
+            controller: case.config(),
+            continuous: false,
+            safety: SafetyConfig::default(),
+        }
+    }
+
     /// Coordinates of the plant's state (3 + 8 NE): what the plant
     /// publishes and the controller expects.
     pub fn plant_coords(&self) -> usize {

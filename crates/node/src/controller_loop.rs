@@ -1,22 +1,21 @@
 //! The controller's loop: wait for the plant's state, check it, compute
 //! the torque, publish it. It checks every state, counts gaps, repeats
 //! and out-of-order samples, picks up a restarted plant (a new epoch),
-//! holds the arm where the plant stopped it after a safe-mode stop
-//! ([`Controller::hold`]), and declares the plant gone after the
-//! liveness time.
+//! and declares the plant gone after the liveness time. The work on a
+//! state (mesh map, plausibility, law, the hold after a safe-mode stop)
+//! is the controller's task ([`crate::task::ControllerTask`]), the
+//! offline simulation's.
 
 use crate::announce;
-use crate::config::{LoopSettings, RunConfig, build_controller};
+use crate::config::{LoopSettings, RunConfig};
 use crate::inject::Injector;
 use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
 use crate::sleep_ns;
+use crate::task::{ControllerTask, Law, answer_of, controller_task};
 use anyhow::{Result, anyhow, bail};
-use flexloop_control::{Command, Controller, Stage, StepFlags};
+use flexloop_control::Stage;
 use flexloop_ipc::{ControllerPorts, monotonic_ns};
-use flexloop_model::{Measurement, MeshMap};
-use flexloop_msgs::{
-    PLANT_DONE, PLANT_STOPPED, PlantState, SOURCE_CONTROLLER, TorqueCommand, event_kind,
-};
+use flexloop_msgs::{PLANT_DONE, PlantState, SOURCE_CONTROLLER, event_kind};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
 /// Sections of the controller's loop body, for [`LoopAllocations`].
@@ -31,28 +30,7 @@ const WAIT_SLICE_NS: u64 = 100_000_000;
 /// Runs the controller until the plant's last period is answered, the
 /// plant is gone, or a signal stops it.
 pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerOutput> {
-    cfg.validate()?;
-    match cfg.controller_elements {
-        1 => ControllerLoop::<1, 11, 8>::new(cfg, set)?.run(),
-        2 => ControllerLoop::<2, 19, 16>::new(cfg, set)?.run(),
-        4 => ControllerLoop::<4, 35, 32>::new(cfg, set)?.run(),
-        8 => ControllerLoop::<8, 67, 64>::new(cfg, set)?.run(),
-        n => Err(anyhow!("unsupported element count {n}")),
-    }
-}
-
-/// A state of `n` coordinates is acceptable if its values are finite and
-/// within physical range: angles and deflections of at most 1e3 (rad or
-/// m), rates of at most 1e6, the tip within 1e3 m.
-fn state_is_plausible(st: &PlantState, n: usize) -> bool {
-    let ok = |v: &[f64], lim: f64| v.iter().all(|x| x.is_finite() && x.abs() <= lim);
-    let n = n.min(st.q.len());
-    st.t.is_finite()
-        && ok(&st.hold_q, 1e3)
-        && ok(&st.q[..n], 1e3)
-        && ok(&st.qd[..n], 1e6)
-        && ok(&st.tip, 1e3)
-        && ok(&st.tip_vel, 1e6)
+    ControllerLoop::new(cfg, set)?.run()
 }
 
 /// What a wait, or a received state, came to.
@@ -61,28 +39,22 @@ fn state_is_plausible(st: &PlantState, n: usize) -> bool {
 enum Received {
     /// A state to answer.
     Answer(PlantState),
-    /// Not answered (rejected); wait for the next.
-    Skip,
     /// The loop is over.
     End(ControllerEnd),
 }
 
 /// Everything the controller's loop owns, allocated before its first
 /// state.
-struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
+struct ControllerLoop<'a> {
     set: &'a LoopSettings,
-    ctrl: Controller<NE, D, N>,
-    /// The plant's coordinates to the controller's (its nodes among the
-    /// plant's).
-    map: MeshMap<D>,
+    /// The work on a state: mesh map, plausibility, law, hold.
+    task: Box<dyn ControllerTask>,
     /// Coordinates in the plant's state (its mesh, from the run).
     plant_coords: usize,
     ports: ControllerPorts,
     /// State latency, control law, total.
     hist: [LatencyHistogram; 3],
     inj: Injector,
-    /// The measurement handed to the law (reused every period).
-    m: Measurement<D>,
     n: ControllerCounters,
     /// The last state's (epoch, seq).
     last: Option<(u64, u64)>,
@@ -97,9 +69,10 @@ struct ControllerLoop<'a, const NE: usize, const D: usize, const N: usize> {
     rt: flexloop_rt::RtSetup,
 }
 
-impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE, D, N> {
+impl<'a> ControllerLoop<'a> {
     fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
-        let (ctrl, map) = build_controller::<NE, D, N>(cfg).map_err(|e| anyhow!("{e}"))?;
+        let law = if set.null_law { Law::Null } else { Law::F64 };
+        let task = controller_task(cfg, law)?;
         let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
         announce::config(ports.events(), SOURCE_CONTROLLER, &set.announce);
         // After the ports: see the plant's loop.
@@ -113,13 +86,11 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         let rt = flexloop_rt::apply_scoped(&set.rt);
         Ok(Self {
             set,
-            ctrl,
-            map,
+            task,
             plant_coords: cfg.plant_coords(),
             ports,
             hist,
             inj,
-            m: Measurement::<D>::zeros(),
             n: ControllerCounters::default(),
             last: None,
             last_seen: monotonic_ns(),
@@ -135,18 +106,16 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
         let ended = loop {
             let st = match self.wait_state()? {
                 Received::Answer(st) => st,
-                Received::Skip => continue,
                 Received::End(end) => break end,
             };
             let received = monotonic_ns();
             self.probe.mark(st.seq, WAIT);
             let st = match self.accept(st, received)? {
                 Received::Answer(st) => st,
-                Received::Skip => continue,
                 Received::End(end) => break end,
             };
-            self.answer(&st, received)?;
-            if st.seq >= self.last_seq {
+            // A rejected last state is not the end: the goodbye is.
+            if self.answer(&st, received)? && st.seq >= self.last_seq {
                 break ControllerEnd::Finished;
             }
         };
@@ -227,36 +196,31 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
                 self.plant_coords
             );
         }
-        if !state_is_plausible(&st, self.plant_coords) {
-            // Not answered: the plant's watchdog takes over if it lasts.
-            self.n.rejected_states += 1;
-            self.event(event_kind::STATE_REJECTED, &st, 0.0);
-            return Ok(Received::Skip);
-        }
         Ok(Received::Answer(st))
     }
 
-    /// Computes and publishes the torque for `st`.
-    fn answer(&mut self, st: &PlantState, received: u64) -> Result<()> {
+    /// Computes and publishes the torque for `st`, unless the task
+    /// rejects the state; true if it answered.
+    fn answer(&mut self, st: &PlantState, received: u64) -> Result<bool> {
+        let Some(cmd) = self.task.step(st) else {
+            // Not answered: the plant's watchdog takes over if it lasts.
+            self.n.rejected_states += 1;
+            self.event(event_kind::STATE_REJECTED, st, 0.0);
+            return Ok(false);
+        };
+        // A stall delays the answer as a slow law would (it counts in the
+        // law's time); an exit dies before it is sent.
         let fault = self.inj.next(st.seq, st.t);
         if fault.exit {
             flexloop_rt::kill_self();
         }
         sleep_ns(fault.stall_ns);
-        let cmd = self.law(st);
         let computed = monotonic_ns();
         self.probe.mark(st.seq, LAW);
-        let mut out = TorqueCommand {
-            seq: st.seq,
-            plant_epoch: st.epoch,
-            state_publish_ns: st.publish_ns,
-            receive_ns: received,
-            computed_ns: computed,
-            publish_ns: 0,
-            torque: cmd.torque,
-            stage: cmd.stage as u32,
-            flags: cmd.flags.0,
-        };
+        let mut out = answer_of(st, &cmd);
+        out.state_publish_ns = st.publish_ns;
+        out.receive_ns = received;
+        out.computed_ns = computed;
         if fault.nan {
             out.torque = [f64::NAN; 3];
         }
@@ -282,38 +246,13 @@ impl<'a, const NE: usize, const D: usize, const N: usize> ControllerLoop<'a, NE,
             self.stage = out.stage;
             self.event(event_kind::STAGE, st, f64::from(out.stage));
         }
-        Ok(())
+        Ok(true)
     }
 
     /// Announces `kind` at state `st` (best effort).
     fn event(&self, kind: u32, st: &PlantState, value: f64) {
         let e = self.ports.events();
         announce::event(e, SOURCE_CONTROLLER, kind, st.seq, st.t, value);
-    }
-
-    /// The control law on `st`; after a safe-mode stop the plant says
-    /// where the arm was stopped: hold it there instead of running on
-    /// along the path.
-    fn law(&mut self, st: &PlantState) -> Command {
-        // What a drive senses: joints, the end point, and the deflections
-        // at this model's nodes. Cannot fail: n_coords was checked against
-        // the map's plant size (on failure the law sees the last values).
-        let _ = self
-            .map
-            .measurement(&st.q, &st.qd, st.tip, st.tip_vel, &mut self.m);
-        if self.set.null_law {
-            Command {
-                torque: [0.0; 3],
-                stage: Stage::Tracking,
-                flags: StepFlags::default(),
-                phi: 0.0,
-                delta_u: [0.0; 3],
-            }
-        } else if st.flags & PLANT_STOPPED != 0 {
-            self.ctrl.hold(&st.hold_q, &self.m)
-        } else {
-            self.ctrl.step(st.t, &self.m)
-        }
     }
 
     fn finish(mut self, ended: ControllerEnd) -> ControllerOutput {

@@ -8,15 +8,17 @@ pub mod outputs;
 mod plant_loop;
 pub mod record;
 pub mod safety;
+pub mod task;
 
 pub use config::{LoopSettings, RunConfig, build, build_controller, build_plant, reference_helix};
 pub use controller_loop::run_controller;
+pub use flexloop_msgs::PeriodRecord;
 pub use outputs::{
     ControllerCounters, ControllerEnd, ControllerOutput, Event, LoopAllocations, MAX_EVENTS,
     PlantCounters, PlantOutput,
 };
 pub use plant_loop::run_plant;
-pub use record::{Sample, fill_sample};
+pub use record::fill_record;
 
 /// Sleeps for a fault's stall or delay (fault injection only).
 fn sleep_ns(ns: u64) {

@@ -2,8 +2,8 @@
 //! counters and events. The application writes them out (JSON, CSV,
 //! .hgrm, plots); nothing here formats or writes anything.
 
-use crate::record::Sample;
 use crate::safety::{GuardCounts, Transition};
+use flexloop_msgs::PeriodRecord;
 use flexloop_rt::{AllocProbe, LatencyHistogram, RtReport};
 use serde::Serialize;
 
@@ -71,7 +71,7 @@ impl LoopAllocations {
 #[derive(Debug)]
 pub struct PlantOutput {
     /// One record per period.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<PeriodRecord>,
     /// Wake-up latency against the scheduled release (coordinated-omission
     /// corrected), state-publish to torque-receive round trip, and
     /// integration time of one period.

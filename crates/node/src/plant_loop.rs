@@ -5,24 +5,22 @@
 //! published again until the controller, which may start later, answers;
 //! the timer grid starts one period after it.
 //!
-//! The plant and controller code is the offline simulation's; only the
-//! transport differs, so a lockstep run reproduces it bit for bit.
+//! The period's work is the plant's task ([`crate::task::PlantTask`]),
+//! the offline simulation's; this loop adds the clock, the ports, the
+//! timing fields and the announcements, so a lockstep run reproduces the
+//! simulation bit for bit.
 
 use crate::announce;
-use crate::config::{LoopSettings, RunConfig, build_plant, reference_helix};
+use crate::config::{LoopSettings, RunConfig};
 use crate::inject::{Fault, Injector};
 use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
-use crate::record::{Sample, fill_sample};
-use crate::safety::PlantGuard;
 use crate::sleep_ns;
-use anyhow::{Context, Result, anyhow, bail};
-use flexloop_control::{Command, Helix, Stage, StepFlags};
+use crate::task::{PlantTask, Start, plant_task};
+use anyhow::{Result, anyhow, bail};
 use flexloop_ipc::{AwaitedTorque, PlantPorts, monotonic_ns};
-use flexloop_model::Measurement;
 use flexloop_msgs::{
-    MAX_COORDS, PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
+    PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
 };
-use flexloop_plant::Plant;
 use flexloop_rt::{AllocProbe, LatencyHistogram, MonotonicClock, PeriodicTimer};
 
 /// Sections of the plant's loop body, for [`LoopAllocations`], in order.
@@ -50,56 +48,43 @@ const HANDSHAKE_RETRY_NS: u64 = 10_000_000;
 /// Runs the plant emulator for `cfg.cycles` periods, or until a SIGINT or
 /// SIGTERM (then `stopped_early`, with what was recorded).
 pub fn run_plant(cfg: &RunConfig, set: &LoopSettings) -> Result<PlantOutput> {
-    // Only the plant's mesh matters here: the controller's is the other
-    // process's (it maps the published state to its own nodes).
-    cfg.validate()?;
-    match cfg.plant_elements {
-        1 => PlantLoop::<1, 11, 8>::new(cfg, set)?.run(),
-        2 => PlantLoop::<2, 19, 16>::new(cfg, set)?.run(),
-        4 => PlantLoop::<4, 35, 32>::new(cfg, set)?.run(),
-        8 => PlantLoop::<8, 67, 64>::new(cfg, set)?.run(),
-        n => Err(anyhow!("unsupported element count {n}")),
-    }
+    PlantLoop::new(cfg, set)?.run()
 }
 
 /// Everything the plant's loop owns, allocated before its first period.
-struct PlantLoop<'a, const NE: usize, const D: usize, const N: usize> {
+struct PlantLoop<'a> {
     cfg: &'a RunConfig,
     set: &'a LoopSettings,
-    plant: Plant<NE, D, N>,
-    /// The task's reference, for the record only.
-    helix: Helix,
+    /// The period's work: plant, guard, reference, record (only the
+    /// plant's mesh matters here: the controller maps the published state
+    /// to its own nodes).
+    task: Box<dyn PlantTask>,
     ports: PlantPorts,
     period_ns: u64,
     epoch: u64,
     /// Wake-up, round trip, integration.
     hist: [LatencyHistogram; 3],
-    samples: Vec<Sample>,
+    samples: Vec<PeriodRecord>,
     events: Vec<Event>,
     inj: Injector,
     /// The state being published (reused every period).
     state: PlantState,
     n: PlantCounters,
-    guard: PlantGuard,
-    /// The stage and flags of the last accepted torque, for the record.
-    commanded: Command,
     /// None during the handshake and in lockstep.
     timer: Option<PeriodicTimer<MonotonicClock>>,
     probe: AllocProbe<7>,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
-    /// The period's record for the recorder (reused every period).
-    out: PeriodRecord,
+    /// This period's wake-up lateness, round trip and integration time,
+    /// ns, for its record.
+    timing: (u64, u64, u64),
     /// The previous period's torque missed its deadline.
     missing: bool,
 }
 
-impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N> {
+impl<'a> PlantLoop<'a> {
     fn new(cfg: &'a RunConfig, set: &'a LoopSettings) -> Result<Self> {
-        const { assert!(D <= MAX_COORDS) };
-        // The reference alone (no controller): the record's q_des, tip_des.
-        let helix = reference_helix(cfg)?;
-        let plant = build_plant::<NE, D, N>(cfg, &helix)?;
+        let task = plant_task(cfg, Start::StaticDeflection)?;
         let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
         announce::config(ports.events(), SOURCE_PLANT, &set.announce);
         // After the ports: iceoryx2 installs signal handlers of its own
@@ -110,15 +95,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             LatencyHistogram::new("round_trip"),
             LatencyHistogram::new("plant_integration"),
         ];
-        let samples = vec![Sample::default(); cfg.cycles];
+        let samples = vec![PeriodRecord::default(); cfg.cycles];
         let events = Vec::with_capacity(MAX_EVENTS);
         let rt = flexloop_rt::apply_scoped(&set.rt);
         let epoch = monotonic_ns();
         Ok(Self {
             cfg,
             set,
-            plant,
-            helix,
+            task,
             ports,
             period_ns: (cfg.period * 1e9).round() as u64,
             epoch,
@@ -127,26 +111,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             events,
             inj: Injector::new(set.inject),
             state: PlantState {
-                n_coords: D as u32,
                 epoch,
                 ..PlantState::default()
             },
             n: PlantCounters::default(),
-            guard: PlantGuard::new(cfg.safety),
-            commanded: Command {
-                torque: [0.0; 3],
-                stage: Stage::Tracking,
-                flags: StepFlags::default(),
-                phi: 0.0,
-                delta_u: [0.0; 3],
-            },
             timer: None,
             probe: AllocProbe::new(SECTIONS),
             rt,
-            out: PeriodRecord {
-                epoch,
-                ..PeriodRecord::default()
-            },
+            timing: (0, 0, 0),
             missing: false,
         })
     }
@@ -169,14 +141,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         let t = k as f64 * self.cfg.period;
         let fault = self.fault(k, t);
         self.probe.mark(k as u64, TIMER);
-        let m = self.plant.measurement();
-        self.fill_state(k, t, release, &m, fault.nan);
+        self.fill_state(k, release, fault.nan);
         let answer = self.publish_and_await(k, release, &fault)?;
-        let applied = self.guard(k, t, answer);
+        self.settle(k, t, answer);
+        // The guard and the record are one call of the task: the record
+        // section is the guard's.
         self.probe.mark(k as u64, GUARD);
-        self.record(k, t, &m, applied)?;
         self.probe.mark(k as u64, RECORD);
-        self.step_plant(t, &applied)?;
+        self.step_plant(t)?;
         self.probe.mark(k as u64, PLANT_STEP);
         self.publish_record(k, release);
         self.probe.mark(k as u64, PUBLISH_RECORD);
@@ -193,11 +165,11 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             Some(tm) => {
                 let w = tm.wait();
                 self.hist[0].record_corrected(w.lateness_ns(), self.period_ns);
-                self.out.wakeup_ns = w.lateness_ns();
+                self.timing.0 = w.lateness_ns();
                 w.release_ns
             }
             None => {
-                self.out.wakeup_ns = 0;
+                self.timing.0 = 0;
                 monotonic_ns()
             }
         }
@@ -218,19 +190,11 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         fault
     }
 
-    fn fill_state(&mut self, k: usize, t: f64, release: u64, m: &Measurement<D>, nan: bool) {
-        let st = &mut self.state;
-        st.seq = k as u64;
-        st.t = t;
-        st.flags = self.guard.flags();
-        st.hold_q = self.guard.hold_q(&m.q);
-        st.release_ns = release;
-        st.q[..D].copy_from_slice(&m.q);
-        st.qd[..D].copy_from_slice(&m.qd);
-        st.tip = m.tip;
-        st.tip_vel = m.tip_vel;
+    fn fill_state(&mut self, k: usize, release: u64, nan: bool) {
+        self.task.state(k as u64, &mut self.state);
+        self.state.release_ns = release;
         if nan {
-            st.q[..D].fill(f64::NAN);
+            self.state.q[..self.task.coords()].fill(f64::NAN);
         }
     }
 
@@ -291,7 +255,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             Some(_) => {
                 let rt = monotonic_ns().saturating_sub(self.state.publish_ns);
                 self.hist[1].record(rt);
-                self.out.round_trip_ns = rt;
+                self.timing.1 = rt;
                 self.missing = false;
             }
             None if set.lockstep => bail!(
@@ -300,7 +264,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             ),
             None => {
                 self.n.deadline_misses += 1;
-                self.out.round_trip_ns = u64::MAX;
+                self.timing.1 = u64::MAX;
                 // The first miss of a run of them; the record marks each.
                 if !self.missing {
                     let total = self.n.deadline_misses as f64;
@@ -314,25 +278,14 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
         Ok(answer)
     }
 
-    /// The guard's verdict on the answer: the torque to apply, and any
-    /// change of who sets it, as events.
-    fn guard(&mut self, k: usize, t: f64, answer: Option<TorqueCommand>) -> [f64; 3] {
-        let p = self.guard.period(
-            answer.as_ref().map(|c| &c.torque),
-            self.state.hold_q,
-            self.plant.arm(),
-            self.plant.q(),
-            self.plant.qd(),
-            self.cfg.period,
-        );
-        if let (true, Some(c)) = (p.accepted, answer) {
+    /// The task's verdict on the answer (the guard) and the period's
+    /// record; changes of who sets the torque go out as events.
+    fn settle(&mut self, k: usize, t: f64, answer: Option<TorqueCommand>) {
+        let p = self
+            .task
+            .settle(k as u64, answer.as_ref(), &mut self.samples[k]);
+        if p.accepted {
             self.n.last_accepted_cycle = Some(k as u64);
-            self.commanded.stage = if c.stage == 2 {
-                Stage::Impedance
-            } else {
-                Stage::Tracking
-            };
-            self.commanded.flags = StepFlags(c.flags);
         }
         for kind in p.transitions.into_iter().flatten() {
             let code = match kind {
@@ -353,30 +306,16 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
                 self.n.events_dropped += 1;
             }
         }
-        p.torque
     }
 
-    /// Period k's record. It keeps the task's reference even after a
-    /// stop: its errors then show what abandoning the path cost.
-    fn record(&mut self, k: usize, t: f64, m: &Measurement<D>, applied: [f64; 3]) -> Result<()> {
-        let r = self.helix.at(t).context("reference")?;
-        let record = Command {
-            torque: applied,
-            ..self.commanded
-        };
-        fill_sample::<NE, D, N>(t, m, &r, &record, &mut self.samples[k]);
-        self.samples[k].plant_mode = self.guard.mode_code();
-        Ok(())
-    }
-
-    fn step_plant(&mut self, t: f64, applied: &[f64; 3]) -> Result<()> {
+    fn step_plant(&mut self, t: f64) -> Result<()> {
         let t0 = monotonic_ns();
-        self.plant
-            .step(applied)
+        self.task
+            .advance()
             .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
         let dt = monotonic_ns() - t0;
         self.hist[2].record(dt);
-        self.out.integration_ns = dt;
+        self.timing.2 = dt;
         Ok(())
     }
 
@@ -384,35 +323,13 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
     /// effort, never waits (a recorder that is slow or gone loses records,
     /// the loop does not notice).
     fn publish_record(&mut self, k: usize, release: u64) {
-        let s = &self.samples[k];
-        let o = &mut self.out;
-        o.seq = k as u64;
+        let o = &mut self.samples[k];
+        o.epoch = self.epoch;
         o.release_ns = release;
         o.state_publish_ns = self.state.publish_ns;
-        o.t = s.t;
-        o.stage = u32::from(s.stage);
-        o.plant_mode = u32::from(s.plant_mode);
         o.missed = u32::from(self.missing);
-        o.q = s.q;
-        o.qd = s.qd;
-        o.q_des = s.q_des;
-        o.qd_des = s.qd_des;
-        o.tip = s.tip;
-        o.tip_vel = s.tip_vel;
-        o.tip_des = s.tip_des;
-        o.tip_vel_des = s.tip_vel_des;
-        o.torque = s.torque;
-        o.fig4 = [
-            s.link2_tip_v,
-            s.link2_tip_v_rate,
-            s.link3_tip_slope,
-            s.link3_tip_slope_rate,
-        ];
-        let n = s.n_flex.min(o.qf.len());
-        o.n_flex = n as u32;
-        o.qf[..n].copy_from_slice(&s.qf[..n]);
-        o.qfd[..n].copy_from_slice(&s.qfd[..n]);
-        let _ = self.ports.publish_record(&self.out);
+        (o.wakeup_ns, o.round_trip_ns, o.integration_ns) = self.timing;
+        let _ = self.ports.publish_record(o);
     }
 
     /// After period 0 was answered: connect to every port of the
@@ -469,7 +386,7 @@ impl<'a, const NE: usize, const D: usize, const N: usize> PlantLoop<'a, NE, D, N
             done as f64,
         );
         self.n.injected = self.inj.counts;
-        self.n.guard = self.guard.counts;
+        self.n.guard = self.task.guard_counts();
         // Stopped early by a signal: keep what was recorded.
         self.samples.truncate(done);
         PlantOutput {

@@ -9,9 +9,10 @@ use flexloop_ipc::WakeStrategy;
 use flexloop_model::Measurement;
 use flexloop_node::inject::FaultSpec;
 use flexloop_node::safety::SafetyConfig;
+use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_node::{
-    ControllerEnd, ControllerOutput, LoopSettings, PlantOutput, RunConfig, Sample, build,
-    fill_sample, run_controller, run_plant,
+    ControllerEnd, ControllerOutput, LoopSettings, PeriodRecord, PlantOutput, RunConfig, build,
+    fill_record, run_controller, run_plant,
 };
 use flexloop_plant::Integrator;
 use flexloop_rt::{CountingAllocator, RtRequest};
@@ -83,6 +84,22 @@ fn run_both(
     })
 }
 
+/// A loop's record without what only its runtime fills in (the epoch,
+/// the timing, the missed flag): the task's part, which offline runs
+/// record too.
+fn task_part(r: &PeriodRecord) -> PeriodRecord {
+    PeriodRecord {
+        epoch: 0,
+        release_ns: 0,
+        state_publish_ns: 0,
+        wakeup_ns: 0,
+        round_trip_ns: 0,
+        integration_ns: 0,
+        missed: 0,
+        ..*r
+    }
+}
+
 /// The reference: the same plant and controller stepped in turn, with the
 /// plant's actuator limits, recorded as the loop records.
 /// The controller at its mesh senses the plant at its own nodes.
@@ -95,9 +112,9 @@ fn stepped_in_turn<
     const PN: usize,
 >(
     cfg: &RunConfig,
-) -> Vec<Sample> {
+) -> Vec<PeriodRecord> {
     let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg).unwrap();
-    let mut out = vec![Sample::default(); cfg.cycles];
+    let mut out = vec![PeriodRecord::default(); cfg.cycles];
     let mut mc = Measurement::<CD>::zeros();
     for (k, rec) in out.iter_mut().enumerate() {
         let t = k as f64 * cfg.period;
@@ -107,7 +124,7 @@ fn stepped_in_turn<
         let cmd = ctrl.step(t, &mc);
         let torque = cfg.safety.clamp(&cmd.torque);
         let r = ctrl.trajectory().at(t).unwrap();
-        fill_sample::<PNE, PD, PN>(t, &m, &r, &Command { torque, ..cmd }, rec);
+        fill_record::<PNE, PD, PN>(k as u64, t, &m, &r, &Command { torque, ..cmd }, rec);
         plant.step(&torque).unwrap();
     }
     out
@@ -127,7 +144,7 @@ fn lockstep_loops_allocate_nothing_and_equal_the_two_stepped_in_turn() {
     assert!(plant.samples.iter().any(|s| s.stage == 2));
     let reference = stepped_in_turn::<2, 19, 16, 2, 19, 16>(&cfg);
     for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
-        assert_eq!(a, b, "period {k} differs");
+        assert_eq!(task_part(a), *b, "period {k} differs");
     }
     assert_eq!(plant.samples.len(), reference.len());
 }
@@ -149,10 +166,42 @@ fn unequal_meshes_in_lockstep_allocate_nothing_and_equal_the_two_stepped_in_turn
     let reference = stepped_in_turn::<2, 19, 16, 8, 67, 64>(&cfg);
     assert_eq!(plant.samples.len(), reference.len());
     for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
-        assert_eq!(a, b, "period {k} differs");
+        assert_eq!(task_part(a), *b, "period {k} differs");
     }
     // The record is the plant's: 64 flexible coordinates.
     assert_eq!(plant.samples[0].n_flex, 64);
+}
+
+/// Paper case 3 (mass -25 %, stiffness +25 %, robust) on actuators too
+/// weak for it: the guard limits, rejects (beyond 1.5 times the limit) and
+/// enters safe mode.
+fn guarded(cycles: usize) -> RunConfig {
+    let mut cfg = case3(cycles);
+    cfg.controller.torque_limit = [2000.0; 3];
+    cfg.safety.torque_limit = [60.0; 3];
+    cfg.safety.reject_factor = 1.5;
+    cfg
+}
+
+#[test]
+fn lockstep_loops_whose_guard_acts_equal_the_tasks_stepped_in_turn() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let cfg = guarded(600);
+    let (plant, ctrl) = run_both(&cfg, &settings("guarded", true), || {});
+    assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    let g = plant.counters.guard;
+    assert!(g.rejected_torques > 0 && g.limited_torques > 0, "{g:?}");
+    assert!(g.safe_mode_entries >= 1, "{g:?}");
+    let mut run = Lockstep::new(&cfg, Start::StaticDeflection, Law::F64).unwrap();
+    let mut rec = PeriodRecord::default();
+    for (k, a) in plant.samples.iter().enumerate() {
+        run.settle(k as u64, &mut rec);
+        assert_eq!(task_part(a), rec, "period {k} differs");
+        run.advance().unwrap();
+    }
+    assert_eq!(plant.samples.len(), 600);
+    assert_eq!(run.plant().guard_counts(), g);
 }
 
 #[test]

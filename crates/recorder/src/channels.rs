@@ -6,7 +6,10 @@
 //! panel draws without plugins.
 
 use flexloop_msgs::event_kind as k;
-use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_CONTROLLER, SOURCE_PLANT, TorqueCommand};
+use flexloop_msgs::record::View;
+use flexloop_msgs::{
+    FIELDS, Kind, PeriodRecord, RunEvent, SOURCE_CONTROLLER, SOURCE_PLANT, TorqueCommand,
+};
 use serde::Serialize;
 
 /// One stream of the recording.
@@ -132,31 +135,21 @@ impl Channel {
         let vn = r#"{"type":"array","items":{"type":"number"}}"#;
         let txt = r#"{"type":"string"}"#;
         let props: Vec<(&str, &str)> = match self {
-            Channel::State => vec![
-                ("seq", int),
-                ("epoch", int),
-                ("t", num),
-                ("stage", int),
-                ("plant_mode", int),
-                ("missed", r#"{"type":"boolean"}"#),
-                ("q", v3),
-                ("qd", v3),
-                ("q_f", vn),
-                ("qd_f", vn),
-                ("tip", v3),
-                ("tip_vel", v3),
-                ("q_des", v3),
-                ("qd_des", v3),
-                ("tip_des", v3),
-                ("tip_vel_des", v3),
-                ("torque", v3),
-                ("link2_tip_v", num),
-                ("link2_tip_v_rate", num),
-                ("link3_tip_slope", num),
-                ("link3_tip_slope_rate", num),
-                ("release_ns", int),
-                ("state_publish_ns", int),
-            ],
+            // The record's own field list.
+            Channel::State => FIELDS
+                .iter()
+                .filter(|f| f.outputs.state)
+                .map(|f| {
+                    let schema = match f.kind {
+                        Kind::Int | Kind::Code => int,
+                        Kind::Flag => r#"{"type":"boolean"}"#,
+                        Kind::Num => num,
+                        Kind::Joints | Kind::Axes => v3,
+                        Kind::Flex => vn,
+                    };
+                    (f.key, schema)
+                })
+                .collect(),
             Channel::Torque => vec![
                 ("seq", int),
                 ("plant_epoch", int),
@@ -215,62 +208,32 @@ impl Channel {
     }
 }
 
-#[derive(Serialize)]
-struct StateJson<'a> {
-    seq: u64,
-    epoch: u64,
-    t: f64,
-    stage: u32,
-    plant_mode: u32,
-    missed: bool,
-    q: &'a [f64; 3],
-    qd: &'a [f64; 3],
-    q_f: &'a [f64],
-    qd_f: &'a [f64],
-    tip: &'a [f64; 3],
-    tip_vel: &'a [f64; 3],
-    q_des: &'a [f64; 3],
-    qd_des: &'a [f64; 3],
-    tip_des: &'a [f64; 3],
-    tip_vel_des: &'a [f64; 3],
-    torque: &'a [f64; 3],
-    link2_tip_v: f64,
-    link2_tip_v_rate: f64,
-    link3_tip_slope: f64,
-    link3_tip_slope_rate: f64,
-    release_ns: u64,
-    state_publish_ns: u64,
+/// A period record as its state message: every field the record's list
+/// sends to the state channel, by its key (a flag as a boolean, the
+/// flexible coordinates in use only).
+struct StateMessage<'a>(&'a PeriodRecord);
+
+impl Serialize for StateMessage<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let r = self.0;
+        let mut m = s.serialize_map(None)?;
+        for f in FIELDS.iter().filter(|f| f.outputs.state) {
+            match f.view(r) {
+                View::U32(v) if f.kind == Kind::Flag => m.serialize_entry(f.key, &(v != 0))?,
+                View::U32(v) => m.serialize_entry(f.key, &v)?,
+                View::U64(v) => m.serialize_entry(f.key, &v)?,
+                View::F64(v) => m.serialize_entry(f.key, &v)?,
+                View::F64s(_) => m.serialize_entry(f.key, f.floats(r))?,
+            }
+        }
+        m.end()
+    }
 }
 
 /// The state message of a period record.
 pub fn state_json(r: &PeriodRecord) -> Vec<u8> {
-    let n = (r.n_flex as usize).min(r.qf.len());
-    serde_json::to_vec(&StateJson {
-        seq: r.seq,
-        epoch: r.epoch,
-        t: r.t,
-        stage: r.stage,
-        plant_mode: r.plant_mode,
-        missed: r.missed != 0,
-        q: &r.q,
-        qd: &r.qd,
-        q_f: &r.qf[..n],
-        qd_f: &r.qfd[..n],
-        tip: &r.tip,
-        tip_vel: &r.tip_vel,
-        q_des: &r.q_des,
-        qd_des: &r.qd_des,
-        tip_des: &r.tip_des,
-        tip_vel_des: &r.tip_vel_des,
-        torque: &r.torque,
-        link2_tip_v: r.fig4[0],
-        link2_tip_v_rate: r.fig4[1],
-        link3_tip_slope: r.fig4[2],
-        link3_tip_slope_rate: r.fig4[3],
-        release_ns: r.release_ns,
-        state_publish_ns: r.state_publish_ns,
-    })
-    .unwrap_or_default()
+    serde_json::to_vec(&StateMessage(r)).unwrap_or_default()
 }
 
 /// The torque message.

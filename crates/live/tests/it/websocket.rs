@@ -3,7 +3,7 @@
 //! message-data frames carrying exactly what was logged, thinned by log
 //! time.
 
-mod client;
+use crate::client;
 
 use client::{Client, end_channel, subscribed, wait_until};
 use flexloop_live::{LiveChannel, LiveOptions, LiveView};

@@ -4,10 +4,9 @@
 //! handshake and state messages of the running loop arrive, and the 3D
 //! scene's arm. Behaviour only: no rate or latency is asserted.
 
-mod common;
+use crate::common;
 
-#[path = "../crates/live/tests/client/mod.rs"]
-mod client;
+use crate::client;
 
 use common::{TempDir, bin, instance};
 use serde_json::Value;

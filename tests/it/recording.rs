@@ -5,7 +5,7 @@
 //! loops (lockstep runs, compared with the same run without it). Behaviour
 //! only; short runs, unique instance names.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, flexloop, instance, run, run_command};
 use serde_json::Value;

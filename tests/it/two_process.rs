@@ -3,7 +3,7 @@
 //! asserted; behaviour only. Unique instance names; each process removes
 //! its iceoryx2 resources when it exits.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, bin, column, csv, flexloop, instance};
 use serde_json::Value;
@@ -77,6 +77,76 @@ fn lockstep_run_equals_the_offline_simulation_bit_for_bit() {
             );
         }
     }
+}
+
+/// Paper case 3 whose actuators cannot give what its controller asks:
+/// the plant's guard limits torques, rejects those beyond 1.5 times the
+/// limit and, after 20 in a row, enters safe mode (issue 21's scenario).
+const GUARDED: &str = "name = \"guarded\"
+elements = 2
+rate_hz = 1000.0
+duration_s = 3.0
+[controller]
+mass_scale = 0.75
+stiffness_scale = 1.25
+torque_limit = [2000.0, 2000.0, 2000.0]
+[plant]
+torque_limit = [60.0, 60.0, 60.0]
+reject_factor = 1.5
+[robust]
+enabled = true
+";
+
+#[test]
+fn a_lockstep_run_whose_guard_acts_equals_the_offline_simulation_bit_for_bit() {
+    let dir = TempDir::new("guarded");
+    let scenario = dir.0.join("guarded.toml");
+    std::fs::write(&scenario, GUARDED).unwrap();
+    let scenario = scenario.to_str().unwrap();
+    let inst = instance("guarded");
+    let run_dir = dir.path("run");
+    let out = flexloop(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--lockstep",
+        "--instance",
+        &inst,
+        "--out",
+        &run_dir,
+        "--no-plots",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = sim_equals_run(&dir, &["--scenario", scenario]);
+    // The guard did act, all three ways, in the run ...
+    let plant: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("run/plant.json")).unwrap()).unwrap();
+    let c = &plant["counters"];
+    assert!(c["rejected_torques"].as_u64().unwrap() > 0, "{c}");
+    assert!(c["limited_torques"].as_u64().unwrap() > 0, "{c}");
+    assert!(s["safe_mode_entries"].as_u64().unwrap() >= 1, "{s}");
+    // ... and the offline run counted the same.
+    let sim: Value =
+        serde_json::from_slice(&std::fs::read(dir.0.join("sim/summary.json")).unwrap()).unwrap();
+    for key in [
+        "rejected_torques",
+        "limited_torques",
+        "safe_mode_entries",
+        "resumes",
+    ] {
+        assert_eq!(sim["guard"][key], c[key], "{key}");
+    }
+    // Who set the torque shows in the record: safe mode's periods too.
+    let (head, rows) = csv(dir.0.join("sim/trajectory.csv"));
+    let mode = column(&head, "plant_mode");
+    assert!(
+        rows.iter().any(|r| r[mode] == 1.0),
+        "no period in safe mode"
+    );
 }
 
 #[test]

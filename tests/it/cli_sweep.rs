@@ -1,7 +1,7 @@
 //! `flexloop sweep` through the real binary: the paper's cases on a 3 x 3
 //! grid against `flexloop sim`, bit for bit; resuming; bad input.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, column, csv as read_csv, flexloop};
 use flexloop::sweep::{POINTS_FILE, PointResult};

@@ -6,7 +6,7 @@
 
 #![allow(unsafe_code)]
 
-mod common;
+use crate::common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

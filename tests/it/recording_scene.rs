@@ -6,7 +6,7 @@
 //! tip, the drawn desired tip the controller's reference, the drawn helix
 //! passes through every reference the controller followed.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, instance, run};
 use foxglove::Decode;

@@ -1,6 +1,6 @@
 //! The model against beam theory and against conservation of energy.
 
-mod common;
+use crate::common;
 
 use common::{Rng, odd_params};
 use flexloop_model::{ArmParams, FlexArm, FlexLink};

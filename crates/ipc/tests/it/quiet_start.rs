@@ -2,7 +2,7 @@
 //! creates both port sets, runs a round trip, drops them and cleans up;
 //! its stderr must be empty.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 
@@ -51,7 +51,7 @@ fn creating_and_using_ports_prints_nothing_to_stderr() {
     let out = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "child_round_trip",
+            "quiet_start::child_round_trip",
             "--nocapture",
             "--test-threads=1",
         ])

@@ -2,7 +2,7 @@
 //! changes nothing, bad values are refused by key, and the model tools
 //! (`model`, `modes`, `fingerprint`) see the scenario's arm.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, flexloop};
 use serde_json::Value;

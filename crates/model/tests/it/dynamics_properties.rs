@@ -3,7 +3,7 @@
 //! computed from material-point positions alone, and Lagrange's equations
 //! evaluated by finite differences.
 
-mod common;
+use crate::common;
 
 use common::{
     Rng, gravity_potential_from_positions, kinetic_energy_from_positions, odd_params, random_state,

@@ -1,7 +1,7 @@
 //! A client that stops reading never blocks `log`: the SDK drops that
 //! client's oldest queued messages, keeps the newest, and keeps the order.
 
-mod client;
+use crate::client;
 
 use std::sync::mpsc;
 

@@ -4,7 +4,7 @@
 //! or bad input, ends it with one line. Behaviour only: no latency is
 //! asserted.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, bin, flexloop, instance, run};
 use serde_json::Value;

@@ -1,7 +1,7 @@
 //! The offline commands through the real binary: outputs, bad scenarios,
 //! and the section 3.1 analysis against simulation.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, flexloop};
 use serde_json::Value;

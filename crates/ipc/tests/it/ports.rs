@@ -1,6 +1,6 @@
 //! Behaviour of the plant and controller ports within one process.
 
-mod common;
+use crate::common;
 
 use std::sync::Barrier;
 

@@ -2,7 +2,7 @@
 //! same inputs: the model, the reference and the torques agree to what
 //! single precision (unit roundoff u = 6e-8) allows, and the f32 law keeps
 //! the f64 law's contract (flags, stages, no failure on finite input).
-//! Closed-loop accuracy (Table 2 with the f32 law) is tests/table2.rs at
+//! Closed-loop accuracy (Table 2 with the f32 law) is tests/it/table2.rs at
 //! the workspace root; docs/embedding.md has the figures.
 
 use flexloop_control::{Controller, Measurement, PaperCase, Stage, StepFlags};

@@ -2,7 +2,7 @@
 //! duration asserted. Every run gets unique iceoryx2 service and socket
 //! names from its process id; each peer removes its resources on exit.
 
-mod common;
+use crate::common;
 
 use common::{TempDir, flexloop};
 use serde_json::Value;

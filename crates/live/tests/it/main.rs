@@ -1,0 +1,7 @@
+//! The integration tests of this package, one linked binary: each file
+//! is a module, so the package's tests link once.
+
+mod client;
+mod errors;
+mod slow_client;
+mod websocket;
