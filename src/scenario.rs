@@ -7,7 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{
     BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
 };
-use flexloop_control::{ConfigError, TrajectoryError};
+use flexloop_control::{ConfigError, RobustKey, TimingKey, TrajectoryError};
 use flexloop_model::ElbowBranch;
 use flexloop_node::RunConfig;
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
@@ -610,28 +610,27 @@ pub fn check(cfg: &RunConfig) -> Result<()> {
 /// TOML key and what is wrong with it.
 fn scenario_key_message(e: &ConfigError, c: &ControllerConfig) -> String {
     match *e {
-        ConfigError::Gain(n) => format!("`gains.{n}` must be finite and positive"),
-        ConfigError::Robust("alpha0") => format!(
+        ConfigError::Gain(n) => format!("`gains.{}` must be finite and positive", n.name()),
+        ConfigError::Robust(RobustKey::Alpha0) => format!(
             "`robust.alpha0` must be in [0, 1): at {} the bound Phi (eq. 19) is negative or infinite",
             c.robust.map_or(f64::NAN, |r| r.alpha0)
         ),
-        ConfigError::Robust("speed_bounds") => {
+        ConfigError::Robust(RobustKey::SpeedBounds) => {
             "`robust.speed_bounds_deg_s` must be finite and not negative".into()
         }
-        ConfigError::Robust(n) => format!("`robust.{n}` is out of range"),
+        ConfigError::Robust(n) => format!("`robust.{}` is out of range", n.name()),
         ConfigError::Trajectory(TrajectoryError::Invalid(n)) => {
             let key = if n == "duration" { "duration_s" } else { n };
             format!("`trajectory.{key}` is out of range or not finite")
         }
         ConfigError::Trajectory(t) => format!("`trajectory`: {t}"),
-        ConfigError::Timing("period") => "`rate_hz` is out of range".into(),
-        ConfigError::Timing("torque_limit") => {
+        ConfigError::Timing(TimingKey::Period) => "`rate_hz` is out of range".into(),
+        ConfigError::Timing(TimingKey::TorqueLimit) => {
             "`controller.torque_limit` must be positive".into()
         }
-        ConfigError::Timing("switch_time") => {
+        ConfigError::Timing(TimingKey::SwitchTime) => {
             "`controller.switch_time_s` must not be negative".into()
         }
-        ConfigError::Timing(n) => format!("`{n}` is out of range"),
         ConfigError::Model(m) => format!(
             "{m} (`[controller.arm]`, `controller.mass_scale` or `controller.stiffness_scale`)"
         ),

@@ -67,7 +67,9 @@
 
 use core::ffi::{c_char, c_void};
 use core::ptr;
-use flexloop_control::{Command, ConfigError, Controller, Helix, Measurement, PaperCase, Stage};
+use flexloop_control::{
+    Command, ConfigError, Controller, Helix, Measurement, PaperCase, Stage, TimingKey,
+};
 use flexloop_plant::{Plant, PlantConfig, PlantError};
 use std::alloc::{Layout, alloc, dealloc};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -298,9 +300,9 @@ fn config_status(e: ConfigError) -> FlexloopStatus {
         ConfigError::Trajectory(_) => FLEXLOOP_ERR_TRAJECTORY,
         ConfigError::Gain(_) => FLEXLOOP_ERR_GAIN,
         ConfigError::Robust(_) => FLEXLOOP_ERR_ROBUST,
-        ConfigError::Timing("period") => FLEXLOOP_ERR_PERIOD,
-        ConfigError::Timing("torque_limit") => FLEXLOOP_ERR_TORQUE_LIMIT,
-        ConfigError::Timing(_) => FLEXLOOP_ERR_SWITCH_TIME,
+        ConfigError::Timing(TimingKey::Period) => FLEXLOOP_ERR_PERIOD,
+        ConfigError::Timing(TimingKey::TorqueLimit) => FLEXLOOP_ERR_TORQUE_LIMIT,
+        ConfigError::Timing(TimingKey::SwitchTime) => FLEXLOOP_ERR_SWITCH_TIME,
         ConfigError::StaticDeflection => FLEXLOOP_ERR_STATIC_DEFLECTION,
     }
 }

@@ -94,14 +94,93 @@ pub enum ConfigError {
     Model(ParamError),
     /// The trajectory.
     Trajectory(TrajectoryError),
-    /// A gain is non-finite or not positive; names it.
-    Gain(&'static str),
-    /// The compensator's constants; names the one at fault.
-    Robust(&'static str),
-    /// The period, switch time or a torque limit is out of range; names it.
-    Timing(&'static str),
+    /// A gain is non-finite or not positive.
+    Gain(GainKey),
+    /// The compensator's constants: the one at fault.
+    Robust(RobustKey),
+    /// The period, switch time or a torque limit is out of range.
+    Timing(TimingKey),
     /// The computed model has no static equilibrium at the end point.
     StaticDeflection,
+}
+
+/// Declares a key enum of [`ConfigError`]: its variants and the name
+/// each has in messages (the configuration's field).
+macro_rules! keys {
+    ($(#[$doc:meta])* $ty:ident { $($(#[$vdoc:meta])* $v:ident = $name:literal,)* }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum $ty { $($(#[$vdoc])* $v,)* }
+
+        impl $ty {
+            /// Its name in messages: the configuration field's.
+            pub const fn name(self) -> &'static str {
+                match self { $(Self::$v => $name,)* }
+            }
+        }
+    };
+}
+
+keys! {
+    /// Which gain [`ConfigError::Gain`] refuses.
+    GainKey {
+        /// `Gains::gp`.
+        Gp = "gp",
+        /// `Gains::gv`.
+        Gv = "gv",
+        /// `Gains::gp_tip`.
+        GpTip = "gp_tip",
+        /// `Gains::gv_tip`.
+        GvTip = "gv_tip",
+    }
+}
+
+keys! {
+    /// Which timing setting [`ConfigError::Timing`] refuses.
+    TimingKey {
+        /// The control period.
+        Period = "period",
+        /// A torque limit.
+        TorqueLimit = "torque_limit",
+        /// The switch to stage II.
+        SwitchTime = "switch_time",
+    }
+}
+
+keys! {
+    /// What of the compensator [`ConfigError::Robust`] refuses: a
+    /// constant of [`crate::RobustConfig`], or what it gives.
+    RobustKey {
+        /// `alpha0` (also: at or above 1, Phi of eq. 19 is negative).
+        Alpha0 = "alpha0",
+        /// `alpha1`.
+        Alpha1 = "alpha1",
+        /// `alpha2`.
+        Alpha2 = "alpha2",
+        /// `lambda_l`.
+        LambdaL = "lambda_l",
+        /// `lambda_u`.
+        LambdaU = "lambda_u",
+        /// `vf_max`.
+        VfMax = "vf_max",
+        /// `epsilon`.
+        Epsilon = "epsilon",
+        /// `q_weight`.
+        QWeight = "q_weight",
+        /// `speed_bounds`.
+        SpeedBounds = "speed_bounds",
+        /// `accel_bounds`.
+        AccelBounds = "accel_bounds",
+        /// The sampled boundary layer's `kappa`.
+        Kappa = "kappa",
+        /// The computed model's smallest stiffness eigenvalue is not
+        /// positive.
+        LambdaMinK = "lambda_min(K)",
+        /// The Lyapunov equation (eq. 20) has no solution.
+        Lyapunov = "Lyapunov equation",
+        /// Its solution is not positive definite.
+        LyapunovDefinite = "Lyapunov solution not positive definite",
+    }
 }
 
 impl fmt::Display for ConfigError {
@@ -109,9 +188,9 @@ impl fmt::Display for ConfigError {
         match self {
             Self::Model(e) => write!(f, "controller model: {e}"),
             Self::Trajectory(e) => write!(f, "{e}"),
-            Self::Gain(n) => write!(f, "gain `{n}` must be finite and positive"),
-            Self::Robust(n) => write!(f, "robust compensator: `{n}` is out of range"),
-            Self::Timing(n) => write!(f, "`{n}` is out of range"),
+            Self::Gain(n) => write!(f, "gain `{}` must be finite and positive", n.name()),
+            Self::Robust(n) => write!(f, "robust compensator: `{}` is out of range", n.name()),
+            Self::Timing(n) => write!(f, "`{}` is out of range", n.name()),
             Self::StaticDeflection => {
                 write!(
                     f,
@@ -229,7 +308,7 @@ pub struct Controller<const NE: usize, const D: usize, const N: usize, T: Real =
     scratch: Dynamics<D, T>,
 }
 
-fn check_positive(name: &'static str, v: &[f64; 3]) -> Result<(), ConfigError> {
+fn check_positive(name: GainKey, v: &[f64; 3]) -> Result<(), ConfigError> {
     if v.iter().all(|g| g.is_finite() && *g > 0.0) {
         Ok(())
     } else {
@@ -243,20 +322,20 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
     pub fn new(cfg: ControllerConfig) -> Result<Self, ConfigError> {
         let model = FlexArm::<NE, D, N>::new(cfg.model)?;
         let g = &cfg.gains;
-        check_positive("gp", &g.gp)?;
-        check_positive("gv", &g.gv)?;
-        check_positive("gp_tip", &g.gp_tip)?;
-        check_positive("gv_tip", &g.gv_tip)?;
+        check_positive(GainKey::Gp, &g.gp)?;
+        check_positive(GainKey::Gv, &g.gv)?;
+        check_positive(GainKey::GpTip, &g.gp_tip)?;
+        check_positive(GainKey::GvTip, &g.gv_tip)?;
         if !(cfg.period.is_finite() && cfg.period > 0.0) {
-            return Err(ConfigError::Timing("period"));
+            return Err(ConfigError::Timing(TimingKey::Period));
         }
         if cfg.torque_limit.iter().any(|l| !(*l > 0.0)) {
-            return Err(ConfigError::Timing("torque_limit"));
+            return Err(ConfigError::Timing(TimingKey::TorqueLimit));
         }
         let helix = Helix::new(cfg.trajectory, *model.rigid())?;
         let switch_time = cfg.switch_time.unwrap_or(cfg.trajectory.duration);
         if switch_time.is_nan() || switch_time < 0.0 {
-            return Err(ConfigError::Timing("switch_time"));
+            return Err(ConfigError::Timing(TimingKey::SwitchTime));
         }
         let compensator = match cfg.robust {
             None => None,
@@ -264,7 +343,7 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
                 let k = model.stiffness_matrix();
                 let lambda_min_k = generalized_frequencies(SMatrix::<f64, N, N>::identity(), k)
                     .map(|w| w[0] * w[0])
-                    .ok_or(ConfigError::Robust("lambda_min(K)"))?;
+                    .ok_or(ConfigError::Robust(RobustKey::LambdaMinK))?;
                 let c = Compensator::new(
                     r,
                     &g.gp,

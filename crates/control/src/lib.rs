@@ -14,7 +14,8 @@ pub mod robust;
 pub mod trajectory;
 
 pub use controller::{
-    Command, ConfigError, Controller, ControllerConfig, Gains, Stage, StepFlags, TipVelocity,
+    Command, ConfigError, Controller, ControllerConfig, GainKey, Gains, RobustKey, Stage,
+    StepFlags, TimingKey, TipVelocity,
 };
 pub use flexloop_model::{Measurement, Real};
 pub use paper::PaperCase;

@@ -1,5 +1,6 @@
 //! The Lyapunov-based robust compensator Delta u (paper eqs. 17-21).
 
+use crate::controller::RobustKey;
 use crate::lyapunov::{error_dynamics, solve_lyapunov};
 // libm-backed float functions in no_std (shadowed by std's in unit tests).
 use flexloop_model::Real;
@@ -84,19 +85,19 @@ impl RobustConfig {
         }
     }
 
-    pub(crate) fn validate(&self) -> Result<(), &'static str> {
+    pub(crate) fn validate(&self) -> Result<(), RobustKey> {
         let fields = [
-            ("alpha0", self.alpha0),
-            ("alpha1", self.alpha1),
-            ("alpha2", self.alpha2),
-            ("lambda_l", self.lambda_l),
-            ("lambda_u", self.lambda_u),
-            ("vf_max", self.vf_max),
-            ("epsilon", self.epsilon),
-            ("q_weight", self.q_weight),
-            ("speed_bounds", self.speed_bounds[0]),
-            ("speed_bounds", self.speed_bounds[1]),
-            ("speed_bounds", self.speed_bounds[2]),
+            (RobustKey::Alpha0, self.alpha0),
+            (RobustKey::Alpha1, self.alpha1),
+            (RobustKey::Alpha2, self.alpha2),
+            (RobustKey::LambdaL, self.lambda_l),
+            (RobustKey::LambdaU, self.lambda_u),
+            (RobustKey::VfMax, self.vf_max),
+            (RobustKey::Epsilon, self.epsilon),
+            (RobustKey::QWeight, self.q_weight),
+            (RobustKey::SpeedBounds, self.speed_bounds[0]),
+            (RobustKey::SpeedBounds, self.speed_bounds[1]),
+            (RobustKey::SpeedBounds, self.speed_bounds[2]),
         ];
         for (name, v) in fields {
             if !v.is_finite() || v < 0.0 {
@@ -105,26 +106,26 @@ impl RobustConfig {
         }
         if self.alpha0 >= 1.0 {
             // Phi = (...) / (1 - alpha0) would be negative (paper, after eq. 19).
-            return Err("alpha0");
+            return Err(RobustKey::Alpha0);
         }
         if self.lambda_l <= 0.0 {
-            return Err("lambda_l");
+            return Err(RobustKey::LambdaL);
         }
         if self.epsilon <= 0.0 {
-            return Err("epsilon");
+            return Err(RobustKey::Epsilon);
         }
         if self.q_weight <= 0.0 {
-            return Err("q_weight");
+            return Err(RobustKey::QWeight);
         }
         if let Some(a) = self.accel_bounds
             && a.iter().any(|v| !v.is_finite() || *v < 0.0)
         {
-            return Err("accel_bounds");
+            return Err(RobustKey::AccelBounds);
         }
         if let BoundaryLayer::Sampled { kappa } = self.layer
             && !(kappa > 0.0 && kappa <= 1.0)
         {
-            return Err("kappa");
+            return Err(RobustKey::Kappa);
         }
         Ok(())
     }
@@ -161,15 +162,15 @@ impl Compensator {
         lambda_min_k: f64,
         accel: [f64; 3],
         period: f64,
-    ) -> Result<Self, &'static str> {
+    ) -> Result<Self, RobustKey> {
         cfg.validate()?;
         if !(lambda_min_k > 0.0) {
-            return Err("lambda_min(K)");
+            return Err(RobustKey::LambdaMinK);
         }
         let q = SMatrix::<f64, 6, 6>::identity() * cfg.q_weight;
-        let p = solve_lyapunov(&error_dynamics(gp, gv), &q).ok_or("Lyapunov equation")?;
+        let p = solve_lyapunov(&error_dynamics(gp, gv), &q).ok_or(RobustKey::Lyapunov)?;
         if p.cholesky().is_none() {
-            return Err("Lyapunov solution not positive definite");
+            return Err(RobustKey::LyapunovDefinite);
         }
         let v2: f64 = cfg.speed_bounds.iter().map(|v| v * v).sum();
         let phi_const = cfg.lambda_u
@@ -329,6 +330,6 @@ mod tests {
             alpha0: 1.0,
             ..RobustConfig::paper()
         };
-        assert_eq!(cfg.validate(), Err("alpha0"));
+        assert_eq!(cfg.validate(), Err(RobustKey::Alpha0));
     }
 }

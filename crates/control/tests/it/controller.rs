@@ -2,7 +2,8 @@
 //! any input, the stage switch, and the laws at known states.
 
 use flexloop_control::{
-    ConfigError, Controller, ControllerConfig, Measurement, RobustConfig, Stage, StepFlags,
+    ConfigError, Controller, ControllerConfig, GainKey, Measurement, RobustConfig, RobustKey,
+    Stage, StepFlags, TimingKey,
 };
 use flexloop_model::{ArmNe2, ArmParams};
 use nalgebra::{SVector, Vector3};
@@ -130,13 +131,19 @@ fn bad_configurations_are_refused_by_name() {
             ..RobustConfig::paper()
         }),
     );
-    assert_eq!(Ctrl::new(cfg).unwrap_err(), ConfigError::Robust("alpha0"));
+    assert_eq!(
+        Ctrl::new(cfg).unwrap_err(),
+        ConfigError::Robust(RobustKey::Alpha0)
+    );
     cfg = ControllerConfig::paper(p, None);
     cfg.gains.gv[1] = -1.0;
-    assert_eq!(Ctrl::new(cfg).unwrap_err(), ConfigError::Gain("gv"));
+    assert_eq!(Ctrl::new(cfg).unwrap_err(), ConfigError::Gain(GainKey::Gv));
     cfg = ControllerConfig::paper(p, None);
     cfg.period = 0.0;
-    assert_eq!(Ctrl::new(cfg).unwrap_err(), ConfigError::Timing("period"));
+    assert_eq!(
+        Ctrl::new(cfg).unwrap_err(),
+        ConfigError::Timing(TimingKey::Period)
+    );
     cfg = ControllerConfig::paper(p, None);
     cfg.trajectory.centre[0] = 2.5;
     assert!(matches!(Ctrl::new(cfg), Err(ConfigError::Trajectory(_))));
