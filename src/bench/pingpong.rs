@@ -8,7 +8,9 @@
 //! - [`run_ping`] and [`run_pong`]: a periodic ping-pong shaped as the
 //!   plant and controller loops (same timer, handshake, deadline and
 //!   wake-up strategy), over a transport: [`IoxPing`]/[`IoxPong`], raw
-//!   iceoryx2 with flexloop's quality of service and its wait
+//!   iceoryx2 with flexloop's services
+//!   ([`flexloop_ipc::pubsub_service_builder`],
+//!   [`flexloop_ipc::event_service_builder`]) and its wait
 //!   ([`flexloop_ipc::wait_on_listener`]), or [`UdsPing`]/[`UdsPong`], Unix
 //!   datagram sockets woken by the same strategy
 //!   ([`flexloop_ipc::wait_on_fd`]).
@@ -17,7 +19,10 @@
 //! after them.
 
 use anyhow::{Result, anyhow, bail};
-use flexloop_ipc::{IpcError, WakeStrategy, monotonic_ns, qos, wait_on_fd, wait_on_listener};
+use flexloop_ipc::{
+    IpcError, WakeStrategy, event_service_builder, monotonic_ns, pubsub_service_builder, qos,
+    wait_on_fd, wait_on_listener,
+};
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -304,34 +309,24 @@ impl IoxEnd {
         (send, send_bytes): (&str, usize),
         (recv, recv_bytes): (&str, usize),
     ) -> Result<Self> {
+        // The services the ports build, with the state service's shape
+        // (one subscriber, a buffer of 1), carrying byte slices.
         let pubsub = |suffix: &str| -> Result<_> {
-            node.service_builder(&service_name(&format!("flexloop-bench/{name}/{suffix}"))?)
-                .publish_subscribe::<[u8]>()
-                .max_publishers(qos::MAX_PUBLISHERS)
-                .max_subscribers(qos::MAX_SUBSCRIBERS)
-                .history_size(qos::HISTORY)
-                .subscriber_max_buffer_size(qos::SUBSCRIBER_BUFFER)
-                .subscriber_max_borrowed_samples(qos::SUBSCRIBER_BORROWED)
-                .enable_safe_overflow(true)
-                .max_nodes(qos::MAX_NODES)
-                .open_or_create()
-                .map_err(|e| iox_err("publish-subscribe service", e))
+            let service = service_name(&format!("flexloop-bench/{name}/{suffix}"))?;
+            pubsub_service_builder::<[u8]>(
+                node,
+                &service,
+                qos::MAX_SUBSCRIBERS,
+                qos::SUBSCRIBER_BUFFER,
+            )
+            .open_or_create()
+            .map_err(|e| iox_err("publish-subscribe service", e))
         };
         let event = |suffix: &str| -> Result<_> {
-            node.service_builder(&service_name(&format!(
-                "flexloop-bench/{name}/{suffix}-ready"
-            ))?)
-            .event()
-            .max_notifiers(qos::MAX_NOTIFIERS)
-            .max_listeners(qos::MAX_LISTENERS)
-            .max_nodes(qos::MAX_NODES)
-            .event_id_max_value(qos::EVENT_ID_MAX)
-            .disable_deadline()
-            .disable_notifier_created_event()
-            .disable_notifier_dropped_event()
-            .disable_notifier_dead_event()
-            .open_or_create()
-            .map_err(|e| iox_err("event service", e))
+            let service = service_name(&format!("flexloop-bench/{name}/{suffix}-ready"))?;
+            event_service_builder(node, &service)
+                .open_or_create()
+                .map_err(|e| iox_err("event service", e))
         };
         let publisher = pubsub(send)?
             .publisher_builder()

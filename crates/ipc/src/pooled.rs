@@ -226,6 +226,10 @@ impl<T: Send + Debug + Abandonable> ArcSyncPolicy<T> for Pooled<T> {
 #[derive(Debug, Clone)]
 pub struct PooledIpc {}
 
+/// iceoryx2's `ipc::Service` with an allocation-free sample policy: the
+/// service type of every port of this crate.
+pub(crate) type Svc = PooledIpc;
+
 impl iceoryx2::service::Service for PooledIpc {
     type StaticStorage = static_storage::recommended::Ipc;
     type ConfigSerializer = serialize::recommended::Recommended;

@@ -9,15 +9,13 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::error::{IpcError, Role};
-use crate::ports::{
-    Names, RECORDER_BUFFER, ServiceShape, Svc, create_node, create_subscriber, open_pubsub,
-    receive_err,
+use crate::io::receive_err;
+use crate::node::create_node;
+use crate::pooled::Svc;
+use crate::service::{
+    EVENT_BUFFER, Names, RECORDER_BUFFER, ServiceShape, create_subscriber, open_pubsub,
 };
 use iceoryx2::service::port_factory::PortFactory;
-
-/// The recorder's buffer on each event service: events it may fall behind
-/// by (they are rare: mode changes, misses, the configuration at start).
-pub const EVENT_BUFFER: usize = 256;
 
 /// The recorder's ports on one instance: subscribers, with deep buffers,
 /// to `flexloop/<instance>/torque`, `record`, `plant-events` and

@@ -31,7 +31,8 @@ pub(crate) fn raw_fd<T: FileDescriptorBased>(port: &T) -> i32 {
     // SAFETY: `native_handle` is unsafe only because the caller could close
     // the descriptor behind its owner's back; we never close it, we only
     // poll it while the owning listener is alive (both live in the same
-    // ports struct, see `ports.rs`).
+    // ports struct, see `plant.rs` and `controller.rs`, or the listener is
+    // borrowed for the wait, see `wait_on_listener` in `wake.rs`).
     unsafe { port.file_descriptor().native_handle() }
 }
 

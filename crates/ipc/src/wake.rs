@@ -1,7 +1,15 @@
-//! How a waiting side learns that a sample arrived.
+//! How a waiting side learns that a sample arrived: the strategies
+//! ([`WakeStrategy`]) and the wait that follows them ([`wait_on_fd`],
+//! [`wait_on_listener`]), which every port of this crate makes.
 
 use core::fmt;
 use core::str::FromStr;
+
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+
+use crate::error::IpcError;
+use crate::pooled::Svc;
+use crate::sys::{self, Poll};
 
 /// How `wait_*` learns that a sample arrived.
 ///
@@ -95,6 +103,93 @@ impl FromStr for WakeStrategy {
         Err(ParseWakeStrategyError {
             input: s.to_owned(),
         })
+    }
+}
+
+// Hot path: no allocation, no lock of ours, no logging, no panic below.
+
+/// Consumes pending notifications so that the next `ppoll` sleeps.
+pub(crate) fn drain(listener: &Listener<Svc>) -> Result<(), IpcError> {
+    match listener.try_wait(|_| {}) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(ListenerWaitError::ContractViolation) => {
+            Err(IpcError::Wait("the listener reported a contract violation"))
+        }
+        Err(ListenerWaitError::InternalFailure) => {
+            Err(IpcError::Wait("internal iceoryx2 failure in the listener"))
+        }
+    }
+}
+
+/// Calls `poll` until it yields a value or `deadline_ns` passes, waking as
+/// `wake` says, sleeping (event, or hybrid after its spin) on `listener`.
+///
+/// This is the wait every port of this crate makes; it is public so that
+/// benchmarks of the bare transport wait exactly the same way. `poll` is
+/// always called at least once, also when the deadline has already passed.
+///
+/// No lost wake-up: the publisher sends the sample before it notifies, and
+/// a notification stays pending in the listener's socket until drained, so
+/// a sample that lands between `poll` and `ppoll` makes `ppoll` return at
+/// once; `poll` runs again after every drain. No allocation.
+pub fn wait_on_listener<T>(
+    listener: &Listener<Svc>,
+    poll: impl FnMut() -> Result<Option<T>, IpcError>,
+    deadline_ns: Option<u64>,
+    wake: WakeStrategy,
+) -> Result<Option<T>, IpcError> {
+    let fd = sys::raw_fd(listener);
+    wait_on_fd(fd, || drain(listener), poll, deadline_ns, wake)
+}
+
+/// [`wait_on_listener`]'s strategy on any pollable file descriptor `fd`
+/// (a socket, say): spin on `poll`, or sleep in `ppoll` on `fd` until it is
+/// readable or the deadline passes, calling `drain` after each readable
+/// wake-up and `poll` after every wake-up. No allocation.
+pub fn wait_on_fd<T>(
+    fd: i32,
+    mut drain: impl FnMut() -> Result<(), IpcError>,
+    mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
+    deadline_ns: Option<u64>,
+    wake: WakeStrategy,
+) -> Result<Option<T>, IpcError> {
+    let spin_until = match wake {
+        WakeStrategy::Spin => None,
+        WakeStrategy::Event => Some(0),
+        WakeStrategy::Hybrid { spin_ns } => Some(sys::monotonic_ns().saturating_add(spin_ns)),
+    };
+    loop {
+        if let Some(v) = poll()? {
+            return Ok(Some(v));
+        }
+        let now = sys::monotonic_ns();
+        if deadline_ns.is_some_and(|d| now >= d) {
+            return Ok(None);
+        }
+        match spin_until {
+            Some(t) if now >= t => break,
+            _ => core::hint::spin_loop(),
+        }
+    }
+    loop {
+        let timeout = match deadline_ns {
+            Some(d) => {
+                let now = sys::monotonic_ns();
+                if now >= d {
+                    return Ok(None);
+                }
+                Some(d - now)
+            }
+            None => None,
+        };
+        match sys::wait_readable(fd, timeout) {
+            Ok(Poll::Readable) => drain()?,
+            Ok(Poll::TimedOutOrInterrupted) => {}
+            Err(reason) => return Err(IpcError::Wait(reason)),
+        }
+        if let Some(v) = poll()? {
+            return Ok(Some(v));
+        }
     }
 }
 
