@@ -2,8 +2,8 @@
 //! struct the plant fills and publishes, and its field list, from which
 //! every writer and reader is derived (the recording's JSON and JSON
 //! Schema, trajectory.csv's columns, the report's reader, Python's arrays,
-//! a protobuf schema). Both come from one table ([`period_record!`]): a
-//! field added there is in all of them.
+//! a protobuf schema). Both come from one table (the `period_record!`
+//! macro): a field added there is in all of them.
 
 use crate::MAX_FLEX;
 use iceoryx2::prelude::ZeroCopySend;
