@@ -40,6 +40,14 @@ def simulate(scenario: Scenario) -> dict[str, npt.NDArray[Any]]:
     The values are trajectory.csv's, bit for bit.
     """
 
+def simulate_with_summary(
+    scenario: Scenario,
+) -> tuple[dict[str, npt.NDArray[Any]], dict[str, Any]]:
+    """As simulate(), and also the run's summary: the dict ``flexloop sim``
+    writes as summary.json, with the same keys and values (case, mode
+    "offline", meshes, cycles, the plant's guard, the controller's figures,
+    the tracking errors and the whole scenario)."""
+
 def analyze(
     mass_scale: float = 1.0,
     stiffness_scale: float = 1.25,

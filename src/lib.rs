@@ -1,11 +1,14 @@
 //! The `flexloop` application library: scenarios, the offline simulation,
 //! result files, reports and plots, the bench. The real-time loops live in
 //! `flexloop-node`; the binaries in `bin/` parse arguments and print;
-//! everything else they run lives here.
+//! everything else they run lives here: what they share
+//! ([`cli_common`]), the supervision of child processes
+//! ([`supervise`]: `flexloop run`'s and the bench's).
 
 pub mod analysis;
 pub mod arm;
 pub mod bench;
+pub mod cli_common;
 pub mod fingerprint;
 pub mod paper_fit;
 pub mod plots;
@@ -16,6 +19,7 @@ pub mod scenario;
 pub mod scene;
 pub mod sim;
 pub mod summary;
+pub mod supervise;
 pub mod sweep;
 pub mod table2;
 pub mod top;

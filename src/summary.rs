@@ -1,12 +1,54 @@
 //! The summary of a two-process run: the plant's and the controller's
 //! reports merged into summary.json, the latency chart of every
-//! histogram, and the tables `flexloop run` prints.
+//! histogram, and the tables `flexloop run` prints; and the summary.json
+//! of an offline run ([`offline`]), which `flexloop sim` and the Python
+//! package share.
 
 use crate::results::{PeakFinal, TrackingErrors};
+use crate::scenario::Scenario;
+use crate::sim::SimOutput;
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::process::ExitStatus;
+
+/// summary.json of an offline run of `s` (`flexloop sim`, `flexloop
+/// table2`'s cases, Python's `simulate_with_summary`): the scenario, the
+/// meshes, the plant's guard, the controller's figures and the tracking
+/// errors.
+pub fn offline(s: &Scenario, out: &SimOutput) -> Value {
+    let errors = TrackingErrors::of(&out.samples);
+    json!({
+        "case": s.name,
+        "description": s.description,
+        "mode": "offline",
+        "elements_per_link": s.elements,
+        "plant_elements": s.meshes().0,
+        "controller_elements": s.meshes().1,
+        "plant_integrator": s.plant.integrator,
+        "rate_hz": s.rate_hz,
+        "duration_s": s.duration_s,
+        "cycles": out.samples.len(),
+        "plant_substeps": out.substeps,
+        "plant_omega_max_rad_s": out.omega_max,
+        // The plant's guard, as in a run's plant.json: the offline run is
+        // the plant process's period, guard included.
+        "safe_mode_entries": out.guard.safe_mode_entries,
+        "guard": out.guard,
+        "controller": {
+            "mass_scale": s.controller.mass_scale,
+            "stiffness_scale": s.controller.stiffness_scale,
+            "robust": s.robust.enabled,
+            "robust_layer": if s.robust.enabled { s.robust.layer.as_str() } else { "none" },
+            "phi_max_rad_s2": out.phi_max,
+            "boundary_layer_width": out.layer_width,
+            "delta_u_max_rad_s2": out.delta_u_max,
+            "step_flags": out.flags,
+        },
+        "errors": errors,
+        "scenario": s,
+    })
+}
 
 /// summary.json from the two reports (`controller` is `Null` if the
 /// controller wrote none) and the exit statuses.

@@ -1,14 +1,8 @@
 //! `flexloop-controller`: the controller process. Waits for state k,
 //! runs one control step, publishes torque k.
 
-#[path = "../common/loop_args.rs"]
-mod loop_args;
-#[path = "../common/parse.rs"]
-mod parse;
-#[path = "../common/process_main.rs"]
-mod process_main;
-
 use clap::Parser;
+use flexloop::cli_common::{parse, process_main};
 use std::process::ExitCode;
 
 // Counts allocations, so the run can report those made inside its loop.

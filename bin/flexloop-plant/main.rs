@@ -2,14 +2,8 @@
 //! Publishes state k at each release, waits for torque k until the
 //! deadline (holding the last torque on a miss), integrates one period.
 
-#[path = "../common/loop_args.rs"]
-mod loop_args;
-#[path = "../common/parse.rs"]
-mod parse;
-#[path = "../common/process_main.rs"]
-mod process_main;
-
 use clap::Parser;
+use flexloop::cli_common::{parse, process_main};
 use std::process::ExitCode;
 
 // Counts allocations, so the run can report those made inside its loop.

@@ -2,12 +2,8 @@
 //! records, torques and events and writes them to an MCAP file as the run
 //! goes, never slowing the loops (docs/recording.md).
 
-#[path = "../common/parse.rs"]
-mod parse;
-#[path = "../common/recorder_main.rs"]
-mod recorder_main;
-
 use clap::Parser;
+use flexloop::cli_common::{parse, recorder_main};
 use std::process::ExitCode;
 
 /// The recorder process.

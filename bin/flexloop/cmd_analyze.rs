@@ -1,8 +1,30 @@
 //! `flexloop analyze`: the paper's section 3.1 (`flexloop::analysis`) at
 //! one pair of model scales, as text or JSON.
 
-use crate::cli::AnalyzeArgs;
+use crate::cli::parse_elements;
 use anyhow::Result;
+use clap::Args;
+
+/// `flexloop analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Scale of every mass and inertia in the computed model.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub mass_scale: f64,
+    /// Scale of the stiffness in the computed model (> 1: over-estimated,
+    /// as finite elements do).
+    #[arg(long, default_value_t = 1.25, allow_negative_numbers = true)]
+    pub stiffness_scale: f64,
+    /// Elements per flexible link.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements, allow_negative_numbers = true)]
+    pub elements: usize,
+    /// Points along the trajectory.
+    #[arg(long, default_value_t = 201, allow_negative_numbers = true)]
+    pub samples: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
 
 pub fn run(args: &AnalyzeArgs) -> Result<()> {
     flexloop::analysis::check_inputs(

@@ -45,8 +45,8 @@ pub struct BenchArgs {
     pub priority: i32,
     /// PM QoS CPU latency target every loop holds, µs, or `off` (as
     /// cyclictest does) [default: 0].
-    #[arg(long, value_parser = crate::loop_args::parse_cpu_latency, allow_negative_numbers = true)]
-    pub cpu_latency_us: Option<crate::loop_args::CpuLatency>,
+    #[arg(long, value_parser = flexloop::cli_common::loop_args::parse_cpu_latency, allow_negative_numbers = true)]
+    pub cpu_latency_us: Option<flexloop::cli_common::loop_args::CpuLatency>,
     /// Run a CPU and memory load on each of the CPUs beside the loops
     /// (started and stopped by the bench).
     #[arg(long)]
@@ -125,8 +125,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         cpus: a.cpus.clone(),
         priority: a.priority,
         cpu_latency_us: match a.cpu_latency_us {
-            Some(crate::loop_args::CpuLatency::Off) => None,
-            Some(crate::loop_args::CpuLatency::Us(us)) => Some(us),
+            Some(flexloop::cli_common::loop_args::CpuLatency::Off) => None,
+            Some(flexloop::cli_common::loop_args::CpuLatency::Us(us)) => Some(us),
             None => Some(flexloop_rt::DEFAULT_CPU_LATENCY_US),
         },
         load: a.load,

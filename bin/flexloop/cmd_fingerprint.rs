@@ -1,9 +1,27 @@
 //! `flexloop fingerprint`: the paper's section 5.1 numbers for an arm.
 
-use crate::cli::{ArmSource, FingerprintArgs};
+use crate::cli::{ArmSource, parse_elements};
 use anyhow::Result;
+use clap::Args;
 use flexloop::fingerprint::Fingerprint;
 use flexloop::scenario::Scenario;
+
+/// `flexloop fingerprint`.
+#[derive(Debug, Args)]
+pub struct FingerprintArgs {
+    /// The arm and helix (default: the default case).
+    #[command(flatten)]
+    pub source: ArmSource,
+    /// Elements per link (default: the scenario's computed model's).
+    #[arg(long, value_parser = parse_elements)]
+    pub elements: Option<usize>,
+    /// Intervals of the path at which M(q) is evaluated.
+    #[arg(long, default_value_t = 200)]
+    pub samples: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// The scenario a model tool names, or none (the tool's own default).
 pub fn scenario_of(source: &ArmSource) -> Result<Option<Scenario>> {

@@ -1,12 +1,42 @@
 //! `flexloop model`: the arm model at one state, as a table or as JSON.
 
-use crate::cli::ModelArgs;
+use crate::cli::{ArmSource, parse_elements};
 use crate::cmd_fingerprint::scenario_of;
 use anyhow::{Context, Result, bail};
+use clap::Args;
 use flexloop_model::{ArmParams, FlexArm};
 use flexloop_node::with_elements;
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::json;
+
+/// `flexloop model`.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Joint angles q1,q2,q3 in radians.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
+    pub q: Vec<f64>,
+    /// Flexible coordinates (8 NE values, order of docs/model.md); zero if
+    /// omitted.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub qf: Option<Vec<f64>>,
+    /// Generalized velocities (3 + 8 NE values); zero if omitted.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub qd: Option<Vec<f64>>,
+    /// Elements per flexible link.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements, allow_negative_numbers = true)]
+    pub elements: usize,
+    /// Print one JSON object (SI units; the interface of docs/model.md).
+    #[arg(long)]
+    pub json: bool,
+    /// The arm of a case or scenario (default: Table 1, hub 3 coupled).
+    #[command(flatten)]
+    pub source: ArmSource,
+}
 
 pub fn run(args: &ModelArgs) -> Result<()> {
     // The design notes' arm (Table 1, hub 3 coupled) unless a case or

@@ -1,8 +1,9 @@
 //! `flexloop modes`: natural frequencies per mesh size, side by side.
 
-use crate::cli::ModesArgs;
+use crate::cli::{ArmSource, parse_elements};
 use crate::cmd_fingerprint::scenario_of;
 use anyhow::{Context, Result, bail};
+use clap::Args;
 use core::f64::consts::PI;
 use flexloop_control::{Helix, HelixConfig};
 use flexloop_model::{ArmParams, FlexArm, RigidArm};
@@ -31,6 +32,28 @@ fn frequencies<const NE: usize, const D: usize, const N: usize>(
         .natural_frequencies(&q)
         .context("M_ff is not positive definite")?;
     Ok(w.iter().copied().collect())
+}
+
+/// `flexloop modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Joint angles q1,q2,q3 in radians (default: the start of the paper's
+    /// helix, elbow up).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub q: Option<Vec<f64>>,
+    /// Mesh sizes to compare (each one of 1, 2, 4, 8).
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8", value_parser = parse_elements, allow_hyphen_values = true)]
+    pub elements: Vec<usize>,
+    /// How many of the lowest modes to list.
+    #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
+    pub count: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// The arm (and helix start) of a case or scenario (default: Table 1,
+    /// hub 3 coupled, the paper's helix).
+    #[command(flatten)]
+    pub source: ArmSource,
 }
 
 pub fn run(args: &ModesArgs) -> Result<()> {

@@ -1,8 +1,21 @@
 //! `flexloop report RUN.mcap`: summary.json, trajectory.csv, .hgrm files
 //! and plots from a recording alone.
 
-use crate::cli::ReportArgs;
 use anyhow::Result;
+use clap::Args;
+
+/// `flexloop report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The recording (an MCAP file).
+    pub recording: std::path::PathBuf,
+    /// Output directory (default: the recording's directory).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_plots: bool,
+}
 
 pub fn run(args: &ReportArgs) -> Result<()> {
     if !args.recording.is_file() {

@@ -1,13 +1,50 @@
 //! `flexloop sim` and `flexloop table2`: offline runs of scenarios.
 
-use crate::cli::{SimArgs, Table2Args};
+use crate::cli::parse_elements;
 use anyhow::{Context, Result};
+use clap::Args;
 use flexloop::results::{TrackingErrors, write_json, write_trajectory_csv};
 use flexloop::scenario::Scenario;
 use flexloop::sim::{SimOutput, simulate};
-use serde_json::json;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+
+/// `flexloop sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// A built-in case: paper-case1, paper-case2, paper-case3 or
+    /// paper-case3-fine (default: plant NE = 8, model NE = 2).
+    #[arg(long, conflicts_with = "scenario")]
+    pub case: Option<String>,
+    /// A scenario TOML file instead of a built-in case.
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+    /// Output directory (default: results/<case>).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// `flexloop table2`.
+#[derive(Debug, Args)]
+pub struct Table2Args {
+    /// Output directory (default: results/table2).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// Elements per link of the plant (the emulated arm) in every case; the
+    /// controller's model keeps the cases' NE = 2. 2 (default) or 4 or 8.
+    #[arg(long, default_value_t = 2, value_parser = parse_elements)]
+    pub plant_elements: usize,
+    /// Also run the `paper-fit-case1|2|3` presets (the arm that fits the
+    /// paper best, docs/results.md) and print both tables.
+    #[arg(long)]
+    pub fit: bool,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
 
 /// A progress line on stderr when it is a terminal.
 pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
@@ -44,36 +81,7 @@ pub fn write_outputs(
     let errors = TrackingErrors::of(&out.samples);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
-    let summary = json!({
-        "case": s.name,
-        "description": s.description,
-        "mode": "offline",
-        "elements_per_link": s.elements,
-        "plant_elements": s.meshes().0,
-        "controller_elements": s.meshes().1,
-        "plant_integrator": s.plant.integrator,
-        "rate_hz": s.rate_hz,
-        "duration_s": s.duration_s,
-        "cycles": out.samples.len(),
-        "plant_substeps": out.substeps,
-        "plant_omega_max_rad_s": out.omega_max,
-        // The plant's guard, as in a run's plant.json: the offline run is
-        // the plant process's period, guard included.
-        "safe_mode_entries": out.guard.safe_mode_entries,
-        "guard": out.guard,
-        "controller": {
-            "mass_scale": s.controller.mass_scale,
-            "stiffness_scale": s.controller.stiffness_scale,
-            "robust": s.robust.enabled,
-            "robust_layer": if s.robust.enabled { s.robust.layer.as_str() } else { "none" },
-            "phi_max_rad_s2": out.phi_max,
-            "boundary_layer_width": out.layer_width,
-            "delta_u_max_rad_s2": out.delta_u_max,
-            "step_flags": out.flags,
-        },
-        "errors": errors,
-        "scenario": s,
-    });
+    let summary = flexloop::summary::offline(s, out);
     write_json(&dir.join("summary.json"), &summary)?;
     if plots {
         flexloop::plots::tracking_figures(

@@ -1,10 +1,33 @@
 //! `flexloop top RUN.mcap`: the run's counters and latency percentiles,
 //! redrawn every interval while the recorder writes the file.
 
-use crate::cli::TopArgs;
 use anyhow::{Result, bail};
+use clap::Args;
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
+
+/// `flexloop top`.
+#[derive(Debug, Args)]
+pub struct TopArgs {
+    /// The recording (an MCAP file, or a run's output directory holding
+    /// run.mcap).
+    #[arg(default_value = "results/run.mcap")]
+    pub recording: std::path::PathBuf,
+    /// Redraw every this many seconds.
+    #[arg(long, default_value_t = 1.0, value_parser = positive_s)]
+    pub interval_s: f64,
+    /// Give up when the file does not appear, or stops growing while
+    /// unfinished, for this many seconds.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_s)]
+    pub idle_s: f64,
+}
+
+fn positive_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a time in (0, 3600] s")),
+    }
+}
 
 pub fn run(args: &TopArgs) -> Result<()> {
     let idle = Duration::from_secs_f64(args.idle_s);

@@ -1,7 +1,6 @@
 //! `flexloop`: the command-line front end (model tools now; the launcher,
 //! simulations and benchmarks as they land).
 
-mod children;
 mod cli;
 mod cmd_analyze;
 mod cmd_bench;
@@ -13,19 +12,12 @@ mod cmd_run;
 mod cmd_sim;
 mod cmd_sweep;
 mod cmd_top;
-#[path = "../common/loop_args.rs"]
-mod loop_args;
-#[path = "../common/parse.rs"]
-mod parse;
-#[path = "../common/process_main.rs"]
-mod process_main;
-#[path = "../common/recorder_main.rs"]
-mod recorder_main;
 
 // Counts allocations: `flexloop plant` and `flexloop controller` report
 // those made inside their loops.
 #[global_allocator]
 static ALLOC: flexloop_rt::CountingAllocator = flexloop_rt::CountingAllocator;
+use flexloop::cli_common::{parse, process_main, recorder_main};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -1,4 +1,5 @@
-//! The `flexloop` Python module: the offline simulation, the paper's
+//! The `flexloop` Python module: the offline simulation (and its
+//! summary.json), the paper's
 //! section 3.1 analysis, the built-in cases and single sweep points
 //! (`flexloop sweep`'s grid as independent points), for notebooks and for
 //! Dask (docs/python.md).
@@ -47,6 +48,33 @@ fn to_py_err(e: anyhow::Error) -> PyErr {
 /// "/", else a built-in case's name; or an os.PathLike (a file path).
 #[pyfunction]
 fn simulate<'py>(py: Python<'py>, scenario: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    let (_, out) = run_offline(py, scenario)?;
+    trajectory::to_dict(py, &out.samples)
+}
+
+/// simulate_with_summary(scenario) -> tuple[dict[str, numpy.ndarray], dict]
+///
+/// As simulate(), and also the run's summary: the dict that `flexloop sim`
+/// writes as summary.json (the same keys and values; built by the same
+/// function, `flexloop::summary::offline`).
+#[pyfunction]
+fn simulate_with_summary<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>)> {
+    let (s, out) = run_offline(py, scenario)?;
+    let summary = flexloop::summary::offline(&s, &out);
+    Ok((
+        trajectory::to_dict(py, &out.samples)?,
+        pythonize::pythonize(py, &summary)?,
+    ))
+}
+
+/// The scenario `scenario` names, run offline with the GIL released.
+fn run_offline<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+) -> PyResult<(flexloop::scenario::Scenario, flexloop::sim::SimOutput)> {
     let s = scenario_arg::scenario(scenario)?;
     let cfg = s
         .to_config()
@@ -54,7 +82,7 @@ fn simulate<'py>(py: Python<'py>, scenario: &Bound<'py, PyAny>) -> PyResult<Boun
     let out = py
         .detach(|| flexloop::sim::simulate(&cfg, &mut |_| {}))
         .map_err(to_py_err)?;
-    trajectory::to_dict(py, &out.samples)
+    Ok((s, out))
 }
 
 /// analyze(mass_scale=1.0, stiffness_scale=1.25, elements=2, samples=201) -> dict
@@ -107,6 +135,7 @@ fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
 #[pymodule(name = "flexloop")]
 fn flexloop_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_with_summary, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;

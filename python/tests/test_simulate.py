@@ -1,6 +1,7 @@
 """simulate(): the CLI's trajectory bit for bit, every form of scenario,
 and bad scenarios with the CLI's message."""
 
+import json
 import pathlib
 import threading
 
@@ -151,3 +152,15 @@ def test_threads_simulate_side_by_side_and_agree():
         t.join(timeout=120)
     assert_runs_equal(results[0], results[1])
     assert_runs_equal(results[0], flexloop.simulate(SHORT_DICT))
+
+
+def test_simulate_with_summary_gives_the_clis_summary_json(cli, tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT_TOML)
+    proc = cli("sim", "--scenario", str(path), "--out", "out", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    expected = json.loads((tmp_path / "out" / "summary.json").read_text())
+    run, summary = flexloop.simulate_with_summary(str(path))
+    assert summary == expected
+    assert summary["mode"] == "offline" and summary["cycles"] == 400
+    assert_equals_cli_csv(run, tmp_path / "out" / "trajectory.csv")

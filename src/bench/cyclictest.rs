@@ -208,7 +208,7 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<
         .spawn()
         .with_context(|| format!("cannot start {}", exe.display()))?;
     let limit = Duration::from_secs_f64(plan.duration * 1.5 + 20.0);
-    let status = super::children::wait_for(&mut child, limit, "cyclictest")?;
+    let status = crate::supervise::wait_for(&mut child, limit, "cyclictest")?;
     let command = format!("{} {}", exe.display(), words.join(" "));
     if !status.success() {
         let err = std::fs::read_to_string(&err_path).unwrap_or_default();

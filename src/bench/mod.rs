@@ -6,7 +6,6 @@
 //! times the control step and the plant period for the scaling study;
 //! [`run_load`] is the CPU and memory load `--load` runs beside them.
 
-mod children;
 pub mod cyclictest;
 mod interleave;
 pub mod peer;

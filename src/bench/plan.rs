@@ -1,6 +1,8 @@
 //! The validated settings of a bench run.
 
+use super::peer::PeerRole;
 use super::pingpong::{MIN_PAYLOAD, STATE_BYTES, TORQUE_BYTES};
+use crate::supervise::PeerCommand;
 use anyhow::{Result, anyhow, bail};
 use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
@@ -199,43 +201,29 @@ impl Plan {
         })
     }
 
-    /// The peer's command line.
-    pub fn peer_words(
+    /// The command line of a peer of this plan: `role` on `cpu`, its
+    /// services named `name`, writing into `out`.
+    pub fn peer(
         &self,
-        role: &str,
+        role: PeerRole,
         cpu: usize,
         name: &str,
         wake: WakeStrategy,
         out: &Path,
-    ) -> Vec<String> {
-        let mut w: Vec<String> = vec![
-            "bench-peer".into(),
-            role.into(),
-            "--name".into(),
-            name.into(),
-            "--period-ns".into(),
-            self.period_ns.to_string(),
-            "--cycles".into(),
-            self.cycles.to_string(),
-            "--deadline-ns".into(),
-            self.deadline_ns.to_string(),
-            "--wake".into(),
-            wake.to_string(),
-            "--ping-bytes".into(),
-            self.ping_bytes.to_string(),
-            "--pong-bytes".into(),
-            self.pong_bytes.to_string(),
-            "--cpu".into(),
-            cpu.to_string(),
-            "--out".into(),
-            out.display().to_string(),
-        ];
-        if let Some(p) = self.priority {
-            w.extend(["--priority".into(), p.to_string()]);
+    ) -> PeerCommand {
+        PeerCommand {
+            role,
+            name: name.into(),
+            period_ns: self.period_ns,
+            cycles: self.cycles,
+            deadline_ns: self.deadline_ns,
+            wake,
+            ping_bytes: self.ping_bytes,
+            pong_bytes: self.pong_bytes,
+            cpu,
+            out: out.to_path_buf(),
+            priority: self.priority,
+            cpu_latency_us: self.cpu_latency_us,
         }
-        if let Some(us) = self.cpu_latency_us {
-            w.extend(["--cpu-latency-us".into(), us.to_string()]);
-        }
-        w
     }
 }

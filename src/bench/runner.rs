@@ -2,16 +2,23 @@
 //! what they wrote.
 
 use super::LIVENESS_S;
-use super::children::{Children, spawn, spawn_logged, wait_for};
+use super::peer::PeerRole;
 use super::plan::Plan;
 use super::report::{Kind, Pct, Section};
 use crate::results::read_json;
+use crate::supervise::{ChildCommand, Children, RunCommand, spawn, spawn_logged, wait_for};
 use anyhow::{Context, Result, bail};
 use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::Stdio;
 use std::time::Duration;
+
+/// Starts a peer, its stdout to nowhere (its messages on stderr).
+fn spawn_quiet(peer: &dyn ChildCommand) -> Result<std::process::Child> {
+    spawn(peer, Stdio::null(), Stdio::inherit())
+}
 
 fn section_from(kind: Kind, wake: Option<WakeStrategy>, v: &Value, dir: &str) -> Result<Section> {
     let count = |k: &str| v[k].as_u64().unwrap_or(0);
@@ -63,8 +70,14 @@ impl Runner {
     pub fn timer(&mut self, plan: &Plan, sub: &str) -> Result<Section> {
         self.say(&format!("OS timer floor at {} Hz", plan.rate));
         let dir = self.root.join(sub);
-        let words = plan.peer_words("timer", plan.cpus[0], "timer", WakeStrategy::Event, &dir);
-        let mut child = Children(vec![spawn(&words)?]);
+        let peer = plan.peer(
+            PeerRole::Timer,
+            plan.cpus[0],
+            "timer",
+            WakeStrategy::Event,
+            &dir,
+        );
+        let mut child = Children(vec![spawn_quiet(&peer)?]);
         let status = wait_for(&mut child.0[0], Self::limit(plan), "the timer floor")?;
         child.0.clear();
         if !status.success() {
@@ -87,20 +100,20 @@ impl Runner {
         sub: &str,
     ) -> Result<Section> {
         let (tag, ping, pong) = match kind {
-            Kind::Iceoryx2 => ("iceoryx2", "iox-ping", "iox-pong"),
-            _ => ("uds", "uds-ping", "uds-pong"),
+            Kind::Iceoryx2 => ("iceoryx2", PeerRole::IoxPing, PeerRole::IoxPong),
+            _ => ("uds", PeerRole::UdsPing, PeerRole::UdsPong),
         };
         self.say(&format!("{} [{wake}]", kind.label()));
         let dir = self.root.join(sub);
         let name = self.unique(tag);
-        let mut kids = Children(vec![spawn(&plan.peer_words(
+        let mut kids = Children(vec![spawn_quiet(&plan.peer(
             pong,
             plan.cpus[1],
             &name,
             wake,
             &dir,
         ))?]);
-        kids.0.push(spawn(&plan.peer_words(
+        kids.0.push(spawn_quiet(&plan.peer(
             ping,
             plan.cpus[0],
             &name,
@@ -141,46 +154,27 @@ impl Runner {
         };
         self.say(&format!("{} [{wake}] at {} Hz", kind.label(), plan.rate));
         let dir = self.root.join(sub);
-        let mut words: Vec<String> = vec!["run".into()];
-        match scenario {
-            Some(p) => words.extend(["--scenario".into(), p.display().to_string()]),
-            None => words.extend(["--case".into(), "paper-case3".into()]),
-        }
-        words.extend([
-            "--duration".into(),
-            plan.duration.to_string(),
-            "--rate".into(),
-            plan.rate.to_string(),
-            "--deadline-us".into(),
-            (plan.deadline_ns as f64 / 1e3).to_string(),
-            "--wake".into(),
-            wake.to_string(),
-            "--instance".into(),
-            self.unique("loop"),
-            "--liveness-s".into(),
-            LIVENESS_S.to_string(),
-            "--cpus".into(),
-            format!("{},{}", plan.cpus[0], plan.cpus[1]),
-            "--out".into(),
-            dir.display().to_string(),
-            "--no-plots".into(),
-        ]);
-        // The same real-time setup as the floors: the priority (0 is the
-        // normal scheduler) and the CPU latency request, or none.
-        words.extend([
-            "--priority".into(),
-            plan.priority.unwrap_or(0).to_string(),
-            "--cpu-latency-us".into(),
-            plan.cpu_latency_us
-                .map_or("off".to_string(), |us| us.to_string()),
-        ]);
-        if null_law {
-            words.push("--null-law".into());
-        }
+        let run = RunCommand {
+            scenario: scenario.map(Path::to_path_buf),
+            duration_s: plan.duration,
+            rate_hz: plan.rate,
+            deadline_us: plan.deadline_ns as f64 / 1e3,
+            wake,
+            instance: self.unique("loop"),
+            liveness_s: LIVENESS_S,
+            cpus: plan.cpus,
+            out: dir.clone(),
+            no_plots: true,
+            // The same real-time setup as the floors: the priority (0 is
+            // the normal scheduler) and the CPU latency request, or none.
+            priority: plan.priority.unwrap_or(0),
+            cpu_latency_us: plan.cpu_latency_us,
+            null_law,
+        };
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
         let log = dir.join("stderr.log");
-        let mut kid = Children(vec![spawn_logged(&words, &log)?]);
+        let mut kid = Children(vec![spawn_logged(&run, &log)?]);
         let status = wait_for(&mut kid.0[0], Self::limit(plan), "flexloop run")?;
         kid.0.clear();
         if !status.success() {
@@ -239,15 +233,12 @@ pub fn start_load(plan: &Plan, root: &Path) -> Result<Children> {
     let mut cpus = plan.cpus.to_vec();
     cpus.dedup();
     for cpu in cpus {
-        let mut words = plan.peer_words("load", cpu, "load", WakeStrategy::Event, root);
+        let mut load = plan.peer(PeerRole::Load, cpu, "load", WakeStrategy::Event, root);
         // The load runs at normal priority beside the loops, and asks
         // for no CPU latency.
-        for flag in ["--priority", "--cpu-latency-us"] {
-            if let Some(i) = words.iter().position(|w| w == flag) {
-                words.drain(i..i + 2);
-            }
-        }
-        kids.0.push(spawn(&words)?);
+        load.priority = None;
+        load.cpu_latency_us = None;
+        kids.0.push(spawn_quiet(&load)?);
     }
     Ok(kids)
 }

@@ -9,7 +9,6 @@
 //! JSON), and with `out` keeps the files and draws every percentile curve
 //! on one chart.
 
-use super::children::WorkDir;
 use super::cyclictest;
 use super::interleave;
 use super::plan::{BenchOptions, Plan};
@@ -20,7 +19,7 @@ use anyhow::{Context, Result};
 use flexloop_ipc::WakeStrategy;
 use serde_json::{Value, json};
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Runs the bench (or the scaling study) as `a` asks and prints or
 /// writes its report.
@@ -241,4 +240,35 @@ fn percentile_plot(sections: &[Section], plan: &Plan, load: bool, root: &Path) -
         if load { ", with load" } else { "" }
     );
     crate::plots::latency_figure(&curves, &title, root).map(|_| ())
+}
+
+/// The work directory: `--out`, or a temporary one removed at the end.
+pub struct WorkDir {
+    /// Where the loops write.
+    pub path: PathBuf,
+    keep: bool,
+}
+
+impl WorkDir {
+    /// `out` kept, or a fresh temporary directory.
+    pub fn new(out: Option<&Path>) -> Result<Self> {
+        let (path, keep) = match out {
+            Some(p) => (p.to_path_buf(), true),
+            None => (
+                std::env::temp_dir().join(format!("flexloop-bench-{}", std::process::id())),
+                false,
+            ),
+        };
+        std::fs::create_dir_all(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(Self { path, keep })
+    }
+}
+
+impl Drop for WorkDir {
+    fn drop(&mut self) {
+        if !self.keep {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
 }

@@ -1,9 +1,9 @@
 //! Arguments both processes take (the launcher passes the same to each).
 
+use crate::BadInput;
+use crate::scenario::Scenario;
 use anyhow::{Result, bail};
 use clap::Args;
-use flexloop::BadInput;
-use flexloop::scenario::Scenario;
 use flexloop_ipc::WakeStrategy;
 use flexloop_node::LoopSettings;
 use flexloop_node::RunConfig;
@@ -213,10 +213,8 @@ impl LoopArgs {
         req
     }
 
-    /// The same settings as command-line words, for the launcher (the
-    /// process binaries include this file too, hence the allow). Without
+    /// The same settings as command-line words, for the launcher. Without
     /// `--inject`: the launcher gives each process its own.
-    #[allow(dead_code)]
     pub fn to_args(&self) -> Vec<String> {
         let mut a = Vec::new();
         if let Some(c) = &self.case {

@@ -32,9 +32,7 @@ pub fn parse_or_exit<P: Parser>(prefix: &str) -> Result<P, ExitCode> {
 
 /// The whole `main` of a process binary named `name`: parse, run `body`,
 /// and turn its error into one line (`name: error: ...`) and the exit code
-/// [`flexloop::exit_code`] gives it.
-// Each binary includes this file; not all of them use every function.
-#[allow(dead_code)]
+/// [`crate::exit_code`] gives it.
 pub fn main_of<P: Parser>(name: &str, body: impl FnOnce(P) -> anyhow::Result<()>) -> ExitCode {
     let cli = match parse_or_exit::<P>(&format!("{name}: ")) {
         Ok(cli) => cli,
@@ -44,7 +42,7 @@ pub fn main_of<P: Parser>(name: &str, body: impl FnOnce(P) -> anyhow::Result<()>
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: error: {e:#}");
-            ExitCode::from(flexloop::exit_code(&e))
+            ExitCode::from(crate::exit_code(&e))
         }
     }
 }

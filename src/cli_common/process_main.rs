@@ -3,7 +3,7 @@
 //! `flexloop controller`, which the launcher starts (so that `cargo run --
 //! run` needs no other binary built).
 
-use crate::loop_args::LoopArgs;
+use super::loop_args::LoopArgs;
 use anyhow::Result;
 use clap::Args;
 
@@ -19,18 +19,15 @@ pub struct ProcessArgs {
 }
 
 /// The plant emulator process.
-// Each process binary uses one of the two functions.
-#[allow(dead_code)]
 pub fn plant(cli: &ProcessArgs) -> Result<()> {
     let (scenario, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 0)?;
-    flexloop::process::plant(&scenario, &cfg, &settings, &cli.run.out, !cli.no_plots)
+    crate::process::plant(&scenario, &cfg, &settings, &cli.run.out, !cli.no_plots)
 }
 
 /// The controller process.
-#[allow(dead_code)]
 pub fn controller(cli: &ProcessArgs) -> Result<()> {
     let (scenario, cfg) = cli.run.run_config()?;
     let settings = cli.run.settings(cfg.period, 1)?;
-    flexloop::process::controller(&scenario, &cfg, &settings, &cli.run.out)
+    crate::process::controller(&scenario, &cfg, &settings, &cli.run.out)
 }

@@ -71,7 +71,7 @@ fn positive_hz(s: &str) -> Result<f64, String> {
 /// subscribed (the launcher starts the loops then).
 pub fn recorder(a: &RecorderArgs) -> Result<()> {
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        flexloop::results::ensure_writable_dir(dir).map_err(flexloop::BadInput::wrap)?;
+        crate::results::ensure_writable_dir(dir).map_err(crate::BadInput::wrap)?;
     }
     let opts = flexloop_recorder::Options {
         instance: a.instance.clone(),
@@ -88,7 +88,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
     let live = match a.live.live {
         Some(addr) => {
             let sink = flexloop_recorder::LiveSink::start(addr, a.live.live_rate_hz)
-                .map_err(flexloop::BadInput::wrap)?;
+                .map_err(crate::BadInput::wrap)?;
             eprintln!(
                 "flexloop-recorder: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)",
                 sink.local_addr()
@@ -98,7 +98,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         None => None,
     };
     let geometry: Option<std::sync::Arc<flexloop_recorder::GeometryFactory>> =
-        (!a.scene.no_scene).then(|| std::sync::Arc::new(flexloop::scene::geometry) as _);
+        (!a.scene.no_scene).then(|| std::sync::Arc::new(crate::scene::geometry) as _);
     let o = flexloop_recorder::record(&opts, ready, live, geometry)?;
     let c = &o.counts;
     eprintln!(
