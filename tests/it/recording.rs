@@ -239,8 +239,9 @@ fn run_and_at_recording(dir: &TempDir, inst: &str, flags: &[&str], at: impl FnOn
 /// What a run's loops did, from its output directory: trajectory.csv, and
 /// summary.json, plant.json and controller.json without what the
 /// machine's timing decides (the latency percentiles: their counts stay;
-/// the plant's epoch, a clock reading, in the controller's last state)
-/// and without the recording's part.
+/// the plant's epoch, a clock reading, in the controller's last state;
+/// the controller's repeats of the handshake's state) and without the
+/// recording's part.
 fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
     let reports = ["summary.json", "plant.json", "controller.json"].map(|name| {
         let mut v = json(dir.join(name));
@@ -251,13 +252,23 @@ fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
                 *h = h["count"].clone();
             }
         }
-        for epoch in [
+        // Also the controller's repeats of state 0: the plant publishes
+        // it again every 10 ms until the controller answers, so how many
+        // it saw depends on how fast it started (0 or 1 on a busy
+        // machine, with or without the recorder).
+        for timed in [
             "/counters/last_state/0",
             "/counters/controller/last_state/0",
+            "/counters/controller/repeated_samples",
         ] {
-            if let Some(e) = v.pointer_mut(epoch) {
+            if let Some(e) = v.pointer_mut(timed) {
                 *e = Value::Null;
             }
+        }
+        if name == "controller.json"
+            && let Some(e) = v.pointer_mut("/counters/repeated_samples")
+        {
+            *e = Value::Null;
         }
         v
     });
