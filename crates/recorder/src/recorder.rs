@@ -14,6 +14,12 @@ use anyhow::{Result, anyhow};
 /// Torques kept for matching with the plant's record of the same period.
 const TORQUE_RING: usize = 256;
 
+/// Torque sequence numbers remembered as read, newest first: four times
+/// the subscribers' depth, so that a record read long after its torque
+/// (the recorder drains a backlog of records after one of torques) finds
+/// it read, not lost, once the ring has forgotten it. 2 KB of bits.
+const TORQUE_WINDOW: u64 = 4 * flexloop_ipc::RECORDER_BUFFER as u64;
+
 /// Periods whose torque the plant received and this recorder has not seen
 /// yet, kept at most (beyond, the oldest is counted lost): the torque
 /// buffer's depth and then some.
@@ -61,6 +67,8 @@ pub struct Recorder<S: Sink> {
     /// (epoch, seq) of answered periods whose torque is still to come, in
     /// order.
     awaited: VecDeque<(u64, u64)>,
+    /// Which of the newest torques were read.
+    read: ReadWindow,
     config: [String; 3],
     first_error: Option<String>,
     scene: Option<Scene>,
@@ -82,6 +90,7 @@ impl<S: Sink> Recorder<S> {
             next_event: [None; 3],
             torques: vec![None; TORQUE_RING],
             awaited: VecDeque::new(),
+            read: ReadWindow::new(),
             config: Default::default(),
             first_error: None,
             scene: None,
@@ -174,9 +183,12 @@ impl<S: Sink> Recorder<S> {
         if r.round_trip_ns != u64::MAX && torque.is_none() {
             // The plant got this period's torque; the recorder has not.
             let key = (r.epoch, r.seq);
-            // Torques come in order: one newer than this was read already.
-            if self
+            if self.read.has(r.epoch, r.seq) {
+                // Read and written, long enough ago for the ring to have
+                // dropped it: not lost, only not paired with its record.
+            } else if self
                 .next_torque
+                // Torques come in order: one newer than this was read already.
                 .is_some_and(|next| next > (r.epoch, r.seq + 1))
             {
                 self.counts.torques_lost += 1;
@@ -224,6 +236,7 @@ impl<S: Sink> Recorder<S> {
             self.counts.torques_lost += u64::from(front < key);
         }
         self.torques[t.seq as usize % TORQUE_RING] = Some(*t);
+        self.read.mark(t.plant_epoch, t.seq);
         self.emit(Channel::Torque, t.publish_ns, &channels::torque_json(t))
     }
 
@@ -305,6 +318,64 @@ impl<S: Sink> Recorder<S> {
     }
 }
 
+/// The torque sequence numbers of one epoch read among the newest
+/// [`TORQUE_WINDOW`], as bits.
+#[derive(Debug)]
+struct ReadWindow {
+    epoch: u64,
+    /// One past the newest sequence number marked.
+    next: u64,
+    bits: Vec<u64>,
+}
+
+impl ReadWindow {
+    fn new() -> Self {
+        Self {
+            epoch: 0,
+            next: 0,
+            bits: vec![0; (TORQUE_WINDOW / 64) as usize],
+        }
+    }
+
+    fn slot(seq: u64) -> (usize, u64) {
+        let i = seq % TORQUE_WINDOW;
+        ((i / 64) as usize, 1 << (i % 64))
+    }
+
+    fn mark(&mut self, epoch: u64, seq: u64) {
+        if epoch != self.epoch {
+            self.epoch = epoch;
+            self.next = 0;
+            self.bits.fill(0);
+        }
+        if seq >= self.next {
+            // The numbers skipped were not read: forget what their slots
+            // held from a window ago.
+            if seq - self.next >= TORQUE_WINDOW {
+                self.bits.fill(0);
+            } else {
+                for s in self.next..seq {
+                    let (w, b) = Self::slot(s);
+                    self.bits[w] &= !b;
+                }
+            }
+            self.next = seq + 1;
+        } else if self.next - seq > TORQUE_WINDOW {
+            return;
+        }
+        let (w, b) = Self::slot(seq);
+        self.bits[w] |= b;
+    }
+
+    fn has(&self, epoch: u64, seq: u64) -> bool {
+        let (w, b) = Self::slot(seq);
+        epoch == self.epoch
+            && seq < self.next
+            && self.next - seq <= TORQUE_WINDOW
+            && self.bits[w] & b != 0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -380,5 +451,40 @@ mod tests {
         // The last torques never read: lost at the end.
         let c = counts(&[record(0, true), torque(0), record(1, true), record(2, true)]);
         assert_eq!((c.torques_lost, c.torque_gaps), (2, 0));
+    }
+
+    /// A recorder that reads its records far behind its torques (a backlog
+    /// drained after the torques') loses none of them, and still counts
+    /// the one torque it never read.
+    #[test]
+    fn records_read_long_after_their_torques_lose_nothing() {
+        let n = 3 * TORQUE_RING as u64;
+        let torques = (0..n).filter(|&k| k != 100).map(torque);
+        let records = (0..n).map(|k| record(k, true));
+        let c = counts(&torques.chain(records).collect::<Vec<_>>());
+        assert_eq!((c.torques_lost, c.torque_gaps), (1, 1));
+        assert_eq!((c.torques, c.records), (n - 1, n));
+        // Beyond the window a torque is no longer known as read: lost.
+        let n = TORQUE_WINDOW + 10;
+        let c = counts(
+            &(0..n)
+                .map(torque)
+                .chain([record(0, true)])
+                .collect::<Vec<_>>(),
+        );
+        assert_eq!(c.torques_lost, 1);
+    }
+
+    #[test]
+    fn the_read_window_forgets_skipped_numbers_and_other_epochs() {
+        let mut w = ReadWindow::new();
+        w.mark(1, 5);
+        assert!(w.has(1, 5) && !w.has(1, 4) && !w.has(2, 5) && !w.has(1, 6));
+        w.mark(1, 5 + TORQUE_WINDOW);
+        assert!(!w.has(1, 5), "more than a window old");
+        w.mark(1, 6 + TORQUE_WINDOW + 3);
+        assert!(w.has(1, 5 + TORQUE_WINDOW) && !w.has(1, 6 + TORQUE_WINDOW));
+        w.mark(2, 0);
+        assert!(w.has(2, 0) && !w.has(1, 5 + TORQUE_WINDOW));
     }
 }
