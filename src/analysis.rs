@@ -96,7 +96,7 @@ pub fn section_3_1_of(
     samples: usize,
 ) -> Result<Analysis> {
     let (m, s) = (mass_scale, stiffness_scale);
-    flexloop_node::with_elements!(elements, along_path(base, m, s, samples))
+    flexloop_model::with_mesh!(elements, along_path(base, m, s, samples))
 }
 
 fn dm<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {

@@ -107,7 +107,7 @@ impl Fingerprint {
         if samples < 1 {
             bail!("the path needs at least 2 points");
         }
-        let m = flexloop_node::with_elements!(elements, measure(arm, helix, samples))?;
+        let m = flexloop_model::with_mesh!(elements, measure(arm, helix, samples))?;
         let v = helix.peak_joint_speed().map(f64::to_degrees);
         let mut f = Self {
             elements_per_link: elements,

@@ -46,7 +46,7 @@ pub fn geometry(config: &serde_json::Value) -> Result<Box<dyn ArmGeometry>> {
         .context("the plant's announced scenario does not read")?;
     let cfg = scenario.to_config()?;
     let path = cfg.controller.trajectory;
-    flexloop_node::with_elements!(cfg.plant_elements, built(cfg.plant, path))
+    flexloop_model::with_mesh!(cfg.plant_elements, built(cfg.plant, path))
 }
 
 fn built<const NE: usize, const D: usize, const N: usize>(

@@ -4,8 +4,8 @@ use crate::cli::{ArmSource, parse_elements};
 use crate::cmd_fingerprint::scenario_of;
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use flexloop_model::with_mesh;
 use flexloop_model::{ArmParams, FlexArm};
-use flexloop_node::with_elements;
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde_json::json;
 
@@ -45,7 +45,7 @@ pub fn run(args: &ModelArgs) -> Result<()> {
         Some(s) => (s.arms()?.0, s.name),
         None => (ArmParams::table1(), "Table 1".to_owned()),
     };
-    with_elements!(args.elements, report(args, &arm, &origin))
+    with_mesh!(args.elements, report(args, &arm, &origin))
 }
 
 fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<Vec<f64>> {

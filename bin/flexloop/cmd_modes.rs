@@ -6,8 +6,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use core::f64::consts::PI;
 use flexloop_control::{Helix, HelixConfig};
+use flexloop_model::with_mesh;
 use flexloop_model::{ArmParams, FlexArm, RigidArm};
-use flexloop_node::with_elements;
 use nalgebra::{SVector, Vector3};
 use serde_json::json;
 
@@ -78,7 +78,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
     }
     let mut columns = Vec::new();
     for &ne in &args.elements {
-        columns.push((ne, with_elements!(ne, frequencies(&arm, &qr))?));
+        columns.push((ne, with_mesh!(ne, frequencies(&arm, &qr))?));
     }
     if args.json {
         let out = json!({

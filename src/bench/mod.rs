@@ -27,7 +27,7 @@ pub const DEFAULT_DURATION_S: f64 = 2.5;
 const LIVENESS_S: f64 = 5.0;
 
 use anyhow::{Result, anyhow};
-use flexloop_node::{RunConfig, build};
+use flexloop_node::{RunConfig, build_controller, build_plant, reference_helix};
 use flexloop_rt::{LatencyHistogram, Percentiles};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -69,55 +69,65 @@ pub struct StepCosts {
 }
 
 /// Times the control step and the plant period of `cfg` (its element
-/// count and rate) for about `budget` each, on the calling thread, on the
+/// counts and rate) for about `budget` each, on the calling thread, on the
 /// inputs of the criterion benches (benches/control.rs): the paper's start
 /// state, moving.
 pub fn measure_costs(cfg: &RunConfig, budget: Duration) -> Result<StepCosts> {
-    flexloop_node::with_meshes!(
-        cfg.controller_elements,
-        cfg.plant_elements,
-        costs_sized(cfg, budget)
-    )
+    let (plant_period, substeps, start) =
+        flexloop_model::with_mesh!(cfg.plant_elements, plant_cost(cfg, budget))?;
+    let control_step =
+        flexloop_model::with_mesh!(cfg.controller_elements, control_cost(cfg, budget, &start))?;
+    Ok(StepCosts {
+        elements: cfg.plant_elements,
+        control_step,
+        plant_period,
+        substeps,
+    })
 }
 
-fn costs_sized<
-    const CNE: usize,
-    const CD: usize,
-    const CN: usize,
-    const PNE: usize,
-    const PD: usize,
-    const PN: usize,
->(
+/// What the plant senses at its start, in its own coordinates.
+struct Sensed {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tip: [f64; 3],
+    tip_vel: [f64; 3],
+}
+
+/// Percentiles of `f`'s time: at least 5 samples, at most 20 000, within
+/// `budget`.
+fn timed(budget: Duration, f: &mut dyn FnMut()) -> Percentiles {
+    let mut h = LatencyHistogram::new("cost");
+    let start = Instant::now();
+    let mut n = 0u32;
+    while n < 5 || (n < 20_000 && start.elapsed() < budget) {
+        let t0 = flexloop_rt::monotonic_ns();
+        f();
+        h.record(flexloop_rt::monotonic_ns() - t0);
+        n += 1;
+    }
+    h.percentiles()
+}
+
+/// One period of the plant (`NE` = `cfg.plant_elements`) from its start
+/// under gravity-holding torque, repeated from the same state; its
+/// substeps, and its start as the controller senses it.
+fn plant_cost<const NE: usize, const D: usize, const N: usize>(
     cfg: &RunConfig,
     budget: Duration,
-) -> Result<StepCosts> {
-    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
+) -> Result<(Percentiles, usize, Sensed)> {
+    let mut plant = build_plant::<NE, D, N>(cfg, &reference_helix(cfg)?)?;
     let pm = plant.measurement();
-    let mut m = flexloop_model::Measurement::<CD>::zeros();
-    map.measurement(&pm.q, &pm.qd, pm.tip, pm.tip_vel, &mut m)
-        .map_err(|e| anyhow!("{e}"))?;
-    m.qd[0] = 1.0;
-    let timed = |f: &mut dyn FnMut()| {
-        let mut h = LatencyHistogram::new("cost");
-        let start = Instant::now();
-        let mut n = 0u32;
-        // At least 5 samples, at most 20 000, within the budget.
-        while n < 5 || (n < 20_000 && start.elapsed() < budget) {
-            let t0 = flexloop_rt::monotonic_ns();
-            f();
-            h.record(flexloop_rt::monotonic_ns() - t0);
-            n += 1;
-        }
-        h.percentiles()
+    let start = Sensed {
+        q: pm.q.to_vec(),
+        qd: pm.qd.to_vec(),
+        tip: pm.tip,
+        tip_vel: pm.tip_vel,
     };
-    let control_step = timed(&mut || {
-        black_box(ctrl.step(black_box(0.3), black_box(&m)));
-    });
     let hold = plant.arm().gravity_vector(plant.q());
     let tau = [hold[0], hold[1], hold[2]];
     let (q0, qd0) = (*plant.q(), *plant.qd());
     let mut failed = None;
-    let plant_period = timed(&mut || {
+    let period = timed(budget, &mut || {
         plant.set_state(&q0, &qd0);
         if let Err(e) = plant.step(black_box(&tau)) {
             failed = Some(e);
@@ -126,10 +136,21 @@ fn costs_sized<
     if let Some(e) = failed {
         return Err(anyhow!("the plant step failed: {e}"));
     }
-    Ok(StepCosts {
-        elements: PNE,
-        control_step,
-        plant_period,
-        substeps: plant.substeps(),
-    })
+    Ok((period, plant.substeps(), start))
+}
+
+/// One stage-I step of the controller (`NE` = `cfg.controller_elements`)
+/// on the plant's start, mapped to its mesh, with the first joint moving.
+fn control_cost<const NE: usize, const D: usize, const N: usize>(
+    cfg: &RunConfig,
+    budget: Duration,
+    start: &Sensed,
+) -> Result<Percentiles> {
+    let (mut ctrl, map) = build_controller::<NE, D, N>(cfg)?;
+    let mut m = flexloop_model::Measurement::<D>::zeros();
+    map.measurement(&start.q, &start.qd, start.tip, start.tip_vel, &mut m)?;
+    m.qd[0] = 1.0;
+    Ok(timed(budget, &mut || {
+        black_box(ctrl.step(black_box(0.3), black_box(&m)));
+    }))
 }

@@ -26,6 +26,8 @@ pub enum MeshError {
         /// Elements per link of the coarse mesh.
         coarse: usize,
     },
+    /// An element count with no compiled instance (1, 2, 4 and 8 have one).
+    Elements(usize),
     /// The coarse mesh's coordinate count is not 3 + 8 NE_c.
     Size {
         /// Coordinates expected.
@@ -42,6 +44,9 @@ impl fmt::Display for MeshError {
                 f,
                 "a model mesh of {coarse} elements per link is not a coarsening of a plant mesh of {fine} (the plant's count must be a whole multiple of the controller's)"
             ),
+            Self::Elements(n) => {
+                write!(f, "unsupported element count {n} (use 1, 2, 4 or 8)")
+            }
             Self::Size { expected, got } => {
                 write!(f, "{got} coordinates given where {expected} were expected")
             }
@@ -50,6 +55,43 @@ impl fmt::Display for MeshError {
 }
 
 impl core::error::Error for MeshError {}
+
+/// Calls `$f::<NE, D, N>($args)` for a run-time count `$ne` of elements
+/// per link (1, 2, 4 or 8), with `D = 3 + 8 NE` coordinates of which
+/// `N = 8 NE` are flexible: the one place where a count becomes the sizes
+/// of a statically sized arm. Another count is
+/// `Err(MeshError::Elements(ne).into())`, so `$f` returns a `Result` whose
+/// error converts from [`MeshError`] (`anyhow::Error` does).
+///
+/// NE fixes D and N, yet the arm carries all three as const parameters:
+/// stable Rust cannot compute an array length from a generic parameter
+/// (`[f64; 3 + 8 * NE]` is "generic parameters may not be used in const
+/// operations"), and nalgebra's type-level dimensions would put an
+/// allocator bound on every signature. `FlexArm` asserts at compile time
+/// that the three agree.
+///
+/// ```
+/// use flexloop_model::{FlexArm, ArmParams, MeshError, with_mesh};
+///
+/// fn coords<const NE: usize, const D: usize, const N: usize>() -> Result<usize, MeshError> {
+///     let arm = FlexArm::<NE, D, N>::new(ArmParams::table1()).expect("Table 1 is valid");
+///     Ok(arm.mass_matrix(&nalgebra::SVector::zeros()).nrows())
+/// }
+/// assert_eq!(with_mesh!(4, coords()), Ok(35));
+/// assert_eq!(with_mesh!(3, coords()), Err(MeshError::Elements(3)));
+/// ```
+#[macro_export]
+macro_rules! with_mesh {
+    ($ne:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        match $ne {
+            1 => $f::<1, 11, 8>($($arg),*),
+            2 => $f::<2, 19, 16>($($arg),*),
+            4 => $f::<4, 35, 32>($($arg),*),
+            8 => $f::<8, 67, 64>($($arg),*),
+            other => Err($crate::MeshError::Elements(other).into()),
+        }
+    };
+}
 
 /// Number of generalized coordinates of a mesh of `ne` elements per link.
 pub const fn coords_of(ne: usize) -> usize {

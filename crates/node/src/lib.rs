@@ -10,7 +10,7 @@ pub mod record;
 pub mod safety;
 pub mod task;
 
-pub use config::{LoopSettings, RunConfig, build, build_controller, build_plant, reference_helix};
+pub use config::{LoopSettings, RunConfig, build_controller, build_plant, reference_helix};
 pub use controller_loop::run_controller;
 pub use flexloop_msgs::PeriodRecord;
 pub use outputs::{

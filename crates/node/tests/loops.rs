@@ -11,8 +11,8 @@ use flexloop_node::inject::FaultSpec;
 use flexloop_node::safety::SafetyConfig;
 use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_node::{
-    ControllerEnd, ControllerOutput, LoopSettings, PeriodRecord, PlantOutput, RunConfig, build,
-    fill_record, run_controller, run_plant,
+    ControllerEnd, ControllerOutput, LoopSettings, PeriodRecord, PlantOutput, RunConfig,
+    build_controller, build_plant, fill_record, run_controller, run_plant,
 };
 use flexloop_plant::Integrator;
 use flexloop_rt::{CountingAllocator, RtRequest};
@@ -113,7 +113,8 @@ fn stepped_in_turn<
 >(
     cfg: &RunConfig,
 ) -> Vec<PeriodRecord> {
-    let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg).unwrap();
+    let (mut ctrl, map) = build_controller::<CNE, CD, CN>(cfg).unwrap();
+    let mut plant = build_plant::<PNE, PD, PN>(cfg, ctrl.trajectory()).unwrap();
     let mut out = vec![PeriodRecord::default(); cfg.cycles];
     let mut mc = Measurement::<CD>::zeros();
     for (k, rec) in out.iter_mut().enumerate() {

@@ -81,7 +81,7 @@ pub fn controller_task(cfg: &RunConfig, law: Law) -> Result<Box<dyn ControllerTa
             Law::Null => Box::new(ControllerSide::new(ctrl, map, coords, true)),
         })
     }
-    crate::with_elements!(cfg.controller_elements, build(cfg, law))
+    flexloop_model::with_mesh!(cfg.controller_elements, build(cfg, law))
 }
 
 /// A state of `n` coordinates is acceptable if its values are finite and

@@ -113,7 +113,7 @@ pub fn plant_task(cfg: &RunConfig, start: Start) -> Result<Box<dyn PlantTask>> {
     ) -> Result<Box<dyn PlantTask>> {
         Ok(Box::new(PlantSide::<NE, D, N>::new(cfg, start)?))
     }
-    crate::with_elements!(cfg.plant_elements, build(cfg, start))
+    flexloop_model::with_mesh!(cfg.plant_elements, build(cfg, start))
 }
 
 /// [`PlantTask`] at one mesh.
