@@ -8,6 +8,7 @@
 //! Run: `cargo run --release --example paper_fit -- --out docs/paper-fit.md
 //! [--gains presets|paper|both] [--threads 2] [--limit N]`
 
+use flexloop::arm::Hub3Choice;
 use flexloop::fingerprint::sig;
 use flexloop::paper_fit::{Outcome, Probe, Variant, VariantResult, grid, run};
 use flexloop::table2::{Distance, Table2};
@@ -51,7 +52,11 @@ fn main() {
         variants.retain(|v| keep.contains(&v.elements));
     }
     if let Some(h) = value("--hub3") {
-        variants.retain(|v| flexloop::arm::hub3_name(v.hub3) == h);
+        let h: Hub3Choice = h.parse().unwrap_or_else(|e| {
+            eprintln!("paper_fit: --hub3: {e}");
+            std::process::exit(2);
+        });
+        variants.retain(|v| Hub3Choice::from(v.hub3) == h);
     }
     // `--probe no-gravity-compensation`: the whole grid without gravity in
     // the computed model (then the best arm is not probed further).
@@ -168,7 +173,7 @@ fn summary_row(r: &VariantResult) -> String {
     format!(
         "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
         v.hub_scale,
-        flexloop::arm::hub3_name(v.hub3),
+        Hub3Choice::from(v.hub3),
         v.elements,
         if v.continuous {
             "continuous"

@@ -153,8 +153,7 @@ fn along_path<const NE: usize, const D: usize, const N: usize>(
     }
     let plant = FlexArm::<NE, D, N>::new(base.plant)?;
     let model = FlexArm::<NE, D, N>::new(base.plant.scaled(mass_scale, stiffness_scale))?;
-    let helix =
-        Helix::new(base.controller.trajectory, *plant.rigid()).map_err(|e| anyhow!("{e}"))?;
+    let helix = Helix::new(base.controller.trajectory, *plant.rigid())?;
     let duration = base.controller.trajectory.duration;
     let mut worst = (f64::INFINITY, 0.0, f64::INFINITY);
     let mut series = Vec::with_capacity(samples);

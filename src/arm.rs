@@ -17,7 +17,7 @@
 //! assert_eq!(model, plant); // mass and stiffness scales 1
 //! ```
 
-use crate::scenario::{PlantSection, Scenario};
+use crate::scenario::{PlantSection, Scenario, choice};
 use anyhow::{Result, bail};
 use flexloop_model::{ArmParams, Hub3, ParamError};
 use serde::{Deserialize, Serialize};
@@ -61,23 +61,39 @@ pub struct ArmSection {
     /// "joint-rate" or "coupled"; `plant.hub3` is the older spelling of
     /// `arm.hub3`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub hub3: Option<String>,
+    pub hub3: Option<Hub3Choice>,
 }
 
-/// Parses a hub-3 form; `key` names the scenario key in the error.
-pub fn parse_hub3(key: &str, value: &str) -> Result<Hub3> {
-    match value {
-        "joint-rate" => Ok(Hub3::JointRate),
-        "coupled" => Ok(Hub3::Coupled),
-        other => bail!("`{key}` must be \"joint-rate\" or \"coupled\", got \"{other}\""),
+choice! {
+    /// `arm.hub3`, `controller.arm.hub3` and `plant.hub3`: how hub 3's
+    /// inertia moves ([`Hub3`]), as scenarios spell it. docs/model.md,
+    /// "Hub 3".
+    pub enum Hub3Choice {
+        /// [`Hub3::JointRate`]: the hub spins with the joint rate alone
+        /// (the default; the form the paper's results point to).
+        #[default]
+        JointRate = "joint-rate",
+        /// [`Hub3::Coupled`]: the hub turns with link 3's body frame (the
+        /// design notes' convention).
+        Coupled = "coupled",
     }
 }
 
-/// The name of a hub-3 form, as scenarios spell it.
-pub fn hub3_name(h: Hub3) -> &'static str {
-    match h {
-        Hub3::JointRate => "joint-rate",
-        Hub3::Coupled => "coupled",
+impl From<Hub3Choice> for Hub3 {
+    fn from(c: Hub3Choice) -> Self {
+        match c {
+            Hub3Choice::JointRate => Self::JointRate,
+            Hub3Choice::Coupled => Self::Coupled,
+        }
+    }
+}
+
+impl From<Hub3> for Hub3Choice {
+    fn from(h: Hub3) -> Self {
+        match h {
+            Hub3::JointRate => Self::JointRate,
+            Hub3::Coupled => Self::Coupled,
+        }
     }
 }
 
@@ -94,7 +110,7 @@ impl ArmSection {
             ei: Some(p.ei),
             gravity: Some(p.gravity),
             damping_beta: Some(p.damping_beta),
-            hub3: Some(hub3_name(p.hub3).into()),
+            hub3: Some(p.hub3.into()),
         }
     }
 
@@ -126,8 +142,8 @@ impl ArmSection {
         if let Some(v) = self.damping_beta {
             p.damping_beta = v;
         }
-        if let Some(h) = &self.hub3 {
-            p.hub3 = parse_hub3(&format!("{table}.hub3"), h)?;
+        if let Some(h) = self.hub3 {
+            p.hub3 = h.into();
         }
         p.validate().map_err(|e| param_message(table, &e, &p))?;
         Ok(p)
@@ -177,9 +193,9 @@ impl Scenario {
         let p = &self.plant;
         // `plant.hub3` and `plant.damping_beta` are older spellings of the
         // `[arm]` keys: both set, and different, is refused.
-        if let Some(h) = &self.arm.hub3
+        if let Some(h) = self.arm.hub3
             && p.hub3 != plant_defaults.hub3
-            && *h != p.hub3
+            && h != p.hub3
         {
             bail!(
                 "`arm.hub3` = \"{h}\" and `plant.hub3` = \"{}\" disagree: set one",
@@ -196,7 +212,7 @@ impl Scenario {
             );
         }
         let mut base = ArmParams::table1();
-        base.hub3 = parse_hub3("plant.hub3", &p.hub3)?;
+        base.hub3 = p.hub3.into();
         base.damping_beta = p.damping_beta;
         let plant = self.arm.resolve("arm", &base)?;
         let c = &self.controller;
@@ -215,9 +231,9 @@ impl Scenario {
         Ok((plant, model))
     }
 
-    /// The hub-3 form of the plant's arm, as scenarios spell it.
-    pub fn hub3(&self) -> Result<&'static str> {
-        Ok(hub3_name(self.arms()?.0.hub3))
+    /// The hub-3 form of the plant's arm.
+    pub fn hub3(&self) -> Result<Hub3Choice> {
+        Ok(self.arms()?.0.hub3.into())
     }
 }
 
@@ -328,7 +344,6 @@ mod tests {
                 "[arm]\nlink1_mass = -1.0\n",
                 "`arm.link1_mass` must not be negative",
             ),
-            ("[arm]\nhub3 = \"floppy\"\n", "`arm.hub3` must be"),
             (
                 "[controller.arm]\nei = [0.0, 1.0]\n",
                 "`controller.arm.ei[0]` must be positive",
@@ -356,6 +371,13 @@ mod tests {
             Scenario::from_toml("name = \"x\"\n[arm]\nmass = 5.0\n", "t").unwrap_err()
         );
         assert!(e.contains("mass"), "{e}");
+        // A bad hub-3 form is refused as the text is read, with its key.
+        let e = format!(
+            "{:#}",
+            Scenario::from_toml("name = \"x\"\n[arm]\nhub3 = \"floppy\"\n", "t").unwrap_err()
+        );
+        assert!(e.contains("`arm.hub3`: unknown variant `floppy`"), "{e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
     }
 
     #[test]
@@ -392,10 +414,20 @@ mod tests {
             e.starts_with("`controller.arm.gravity` must be finite"),
             "{e}"
         );
-        let e = err(ArmSection {
-            hub3: Some("loose".into()),
-            ..Default::default()
-        });
+        let e = format!(
+            "{:#}",
+            Scenario::from_toml("name = \"x\"\n[controller.arm]\nhub3 = \"loose\"\n", "t")
+                .unwrap_err()
+        );
         assert!(e.contains("`controller.arm.hub3`"), "{e}");
+        // Every form resolves to the model's.
+        for h in Hub3Choice::ALL {
+            let s = ArmSection {
+                hub3: Some(*h),
+                ..Default::default()
+            };
+            let p = s.resolve("controller.arm", &base).unwrap();
+            assert_eq!(Hub3Choice::from(p.hub3), *h);
+        }
     }
 }

@@ -14,9 +14,9 @@
 //! assert!(f.lambda_u > f.lambda_l);
 //! ```
 
-use crate::arm::hub3_name;
+use crate::arm::Hub3Choice;
 use crate::scenario::Scenario;
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use flexloop_control::{Helix, RobustConfig};
 use flexloop_model::{
     ArmParams, FlexArm, RigidArm, generalized_frequencies, symmetric_eigenvalues,
@@ -50,7 +50,7 @@ pub struct Fingerprint {
     /// Elements per flexible link of the model evaluated.
     pub elements_per_link: usize,
     /// Hub 3's form.
-    pub hub3: &'static str,
+    pub hub3: Hub3Choice,
     /// The arm's hub inertias, kg m².
     pub hub_inertia: [f64; 3],
     /// Points of the path at which M(q) was evaluated (q_f = 0).
@@ -91,8 +91,7 @@ impl Fingerprint {
     pub fn of_scenario(s: &Scenario, elements: Option<usize>, samples: usize) -> Result<Self> {
         let (plant, _) = s.arms()?;
         let cfg = s.to_config()?;
-        let helix = Helix::new(cfg.controller.trajectory, RigidArm::from_params(&plant))
-            .map_err(|e| anyhow!("{e}"))?;
+        let helix = Helix::new(cfg.controller.trajectory, RigidArm::from_params(&plant))?;
         Self::of(
             &plant,
             &helix,
@@ -111,7 +110,7 @@ impl Fingerprint {
         let v = helix.peak_joint_speed().map(f64::to_degrees);
         let mut f = Self {
             elements_per_link: elements,
-            hub3: hub3_name(arm.hub3),
+            hub3: arm.hub3.into(),
             hub_inertia: arm.hub_inertia,
             path_samples: samples + 1,
             v_i_deg_s: v,

@@ -17,14 +17,14 @@
 //! };
 //! let s = v.scenario("paper-case1").unwrap();
 //! assert_eq!(s.arm.hub_inertia, Some([0.4e-4, 3.275e-4, 3.275e-4]));
-//! assert_eq!(s.plant.control, "continuous");
+//! assert_eq!(s.plant.control.name(), "continuous");
 //! assert_eq!(s.gains.gv_tip, [40.0, 40.0, 80.0]);
 //! ```
 
-use crate::arm::hub3_name;
+use crate::arm::Hub3Choice;
 use crate::fingerprint::Fingerprint;
 use crate::results::TrackingErrors;
-use crate::scenario::{GainsSection, Scenario};
+use crate::scenario::{ControlChoice, GainsSection, IntegratorChoice, Scenario};
 use crate::sim::{Start, simulate_from};
 use crate::table2::{CASES, Distance};
 use anyhow::{Result, anyhow};
@@ -52,7 +52,7 @@ pub struct Variant {
 }
 
 fn hub3_str<S: serde::Serializer>(h: &Hub3, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(hub3_name(*h))
+    s.serialize_str(Hub3Choice::from(*h).name())
 }
 
 /// The grid of docs/results.md: hub scales 1 (Table 1), 0.1, 0.01, 1e-3,
@@ -113,7 +113,7 @@ impl Variant {
         format!(
             "hubs x{}, {}, NE = {}, {}, {} G^_v",
             self.hub_scale,
-            hub3_name(self.hub3),
+            Hub3Choice::from(self.hub3),
             self.elements,
             if self.continuous {
                 "continuous"
@@ -136,15 +136,14 @@ impl Variant {
         s.elements = self.elements;
         s.plant.elements = None;
         s.controller.elements = None;
-        s.plant.integrator = "rk4".into();
+        s.plant.integrator = IntegratorChoice::Rk4;
         s.plant.control = if self.continuous {
-            "continuous"
+            ControlChoice::Continuous
         } else {
-            "sampled"
-        }
-        .into();
+            ControlChoice::Sampled
+        };
         s.arm.hub_inertia = Some(self.hub_inertia());
-        s.arm.hub3 = Some(hub3_name(self.hub3).into());
+        s.arm.hub3 = Some(self.hub3.into());
         if self.paper_gains {
             s.gains.gv_tip = GainsSection::default().gv_tip;
         }
@@ -156,8 +155,7 @@ impl Variant {
         let s = self.scenario(CASES[0])?;
         let (arm, _) = s.arms()?;
         let cfg = s.to_config()?;
-        let helix = Helix::new(cfg.controller.trajectory, RigidArm::from_params(&arm))
-            .map_err(|e| anyhow!("{e}"))?;
+        let helix = Helix::new(cfg.controller.trajectory, RigidArm::from_params(&arm))?;
         Fingerprint::of(&arm, &helix, self.elements, samples)
     }
 }

@@ -53,8 +53,8 @@ fn built<const NE: usize, const D: usize, const N: usize>(
     params: flexloop_model::ArmParams,
     path: flexloop_control::HelixConfig,
 ) -> Result<Box<dyn ArmGeometry>> {
-    let arm = FlexArm::<NE, D, N>::new(params).map_err(|e| anyhow!("the plant's arm: {e}"))?;
-    let helix = Helix::new(path, *arm.rigid()).map_err(|e| anyhow!("the desired helix: {e}"))?;
+    let arm = FlexArm::<NE, D, N>::new(params).context("the plant's arm")?;
+    let helix = Helix::new(path, *arm.rigid()).context("the desired helix")?;
     Ok(Box::new(Geometry { arm, helix }))
 }
 

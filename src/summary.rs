@@ -39,7 +39,7 @@ pub fn offline(s: &Scenario, out: &SimOutput) -> Value {
             "mass_scale": s.controller.mass_scale,
             "stiffness_scale": s.controller.stiffness_scale,
             "robust": s.robust.enabled,
-            "robust_layer": if s.robust.enabled { s.robust.layer.as_str() } else { "none" },
+            "robust_layer": if s.robust.enabled { s.robust.layer.name() } else { "none" },
             "phi_max_rad_s2": out.phi_max,
             "boundary_layer_width": out.layer_width,
             "delta_u_max_rad_s2": out.delta_u_max,

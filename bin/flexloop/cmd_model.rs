@@ -114,7 +114,7 @@ fn report<const NE: usize, const D: usize, const N: usize>(
     }
     println!(
         "3R flexible elbow arm of {origin}, hub 3 {}, NE = {NE} elements per link ({D} coordinates)",
-        flexloop::arm::hub3_name(params.hub3)
+        flexloop::arm::Hub3Choice::from(params.hub3)
     );
     println!("q_r = [{:.6}, {:.6}, {:.6}] rad", qr[0], qr[1], qr[2]);
     println!(

@@ -14,7 +14,7 @@ use serde_json::json;
 /// The start of a helix (the paper's by default), elbow up.
 fn helix_start(arm: &ArmParams, cfg: HelixConfig) -> Result<Vector3<f64>> {
     let rigid = RigidArm::from_params(arm);
-    let helix = Helix::new(cfg, rigid).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let helix = Helix::new(cfg, rigid)?;
     helix
         .at(0.0)
         .map(|r| r.q)
@@ -93,7 +93,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
     }
     println!(
         "Natural frequencies of the arm with joints held (hub 3 {}), q_r = [{:.4}, {:.4}, {:.4}] rad",
-        flexloop::arm::hub3_name(arm.hub3),
+        flexloop::arm::Hub3Choice::from(arm.hub3),
         qr[0],
         qr[1],
         qr[2]

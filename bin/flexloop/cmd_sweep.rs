@@ -77,10 +77,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         prepared.threads()
     );
     let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}")
-            .map_err(|e| anyhow::anyhow!("{e}"))?,
-    );
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
+    )?);
     bar.set_position(done as u64);
     // The ETA from this run's pace only, not the resumed rows'.
     bar.reset_eta();

@@ -94,8 +94,7 @@ fn costs_sized<
     let (mut ctrl, map, mut plant) = build::<CNE, CD, CN, PNE, PD, PN>(cfg)?;
     let pm = plant.measurement();
     let mut m = flexloop_model::Measurement::<CD>::zeros();
-    map.measurement(&pm.q, &pm.qd, pm.tip, pm.tip_vel, &mut m)
-        .map_err(|e| anyhow!("{e}"))?;
+    map.measurement(&pm.q, &pm.qd, pm.tip, pm.tip_vel, &mut m)?;
     m.qd[0] = 1.0;
     let timed = |f: &mut dyn FnMut()| {
         let mut h = LatencyHistogram::new("cost");

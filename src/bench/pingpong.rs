@@ -18,7 +18,7 @@
 //! Nothing in the loops allocates, prints or panics; results are written
 //! after them.
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use flexloop_ipc::{
     IpcError, WakeStrategy, event_service_builder, monotonic_ns, pubsub_service_builder, qos,
     wait_on_fd, wait_on_listener,
@@ -186,15 +186,13 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
         let handshake = k == 0;
         let answered = loop {
             let sent = monotonic_ns();
-            side.send(k).map_err(|e| anyhow!("{e}"))?;
+            side.send(k)?;
             let deadline = if handshake {
                 sent + HANDSHAKE_RETRY_NS
             } else {
                 release + set.deadline_ns
             };
-            let got = side
-                .wait_reply(k, deadline, set.wake, &mut stale)
-                .map_err(|e| anyhow!("{e}"))?;
+            let got = side.wait_reply(k, deadline, set.wake, &mut stale)?;
             if got {
                 break Some(sent);
             }
@@ -248,10 +246,7 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
                 break 'run;
             }
             let slice = (monotonic_ns() + POLL_SLICE_NS).min(give_up);
-            if let Some(s) = side
-                .wait_ping(last, slice, set.wake)
-                .map_err(|e| anyhow!("{e}"))?
-            {
+            if let Some(s) = side.wait_ping(last, slice, set.wake)? {
                 break s;
             }
             if monotonic_ns() >= give_up {
@@ -261,7 +256,7 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
                 );
             }
         };
-        side.reply(seq).map_err(|e| anyhow!("{e}"))?;
+        side.reply(seq)?;
         answered += 1;
         last = Some(seq);
         if seq >= last_seq {
@@ -508,12 +503,12 @@ impl UdsEnd {
     ) -> Result<Self> {
         let addr = |who: &str| {
             SocketAddr::from_abstract_name(format!("flexloop-bench/{name}/{who}"))
-                .map_err(|e| anyhow!("Unix socket address for {who}: {e}"))
+                .with_context(|| format!("Unix socket address for {who}"))
         };
         let sock = UnixDatagram::bind_addr(&addr(me)?)
-            .map_err(|e| anyhow!("cannot bind the Unix socket of the {me}: {e}"))?;
+            .with_context(|| format!("cannot bind the Unix socket of the {me}"))?;
         sock.set_nonblocking(true)
-            .map_err(|e| anyhow!("cannot make the Unix socket non-blocking: {e}"))?;
+            .context("cannot make the Unix socket non-blocking")?;
         Ok(Self {
             sock,
             peer: addr(peer)?,

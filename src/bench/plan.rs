@@ -2,6 +2,7 @@
 
 use super::peer::PeerRole;
 use super::pingpong::{MIN_PAYLOAD, STATE_BYTES, TORQUE_BYTES};
+use crate::scenario::IntegratorChoice;
 use crate::supervise::PeerCommand;
 use anyhow::{Result, anyhow, bail};
 use flexloop_ipc::WakeStrategy;
@@ -69,8 +70,8 @@ pub struct Plan {
     pub cpu_latency_us: Option<u32>,
     /// Slices per loop, run round robin over the loops.
     pub rounds: u32,
-    /// The plant integrators of the scaling study (scenario names).
-    pub integrators: Vec<String>,
+    /// The plant integrators of the scaling study.
+    pub integrators: Vec<IntegratorChoice>,
 }
 
 impl Plan {
@@ -115,16 +116,17 @@ impl Plan {
                 a.priority
             );
         }
-        let integrators = a.integrators.clone();
-        if integrators.is_empty() {
+        if a.integrators.is_empty() {
             bail!("--integrator needs at least one of rk4, generalized-alpha");
         }
-        if let Some(bad) = integrators
+        let integrators = a
+            .integrators
             .iter()
-            .find(|i| !["rk4", "generalized-alpha"].contains(&i.as_str()))
-        {
-            bail!("--integrator takes rk4 or generalized-alpha, got `{bad}`");
-        }
+            .map(|i| {
+                i.parse::<IntegratorChoice>()
+                    .map_err(|_| anyhow!("--integrator takes rk4 or generalized-alpha, got `{i}`"))
+            })
+            .collect::<Result<Vec<_>>>()?;
         let cycles = (a.duration * a.rate).round() as u64;
         if cycles < 10 {
             bail!(

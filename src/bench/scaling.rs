@@ -69,7 +69,7 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     {
         let mut sc = Scenario::preset("paper-case3")?;
         sc.elements = ne;
-        sc.plant.integrator = integrator.clone();
+        sc.plant.integrator = *integrator;
         sc.rate_hz = plan.rate;
         sc.duration_s = plan.duration;
         let cfg = sc.to_config()?;

@@ -223,7 +223,7 @@ pub(super) fn write_png(fig: &impl Drawing, fonts: &'static Fonts, path: &Path) 
         let root = Raster { inner, fonts }.into_drawing_area();
         fig.draw(&root)
             .and_then(|()| root.present())
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+            .with_context(|| format!("drawing {}", path.display()))?;
     }
     let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut encoder = png::Encoder::new(BufWriter::new(file), w, h);
@@ -245,7 +245,7 @@ pub(super) fn write_svg(fig: &impl Drawing, path: &Path) -> Result<PathBuf> {
         let root = SVGBackend::with_string(&mut svg, FIGURE_SIZE).into_drawing_area();
         fig.draw(&root)
             .and_then(|()| root.present())
-            .map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;
+            .with_context(|| format!("drawing {}", path.display()))?;
     }
     fs::write(path, svg).with_context(|| format!("writing {}", path.display()))?;
     Ok(path.to_path_buf())

@@ -2,19 +2,20 @@
 //! the built-in paper presets, and validated into the controller's and the
 //! plant's configurations before anything starts.
 
-use crate::arm::ArmSection;
+use crate::arm::{ArmSection, Hub3Choice};
 use anyhow::{Context, Result, anyhow, bail};
-use flexloop_control::{
-    BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig, TipVelocity,
-};
+use flexloop_control::{BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig};
 use flexloop_control::{ConfigError, RobustKey, TimingKey, TrajectoryError};
-use flexloop_model::ElbowBranch;
 use flexloop_node::RunConfig;
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
 use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_plant::Integrator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+mod choices;
+pub(crate) use choices::choice;
+pub use choices::{BranchChoice, ControlChoice, IntegratorChoice, LayerChoice, TipVelocityChoice};
 
 /// The paper's three cases, built in (the same text as `scenarios/*.toml`),
 /// on Table 1's arm and on the arm that fits the paper best
@@ -128,7 +129,7 @@ pub struct ControllerSection {
     /// Stage II's damped velocity: "rigid-jacobian" (default: J_r q_r',
     /// collocated) or "measured" (eq. 5 as written, which destabilises
     /// this arm; docs/control.md).
-    pub tip_velocity: String,
+    pub tip_velocity: TipVelocityChoice,
     /// `[controller.arm]`: the computed model's arm where it differs from
     /// the plant's `[arm]` (before `mass_scale` and `stiffness_scale`).
     pub arm: ArmSection,
@@ -142,7 +143,7 @@ impl Default for ControllerSection {
             stiffness_scale: 1.0,
             switch_time_s: None,
             torque_limit: None,
-            tip_velocity: "rigid-jacobian".into(),
+            tip_velocity: TipVelocityChoice::RigidJacobian,
             arm: ArmSection::default(),
         }
     }
@@ -191,7 +192,7 @@ pub struct TrajectorySection {
     /// Traverse time, s.
     pub duration_s: f64,
     /// "up" (q3 < 0, the paper's) or "down".
-    pub branch: String,
+    pub branch: BranchChoice,
 }
 
 impl Default for TrajectorySection {
@@ -204,7 +205,7 @@ impl Default for TrajectorySection {
             turns: h.turns,
             start_angle: h.start_angle,
             duration_s: h.duration,
-            branch: "up".into(),
+            branch: BranchChoice::Up,
         }
     }
 }
@@ -232,7 +233,7 @@ pub struct RobustSection {
     /// epsilon.
     pub epsilon: f64,
     /// "sampled" (default) or "paper".
-    pub layer: String,
+    pub layer: LayerChoice,
     /// Velocity-error fraction corrected per sample in the sampled layer.
     pub kappa: f64,
 }
@@ -254,7 +255,10 @@ impl Default for RobustSection {
             speed_bounds_deg_s: r.speed_bounds.map(f64::to_degrees),
             vf_max: r.vf_max,
             epsilon: r.epsilon,
-            layer: "sampled".into(),
+            layer: match r.layer {
+                BoundaryLayer::Sampled { .. } => LayerChoice::Sampled,
+                BoundaryLayer::Paper => LayerChoice::Paper,
+            },
             kappa,
         }
     }
@@ -269,7 +273,7 @@ pub struct PlantSection {
     pub elements: Option<usize>,
     /// "generalized-alpha" (default; implicit, for the joint-rate hub 3)
     /// or "rk4" (explicit, as fine as the stiffest mode needs).
-    pub integrator: String,
+    pub integrator: IntegratorChoice,
     /// Generalized-alpha's spectral radius at infinite frequency, [0, 1]
     /// (default from `Integrator::generalized_alpha()`).
     pub rho_inf: Option<f64>,
@@ -285,12 +289,12 @@ pub struct PlantSection {
     /// "sampled" (default): torque computed once per period and held;
     /// "continuous": the law evaluated at every integrator stage (RK4; with
     /// generalized-alpha at the start of each implicit step, held over it).
-    pub control: String,
+    pub control: ControlChoice,
     /// Hub 3's inertia, for the plant and the controller's model alike:
     /// "joint-rate" (default; the form the paper's results point to) or
     /// "coupled" (the design notes' convention). docs/model.md, "Hub 3".
     /// The older spelling of `arm.hub3`.
-    pub hub3: String,
+    pub hub3: Hub3Choice,
     /// Actuator limits the plant clamps every torque to, N m.
     pub torque_limit: [f64; 3],
     /// A torque beyond this multiple of the limit is rejected as corrupt.
@@ -313,14 +317,14 @@ impl Default for PlantSection {
     fn default() -> Self {
         Self {
             elements: None,
-            integrator: Integrator::generalized_alpha().name().into(),
+            integrator: Integrator::generalized_alpha().into(),
             rho_inf: None,
             steps_per_period: None,
             newton_iterations: None,
             substeps: None,
             damping_beta: 0.0,
-            control: "sampled".into(),
-            hub3: "joint-rate".into(),
+            control: ControlChoice::Sampled,
+            hub3: Hub3Choice::JointRate,
             torque_limit: SafetyConfig::default().torque_limit,
             reject_factor: SafetyConfig::default().reject_factor,
             watchdog_ms: None,
@@ -355,8 +359,8 @@ impl PlantSection {
         else {
             unreachable!("generalized_alpha() is generalized-alpha")
         };
-        match self.integrator.as_str() {
-            "rk4" => {
+        match self.integrator {
+            IntegratorChoice::Rk4 => {
                 for (key, set) in [
                     ("rho_inf", self.rho_inf.is_some()),
                     ("steps_per_period", self.steps_per_period.is_some()),
@@ -370,7 +374,7 @@ impl PlantSection {
                 }
                 Ok(Integrator::Rk4)
             }
-            "generalized-alpha" => {
+            IntegratorChoice::GeneralizedAlpha => {
                 if self.substeps.is_some() {
                     bail!(
                         "`plant.substeps` is a setting of `plant.integrator = \"rk4\"`; generalized-alpha takes `plant.steps_per_period`"
@@ -397,9 +401,6 @@ impl PlantSection {
                     newton_iterations: newton,
                 })
             }
-            other => bail!(
-                "`plant.integrator` must be \"generalized-alpha\" or \"rk4\", got \"{other}\""
-            ),
         }
     }
 }
@@ -486,18 +487,8 @@ impl Scenario {
         let cycles = (self.duration_s * self.rate_hz).round() as usize;
         let (plant, model) = self.arms()?;
         let t = &self.trajectory;
-        let branch = match t.branch.as_str() {
-            "up" => ElbowBranch::Up,
-            "down" => ElbowBranch::Down,
-            other => bail!("`trajectory.branch` must be \"up\" or \"down\", got \"{other}\""),
-        };
         let r = &self.robust;
         let robust = if r.enabled {
-            let layer = match r.layer.as_str() {
-                "sampled" => BoundaryLayer::Sampled { kappa: r.kappa },
-                "paper" => BoundaryLayer::Paper,
-                other => bail!("`robust.layer` must be \"sampled\" or \"paper\", got \"{other}\""),
-            };
             Some(RobustConfig {
                 alpha0: r.alpha0,
                 alpha1: r.alpha1,
@@ -509,7 +500,7 @@ impl Scenario {
                 vf_max: r.vf_max,
                 epsilon: r.epsilon,
                 q_weight: 1.0,
-                layer,
+                layer: r.layer.layer(r.kappa),
             })
         } else {
             None
@@ -530,7 +521,7 @@ impl Scenario {
                 turns: t.turns,
                 start_angle: t.start_angle,
                 duration: t.duration_s,
-                branch,
+                branch: t.branch.into(),
             },
             robust,
             switch_time: c.switch_time_s,
@@ -539,26 +530,13 @@ impl Scenario {
             // torque to the plant's (whose check then rejects only what
             // is corrupt, never a saturated command).
             torque_limit: c.torque_limit.unwrap_or(self.plant.torque_limit),
-            tip_velocity: match c.tip_velocity.as_str() {
-                "measured" => TipVelocity::Measured,
-                "rigid-jacobian" => TipVelocity::RigidJacobian,
-                other => bail!(
-                    "`controller.tip_velocity` must be \"measured\" or \"rigid-jacobian\", got \"{other}\""
-                ),
-            },
-        };
-        let continuous = match self.plant.control.as_str() {
-            "sampled" => false,
-            "continuous" => true,
-            other => {
-                bail!("`plant.control` must be \"sampled\" or \"continuous\", got \"{other}\"")
-            }
+            tip_velocity: c.tip_velocity.into(),
         };
         let p = &self.plant;
         let watchdog_misses = p
             .watchdog_limit()?
             .periods(period)
-            .map_err(|e| anyhow!(e))?;
+            .map_err(anyhow::Error::msg)?;
         let safety = SafetyConfig {
             torque_limit: p.torque_limit,
             reject_factor: p.reject_factor,
@@ -566,10 +544,10 @@ impl Scenario {
             resume_rate: p.resume_rate_nm_s,
             ..SafetyConfig::default()
         };
-        safety.validate().map_err(|e| anyhow!(e))?;
+        safety.validate().map_err(anyhow::Error::msg)?;
         let integrator = self.plant.integrator()?;
         let cfg = RunConfig {
-            continuous,
+            continuous: self.plant.control.is_continuous(),
             plant_elements,
             controller_elements,
             period,

@@ -138,7 +138,111 @@ fn wrong_keys_and_values_are_named() {
     assert!(format!("{err:#}").contains("line 3"), "{err:#}");
     let s = Scenario::from_toml("name = \"x\"\nelements = 3\n", "t").unwrap();
     assert!(format!("{:#}", s.to_config().unwrap_err()).contains("elements"));
-    let s =
-        Scenario::from_toml("name = \"x\"\n[trajectory]\nbranch = \"sideways\"\n", "t").unwrap();
-    assert!(format!("{:#}", s.to_config().unwrap_err()).contains("trajectory.branch"));
+    // A choice's bad value is refused as the text is read.
+    let err = Scenario::from_toml("name = \"x\"\n[trajectory]\nbranch = \"sideways\"\n", "t")
+        .unwrap_err();
+    assert!(format!("{err:#}").contains("trajectory.branch"), "{err:#}");
+}
+
+/// Every named choice: its table, its key and its spellings (the default
+/// first), as scenarios have always written them.
+const CHOICES: [(&str, &str, [&str; 2]); 8] = [
+    ("controller", "tip_velocity", ["rigid-jacobian", "measured"]),
+    ("trajectory", "branch", ["up", "down"]),
+    ("robust", "layer", ["sampled", "paper"]),
+    ("plant", "integrator", ["generalized-alpha", "rk4"]),
+    ("plant", "control", ["sampled", "continuous"]),
+    ("plant", "hub3", ["joint-rate", "coupled"]),
+    ("arm", "hub3", ["joint-rate", "coupled"]),
+    ("controller.arm", "hub3", ["joint-rate", "coupled"]),
+];
+
+/// The spelling of the choice at `table.key` in `s` (None: not set).
+fn choice_name(s: &Scenario, table: &str, key: &str) -> Option<&'static str> {
+    Some(match (table, key) {
+        ("controller", "tip_velocity") => s.controller.tip_velocity.name(),
+        ("trajectory", "branch") => s.trajectory.branch.name(),
+        ("robust", "layer") => s.robust.layer.name(),
+        ("plant", "integrator") => s.plant.integrator.name(),
+        ("plant", "control") => s.plant.control.name(),
+        ("plant", "hub3") => s.plant.hub3.name(),
+        ("arm", "hub3") => s.arm.hub3?.name(),
+        ("controller.arm", "hub3") => s.controller.arm.hub3?.name(),
+        other => panic!("no choice at {other:?}"),
+    })
+}
+
+#[test]
+fn a_bad_choice_is_one_line_that_names_its_key() {
+    for (table, key, [a, b]) in CHOICES {
+        let text = format!("name = \"x\"\n[{table}]\n{key} = \"bogus\"\n");
+        let e = format!("{:#}", Scenario::from_toml(&text, "t.toml").unwrap_err());
+        assert_eq!(
+            e,
+            format!(
+                "t.toml, line 3: `{table}.{key}`: unknown variant `bogus`, expected `{a}` or `{b}`"
+            )
+        );
+        // Not a string at all: the key is named too.
+        let text = format!("name = \"x\"\n[{table}]\n{key} = 3\n");
+        let e = format!("{:#}", Scenario::from_toml(&text, "t.toml").unwrap_err());
+        assert!(
+            e.starts_with(&format!("t.toml, line 3: `{table}.{key}`: ")),
+            "{e}"
+        );
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+}
+
+#[test]
+fn every_choice_round_trips_in_its_old_spelling() {
+    let defaults = Scenario::from_toml("name = \"x\"\n", "t").unwrap();
+    for (table, key, names) in CHOICES {
+        // The default is the first spelling ([arm] and [controller.arm]
+        // leave hub 3 to `plant.hub3`).
+        let default = choice_name(&defaults, table, key);
+        assert!(default.is_none_or(|d| d == names[0]), "{table}.{key}");
+        for name in names {
+            let text = format!("name = \"x\"\n[{table}]\n{key} = \"{name}\"\n");
+            let s = Scenario::from_toml(&text, "t").unwrap();
+            assert_eq!(choice_name(&s, table, key), Some(name), "{text}");
+            // Written out (TOML dumps, summary.json), it is spelled as read,
+            // and reads back the same.
+            let dump = toml::to_string(&s).unwrap();
+            let value: toml::Value = toml::from_str(&dump).unwrap();
+            let at = table
+                .split('.')
+                .fold(&value, |v, t| &v[t])
+                .get(key)
+                .and_then(toml::Value::as_str);
+            assert_eq!(at, Some(name), "{dump}");
+            assert_eq!(Scenario::from_toml(&dump, "dump").unwrap(), s, "{dump}");
+            let json = serde_json::to_value(&s).unwrap();
+            let at = table.split('.').fold(&json, |v, t| &v[t])[key].as_str();
+            assert_eq!(at, Some(name), "{json}");
+        }
+    }
+    // name(), Display and FromStr spell every variant as serde does.
+    fn spelled<T>(all: &[T])
+    where
+        T: Copy + std::fmt::Debug + PartialEq + std::fmt::Display + Serialize,
+        T: std::str::FromStr<Err = serde::de::value::Error>,
+    {
+        for &v in all {
+            let name = v.to_string();
+            assert_eq!(serde_json::to_value(v).unwrap(), name.as_str());
+            assert_eq!(name.parse::<T>().unwrap(), v);
+            assert!(CHOICES.iter().any(|(_, _, n)| n.contains(&name.as_str())));
+        }
+        let e = "bogus".parse::<T>().unwrap_err().to_string();
+        assert!(e.starts_with("unknown variant `bogus`, expected `"), "{e}");
+    }
+    spelled(TipVelocityChoice::ALL);
+    spelled(BranchChoice::ALL);
+    spelled(LayerChoice::ALL);
+    spelled(IntegratorChoice::ALL);
+    spelled(ControlChoice::ALL);
+    spelled(Hub3Choice::ALL);
+    assert_eq!(Hub3Choice::ALL.len(), 2);
+    assert_eq!(format!("[{:<8}]", IntegratorChoice::Rk4), "[rk4     ]");
 }

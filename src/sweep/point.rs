@@ -278,7 +278,7 @@ mod tests {
         let mut base = short("paper-case1");
         base.duration_s = 3.0;
         base.controller.switch_time_s = Some(0.0);
-        base.controller.tip_velocity = "measured".into();
+        base.controller.tip_velocity = crate::scenario::TipVelocityChoice::Measured;
         let p = Point {
             mass_scale: 1.0,
             stiffness_scale: 1.0,

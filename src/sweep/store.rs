@@ -244,7 +244,7 @@ impl ResultsFile {
             .has_headers(false)
             .from_writer(Vec::new());
         w.serialize(r)?;
-        let line = w.into_inner().map_err(|e| anyhow!("{e}"))?;
+        let line = w.into_inner()?;
         self.file
             .write_all(&line)
             .and_then(|()| self.file.flush())

@@ -135,11 +135,10 @@ impl RunConfig {
 /// the rigid arm of its model (the same one [`Controller::new`] builds,
 /// independent of the mesh). The plant's loop records against it.
 pub fn reference_helix(cfg: &RunConfig) -> Result<Helix> {
-    Helix::new(
+    Ok(Helix::new(
         cfg.controller.trajectory,
         RigidArm::from_params(&cfg.controller.model),
-    )
-    .map_err(|e| anyhow!("{e}"))
+    )?)
 }
 
 /// The plant of a run at its mesh (`NE` must be `cfg.plant_elements`),
@@ -163,12 +162,11 @@ pub fn build_plant<const NE: usize, const D: usize, const N: usize>(
             substeps: cfg.substeps,
         },
         cfg.integrator,
-    )
-    .map_err(|e| anyhow!("{e}"))?;
+    )?;
     let start = helix
         .at(0.0)
         .context("the trajectory's start has no inverse kinematics")?;
-    plant.rest_at(&start.q).map_err(|e| anyhow!("{e}"))?;
+    plant.rest_at(&start.q)?;
     Ok(plant)
 }
 
@@ -186,7 +184,7 @@ pub fn build_controller<const NE: usize, const D: usize, const N: usize>(
             cfg.controller_elements
         ));
     }
-    let map = MeshMap::<D>::new(cfg.plant_elements, NE).map_err(|e| anyhow!("{e}"))?;
+    let map = MeshMap::<D>::new(cfg.plant_elements, NE)?;
     let ctrl = Controller::<NE, D, N>::new(cfg.controller).map_err(anyhow::Error::new)?;
     Ok((ctrl, map))
 }

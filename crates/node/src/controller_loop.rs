@@ -12,7 +12,7 @@ use crate::inject::Injector;
 use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
 use crate::sleep_ns;
 use crate::task::{ControllerTask, Law, answer_of, controller_task};
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use flexloop_control::Stage;
 use flexloop_ipc::{ControllerPorts, monotonic_ns};
 use flexloop_msgs::{PLANT_DONE, PlantState, SOURCE_CONTROLLER, event_kind};
@@ -73,7 +73,7 @@ impl<'a> ControllerLoop<'a> {
     fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
         let law = if set.null_law { Law::Null } else { Law::F64 };
         let task = controller_task(cfg, law)?;
-        let ports = ControllerPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        let ports = ControllerPorts::create(&set.instance)?;
         announce::config(ports.events(), SOURCE_CONTROLLER, &set.announce);
         // After the ports: see the plant's loop.
         flexloop_rt::install_stop_handler();
@@ -139,8 +139,7 @@ impl<'a> ControllerLoop<'a> {
             };
             let w = self
                 .ports
-                .wait_state(self.last, Some(slice), self.set.wake)
-                .map_err(|e| anyhow!("{e}"))?;
+                .wait_state(self.last, Some(slice), self.set.wake)?;
             self.n.repeated_samples += u64::from(w.repeated);
             self.n.out_of_order_samples += u64::from(w.out_of_order);
             if let Some(st) = w.state {
@@ -227,9 +226,7 @@ impl<'a> ControllerLoop<'a> {
         sleep_ns(fault.delay_ns);
         out.publish_ns = monotonic_ns();
         if !fault.drop {
-            self.ports
-                .publish_torque(&out)
-                .map_err(|e| anyhow!("{e}"))?;
+            self.ports.publish_torque(&out)?;
         }
         self.hist[0].record(received.saturating_sub(st.publish_ns));
         self.hist[1].record(computed - received);
@@ -238,7 +235,7 @@ impl<'a> ControllerLoop<'a> {
         if self.n.answered == 0 {
             // As the plant: connect to every port of the plant now (it
             // made them all before publishing) and count from here.
-            self.ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+            self.ports.connect_peers()?;
             self.probe.restart();
         }
         self.n.answered += 1;

@@ -16,7 +16,7 @@ use crate::inject::{Fault, Injector};
 use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
 use crate::sleep_ns;
 use crate::task::{PlantTask, Start, plant_task};
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use flexloop_ipc::{AwaitedTorque, PlantPorts, monotonic_ns};
 use flexloop_msgs::{
     PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
@@ -85,7 +85,7 @@ struct PlantLoop<'a> {
 impl<'a> PlantLoop<'a> {
     fn new(cfg: &'a RunConfig, set: &'a LoopSettings) -> Result<Self> {
         let task = plant_task(cfg, Start::StaticDeflection)?;
-        let ports = PlantPorts::create(&set.instance).map_err(|e| anyhow!("{e}"))?;
+        let ports = PlantPorts::create(&set.instance)?;
         announce::config(ports.events(), SOURCE_PLANT, &set.announce);
         // After the ports: iceoryx2 installs signal handlers of its own
         // while creating them, which would swallow SIGINT/SIGTERM.
@@ -217,9 +217,7 @@ impl<'a> PlantLoop<'a> {
             sleep_ns(fault.delay_ns);
             self.state.publish_ns = monotonic_ns();
             if !fault.drop {
-                self.ports
-                    .publish_state(&self.state)
-                    .map_err(|e| anyhow!("{e}"))?;
+                self.ports.publish_state(&self.state)?;
             }
             self.probe.mark(k as u64, PUBLISH);
             let deadline = if handshake {
@@ -229,10 +227,7 @@ impl<'a> PlantLoop<'a> {
             } else {
                 release + set.deadline_ns
             };
-            let w = self
-                .ports
-                .wait_torque(want, Some(deadline), set.wake)
-                .map_err(|e| anyhow!("{e}"))?;
+            let w = self.ports.wait_torque(want, Some(deadline), set.wake)?;
             self.probe.mark(k as u64, WAIT);
             self.n.stale_samples += u64::from(w.stale);
             self.n.repeated_samples += u64::from(w.repeated);
@@ -312,7 +307,7 @@ impl<'a> PlantLoop<'a> {
         let t0 = monotonic_ns();
         self.task
             .advance()
-            .map_err(|e| anyhow!("at t = {t:.3} s: {e}"))?;
+            .with_context(|| format!("at t = {t:.3} s"))?;
         let dt = monotonic_ns() - t0;
         self.hist[2].record(dt);
         self.timing.2 = dt;
@@ -344,7 +339,7 @@ impl<'a> PlantLoop<'a> {
         // iceoryx2 would connect lazily (~90 allocations) on the first
         // publish that sees a new port; the controller's listener, made
         // after its subscriber, can appear after state 0 was published.
-        self.ports.connect_peers().map_err(|e| anyhow!("{e}"))?;
+        self.ports.connect_peers()?;
         self.probe.restart();
         announce::event(
             self.ports.events(),

@@ -97,7 +97,7 @@ impl McapFile {
             // a kill leaves at most a cut-off last record.
             .disable_seeking(true)
             .create(BufWriter::new(file))
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            .with_context(|| path.display().to_string())?;
         let mut ids = BTreeMap::new();
         for c in ALL {
             let schema = w.add_schema(c.schema_name(), c.schema_encoding(), &c.schema_data())?;

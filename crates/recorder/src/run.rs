@@ -6,7 +6,7 @@ use crate::mcap_file::McapFile;
 use crate::recorder::{Counts, Recorder};
 use crate::scene::GeometryFactory;
 use crate::sink::Sink;
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use flexloop_ipc::RecorderPorts;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -51,7 +51,7 @@ pub fn record(
     geometry: Option<Arc<GeometryFactory>>,
 ) -> Result<Outcome> {
     flexloop_ipc::quiet_iceoryx2_logs();
-    let ports = RecorderPorts::create(&opts.instance).map_err(|e| anyhow!("{e}"))?;
+    let ports = RecorderPorts::create(&opts.instance)?;
     if ports.joined_running_loops() {
         eprintln!(
             "flexloop-recorder: warning: the loops of instance `{}` were running before the recorder: if their loop had begun, connecting to it allocates inside it (start the recorder first)",
@@ -89,11 +89,9 @@ pub fn record(
     };
     loop {
         let stopping = flexloop_rt::stop_requested();
-        let n = ports
-            .drain(|r| {
-                rec.handle(r);
-            })
-            .map_err(|e| anyhow!("{e}"))?;
+        let n = ports.drain(|r| {
+            rec.handle(r);
+        })?;
         if rec.first_error().is_some() {
             warn(&rec, &mut warned);
         }
