@@ -15,8 +15,17 @@ use std::path::{Path, PathBuf};
 pub fn scenario(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
     let bad = |e| to_py_err(BadInput::wrap(e));
     if let Ok(dict) = obj.cast::<PyDict>() {
-        return pythonize::depythonize::<Scenario>(dict.as_any())
-            .map_err(|e| PyValueError::new_err(format!("scenario dict: {e}")));
+        return pythonize::depythonize::<Scenario>(dict.as_any()).map_err(|e| {
+            // serde's message names no key; read through TOML, the error
+            // names it as for a file (`plant.integrator`: ...).
+            let keyed = pythonize::depythonize::<toml::Table>(dict.as_any())
+                .ok()
+                .and_then(|table| Scenario::from_structure(&table, "scenario dict").err());
+            PyValueError::new_err(match keyed {
+                Some(k) => format!("{k:#}"),
+                None => format!("scenario dict: {e}"),
+            })
+        });
     }
     if let Ok(text) = obj.cast::<PyString>() {
         // An owned copy: abi3 before Python 3.10 cannot borrow the UTF-8.

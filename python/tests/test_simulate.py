@@ -138,6 +138,25 @@ def test_a_bad_dict_or_a_wrong_type_is_refused():
         flexloop.simulate(42)
 
 
+def test_a_bad_choice_in_a_dict_names_its_key_in_one_line():
+    for table, key, value in [
+        ("plant", "integrator", "euler"),
+        ("plant", "control", "often"),
+        ("plant", "hub3", "loose"),
+        ("trajectory", "branch", "sideways"),
+        ("robust", "layer", "thick"),
+        ("controller", "tip_velocity", "guessed"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            flexloop.simulate({"name": "x", table: {key: value}})
+        msg = str(e.value)
+        assert msg.startswith(f"scenario dict: `{table}.{key}`: "), msg
+        assert value in msg and "\n" not in msg, msg
+    with pytest.raises(ValueError) as e:
+        flexloop.simulate({"name": "x", "controller": {"arm": {"hub3": "loose"}}})
+    assert "`controller.arm.hub3`" in str(e.value)
+
+
 def test_threads_simulate_side_by_side_and_agree():
     # The GIL is released while simulating; results must not depend on it.
     results = [None, None]

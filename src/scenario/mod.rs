@@ -455,6 +455,27 @@ impl Scenario {
         })
     }
 
+    /// Reads a scenario from another structure (a Python dict) through its
+    /// TOML text, so that a refused value gets the same one-line error as
+    /// in a file, naming its key: ``origin: `table.key`: message`` (no
+    /// line: nobody wrote that text). A structure TOML cannot hold (a
+    /// null, say) is refused by the TOML writer's message.
+    pub fn from_structure<T: Serialize>(value: &T, origin: &str) -> Result<Self> {
+        let text = toml::to_string(value).map_err(|e| anyhow!("{origin}: {e}"))?;
+        Self::from_toml(&text, origin).map_err(|e| {
+            let message = format!("{e:#}");
+            // "origin, line N: rest" -> "origin: rest".
+            match message
+                .strip_prefix(origin)
+                .and_then(|m| m.strip_prefix(", line "))
+                .and_then(|m| m.split_once(": "))
+            {
+                Some((_, rest)) => anyhow!("{origin}: {rest}"),
+                None => e,
+            }
+        })
+    }
+
     /// Reads and parses a TOML file.
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)

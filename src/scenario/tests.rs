@@ -246,3 +246,17 @@ fn every_choice_round_trips_in_its_old_spelling() {
     assert_eq!(Hub3Choice::ALL.len(), 2);
     assert_eq!(format!("[{:<8}]", IntegratorChoice::Rk4), "[rk4     ]");
 }
+
+#[test]
+fn a_structure_read_through_toml_names_the_key_without_a_line() {
+    let table: toml::Table =
+        toml::from_str("name = \"x\"\n[plant]\nintegrator = \"euler\"\n").unwrap();
+    let e = format!(
+        "{:#}",
+        Scenario::from_structure(&table, "dict").unwrap_err()
+    );
+    assert!(e.starts_with("dict: `plant.integrator`: "), "{e}");
+    assert!(e.contains("euler") && !e.contains("line"), "{e}");
+    let good: toml::Table = toml::from_str("name = \"x\"\nelements = 4\n").unwrap();
+    assert_eq!(Scenario::from_structure(&good, "dict").unwrap().elements, 4);
+}
