@@ -54,7 +54,7 @@ fn run() -> anyhow::Result<()> {
                 diff(d.tip_pos_m.peak, f.tip_pos_m.peak),
                 diff(d.tip_pos_m.r#final, f.tip_pos_m.r#final),
                 diff(d.joint_pos_deg.peak, f.joint_pos_deg.peak),
-                if out.flags != 0 { " flags!" } else { "" }
+                if out.stats.flags != 0 { " flags!" } else { "" }
             );
         }
     }

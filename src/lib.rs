@@ -10,9 +10,12 @@ pub mod arm;
 pub mod bench;
 pub mod cli_common;
 pub mod fingerprint;
+pub mod offline_files;
 pub mod paper_fit;
 pub mod plots;
 pub mod process;
+pub mod record_stream;
+pub mod record_writer;
 pub mod report;
 pub mod results;
 pub mod scenario;
@@ -45,10 +48,13 @@ impl BadInput {
     }
 }
 
-/// The process exit code for an error: 2 for [`BadInput`], 1 otherwise.
+/// The process exit code for an error: 2 for [`BadInput`], 3 for a soak
+/// over its `--max-misses` ([`supervise::run::TooManyMisses`]), 1 otherwise.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
     if e.chain().any(|c| c.is::<BadInput>()) {
         2
+    } else if e.chain().any(|c| c.is::<supervise::run::TooManyMisses>()) {
+        3
     } else {
         1
     }

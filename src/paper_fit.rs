@@ -239,6 +239,7 @@ fn run_case(v: &Variant, probe: Probe, case: &str) -> Result<Outcome> {
             Start::StaticDeflection,
             &mut |_| {},
         )?
+        .stats
         .substeps;
         cfg.substeps = Some(4 * base);
     }

@@ -3,9 +3,8 @@
 //! the process binaries (`flexloop-plant`, `flexloop-controller`) and by
 //! `flexloop plant` / `flexloop controller`, which the launcher starts.
 
-use crate::results::{
-    TrackingErrors, latency_map, rt_json, write_hgrms, write_json, write_trajectory_csv,
-};
+use crate::record_stream::RecordStream;
+use crate::results::{latency_map, rt_json, write_hgrms, write_json};
 use crate::scenario::Scenario;
 use anyhow::{Context, Result, bail};
 use flexloop_node::safety::Transition;
@@ -71,7 +70,15 @@ pub fn plant(
     flexloop_rt::install_stop_handler();
     clean_stale("flexloop-plant");
     let settings = &announcing(scenario, cfg, settings, "plant");
-    let out = flexloop_node::run_plant(cfg, settings)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // The records stream to trajectory.csv (and cycles.csv) as the run
+    // goes, on a thread of their own; the loop keeps none.
+    let stream = RecordStream::in_dir(dir, scenario.cycle_s(), plots)?;
+    let (mut sink, writer) = crate::record_writer::start(stream, settings.lockstep)?;
+    let out = flexloop_node::run_plant(cfg, settings, &mut sink);
+    let written = writer.finish(sink);
+    let out = out?;
+    let (streamed, records_lost) = written?;
     for w in out.rt.warnings() {
         eprintln!("flexloop-plant: warning: {w}");
     }
@@ -91,18 +98,21 @@ pub fn plant(
     if out.stopped_early {
         eprintln!(
             "flexloop-plant: stopped by a signal after {} periods; writing what was recorded",
-            out.samples.len()
+            out.periods
         );
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
+    if records_lost > 0 {
+        eprintln!(
+            "flexloop-plant: warning: {records_lost} records did not reach trajectory.csv (its writer fell behind)"
+        );
+    }
     write_hgrms(dir, &out.histograms)?;
     let latency = latency_map(&out.histograms);
     let report = serde_json::json!({
         "case": scenario.name,
         "rate_hz": scenario.rate_hz,
         "duration_s": scenario.duration_s,
-        "cycles": out.samples.len(),
+        "cycles": out.periods,
         "lockstep": settings.lockstep,
         "deadline_us": settings.deadline_ns as f64 / 1e3,
         "wake": settings.wake.to_string(),
@@ -113,19 +123,22 @@ pub fn plant(
         "safe_mode_entries": out.counters.guard.safe_mode_entries,
         "counters": out.counters,
         "events": out.events,
-        "errors": TrackingErrors::of(&out.samples),
+        "errors": streamed.errors,
+        "repeat": streamed.cycles,
+        "trajectory_rows_lost": records_lost,
         "latency_us": latency,
         "allocations_in_loop": out.allocations.total,
         "allocations": out.allocations,
         "rt": rt_json(&out.rt),
+        "memory": crate::results::memory_json(),
     });
     write_json(&dir.join("plant.json"), &report)?;
-    if plots {
+    if plots && !streamed.figure_records.is_empty() {
         let title = format!(
             "{} ({}, two processes)",
             scenario.name, scenario.description
         );
-        crate::plots::tracking_figures(&out.samples, &title, dir)?;
+        crate::plots::tracking_figures(&streamed.figure_records, &title, dir)?;
     }
     Ok(())
 }
@@ -158,6 +171,7 @@ pub fn controller(
         "allocations_in_loop": out.allocations.total,
         "allocations": out.allocations,
         "rt": rt_json(&out.rt),
+        "memory": crate::results::memory_json(),
     });
     write_json(&dir.join("controller.json"), &report)?;
     match out.ended {

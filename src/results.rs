@@ -32,52 +32,130 @@ pub struct TrackingErrors {
     pub tip_vel_m_s: PeakFinal,
 }
 
-fn peak_final(samples: &[PeriodRecord], err: impl Fn(&PeriodRecord) -> [f64; 3]) -> PeakFinal {
-    let mut peak = [0.0f64; 3];
-    for s in samples {
-        let e = err(s);
-        for i in 0..3 {
-            peak[i] = peak[i].max(e[i].abs());
+/// The Table 2 measures of a run, made as its records come: constant
+/// memory, whatever the run's length ([`TrackingErrors::of`] is a fold of
+/// it).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Tracking {
+    /// Peak |e| of joint position, joint velocity, tip position and tip
+    /// velocity, per axis (in the units of [`TrackingErrors`]).
+    peak: [[f64; 3]; 4],
+    /// |e| of the last record.
+    last: [[f64; 3]; 4],
+}
+
+impl Tracking {
+    /// The four errors of one record, in [`TrackingErrors`]' units.
+    fn errors_of(s: &PeriodRecord) -> [[f64; 3]; 4] {
+        let deg = 180.0 / std::f64::consts::PI;
+        let diff = |a: [f64; 3], b: [f64; 3], k: f64| {
+            [(a[0] - b[0]) * k, (a[1] - b[1]) * k, (a[2] - b[2]) * k]
+        };
+        [
+            diff(s.q, s.q_des, deg),
+            diff(s.qd, s.qd_des, deg),
+            diff(s.tip, s.tip_des, 1.0),
+            diff(s.tip_vel, s.tip_vel_des, 1.0),
+        ]
+    }
+
+    /// Takes the next record.
+    pub fn add(&mut self, s: &PeriodRecord) {
+        let e = Self::errors_of(s);
+        for (m, e) in e.iter().enumerate() {
+            for i in 0..3 {
+                self.peak[m][i] = self.peak[m][i].max(e[i].abs());
+            }
+            self.last[m] = e.map(f64::abs);
         }
     }
-    let last = samples.last().map(&err).unwrap_or([0.0; 3]);
-    PeakFinal {
-        peak,
-        r#final: last.map(f64::abs),
+
+    /// The measures of the records taken so far (all 0 before the first).
+    pub fn errors(&self) -> TrackingErrors {
+        let pf = |m: usize| PeakFinal {
+            peak: self.peak[m],
+            r#final: self.last[m],
+        };
+        TrackingErrors {
+            joint_pos_deg: pf(0),
+            joint_vel_deg_s: pf(1),
+            tip_pos_m: pf(2),
+            tip_vel_m_s: pf(3),
+        }
     }
 }
 
 impl TrackingErrors {
     /// Computes the measures over a run.
     pub fn of(samples: &[PeriodRecord]) -> Self {
-        let deg = 180.0 / std::f64::consts::PI;
-        let diff = |a: [f64; 3], b: [f64; 3], k: f64| {
-            [(a[0] - b[0]) * k, (a[1] - b[1]) * k, (a[2] - b[2]) * k]
+        let mut t = Tracking::default();
+        samples.iter().for_each(|s| t.add(s));
+        t.errors()
+    }
+
+    /// The worse of two, measure by measure (the worst cycle of a
+    /// repeated run).
+    pub fn worst(&self, other: &Self) -> Self {
+        let w = |a: &PeakFinal, b: &PeakFinal| PeakFinal {
+            peak: std::array::from_fn(|i| a.peak[i].max(b.peak[i])),
+            r#final: std::array::from_fn(|i| a.r#final[i].max(b.r#final[i])),
         };
         Self {
-            joint_pos_deg: peak_final(samples, |s| diff(s.q, s.q_des, deg)),
-            joint_vel_deg_s: peak_final(samples, |s| diff(s.qd, s.qd_des, deg)),
-            tip_pos_m: peak_final(samples, |s| diff(s.tip, s.tip_des, 1.0)),
-            tip_vel_m_s: peak_final(samples, |s| diff(s.tip_vel, s.tip_vel_des, 1.0)),
+            joint_pos_deg: w(&self.joint_pos_deg, &other.joint_pos_deg),
+            joint_vel_deg_s: w(&self.joint_vel_deg_s, &other.joint_vel_deg_s),
+            tip_pos_m: w(&self.tip_pos_m, &other.tip_pos_m),
+            tip_vel_m_s: w(&self.tip_vel_m_s, &other.tip_vel_m_s),
         }
     }
 }
 
-/// Writes trajectory.csv: one row per control period, a column (or three,
-/// or one per flexible coordinate) per field of the record's list that
-/// goes to the CSV ([`flexloop_msgs::FIELDS`]).
-pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()> {
-    let file =
-        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let n = samples.first().map_or(0, PeriodRecord::n_flex);
-    let fields: Vec<&Field> = FIELDS.iter().filter(|f| f.outputs.csv).collect();
-    let header: Vec<String> = fields.iter().flat_map(|f| f.columns(n)).collect();
-    writeln!(w, "{}", header.join(","))?;
-    let mut row = String::new();
-    for s in samples {
+/// trajectory.csv, written a row at a time as records come: one row per
+/// control period, a column (or three, or one per flexible coordinate) per
+/// field of the record's list that goes to the CSV
+/// ([`flexloop_msgs::FIELDS`]). The header is written with the first row
+/// (its flexible columns are the run's mesh), or at [`Self::finish`].
+pub struct TrajectoryCsv {
+    w: std::io::BufWriter<std::fs::File>,
+    path: std::path::PathBuf,
+    fields: Vec<&'static Field>,
+    /// Flexible coordinates per row, once the header is written.
+    n: Option<usize>,
+    row: String,
+}
+
+impl TrajectoryCsv {
+    /// Creates (truncates) `path`.
+    pub fn create(path: &Path) -> Result<Self> {
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(Self {
+            w: std::io::BufWriter::new(file),
+            path: path.to_path_buf(),
+            fields: FIELDS.iter().filter(|f| f.outputs.csv).collect(),
+            n: None,
+            row: String::new(),
+        })
+    }
+
+    fn header(&mut self, n: usize) -> Result<()> {
+        let header: Vec<String> = self.fields.iter().flat_map(|f| f.columns(n)).collect();
+        writeln!(self.w, "{}", header.join(","))?;
+        self.n = Some(n);
+        Ok(())
+    }
+
+    /// Writes the record's row.
+    pub fn push(&mut self, s: &PeriodRecord) -> Result<()> {
+        let n = match self.n {
+            Some(n) => n,
+            None => {
+                self.header(s.n_flex())?;
+                s.n_flex()
+            }
+        };
+        let row = &mut self.row;
         row.clear();
-        for f in &fields {
+        for f in &self.fields {
             // Scalars as Rust prints them, arrays in exponent form.
             match f.view(s) {
                 View::U64(v) => write!(row, ",{v}")?,
@@ -91,10 +169,28 @@ pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()>
                 }
             }
         }
-        writeln!(w, "{}", &row[1..])?;
+        writeln!(self.w, "{}", &row[1..])
+            .with_context(|| format!("cannot write {}", self.path.display()))
     }
-    w.flush()?;
-    Ok(())
+
+    /// Flushes the file (a header alone if no row came).
+    pub fn finish(mut self) -> Result<()> {
+        if self.n.is_none() {
+            self.header(0)?;
+        }
+        self.w
+            .flush()
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+}
+
+/// Writes trajectory.csv of records held in memory ([`TrajectoryCsv`]).
+pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()> {
+    let mut csv = TrajectoryCsv::create(path)?;
+    for s in samples {
+        csv.push(s)?;
+    }
+    csv.finish()
 }
 
 /// Writes any serialisable value as pretty JSON.
@@ -179,4 +275,23 @@ pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
         .with_context(|| format!("cannot write to the output directory {}", dir.display()))?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
+}
+
+/// This process's memory from /proc/self/status, kB: resident now
+/// (VmRSS), its peak (VmHWM) and locked (VmLck); `null` where the kernel
+/// does not say. What a report writes when its loop ends, so that runs of
+/// different lengths can be compared (their memory must not differ).
+pub fn memory_json() -> serde_json::Value {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kb = |key: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))
+            .and_then(|v| v.trim().strip_suffix("kB")?.trim().parse::<u64>().ok())
+    };
+    serde_json::json!({
+        "rss_kb": kb("VmRSS"),
+        "peak_rss_kb": kb("VmHWM"),
+        "locked_kb": kb("VmLck"),
+    })
 }

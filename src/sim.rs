@@ -29,11 +29,11 @@ struct Setup {
     scalar: Scalar,
 }
 
-/// What an offline run produced.
-#[derive(Debug, Clone)]
-pub struct SimOutput {
-    /// One sample per control period.
-    pub samples: Vec<PeriodRecord>,
+/// What an offline run found beside its records.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SimStats {
+    /// Periods run.
+    pub periods: usize,
     /// Largest Phi (eq. 19) the compensator used, rad/s^2 (0 without one).
     pub phi_max: f64,
     /// Largest |Delta u| it applied, rad/s^2.
@@ -50,6 +50,16 @@ pub struct SimOutput {
     /// What the plant's guard counted: torques rejected or limited, safe
     /// mode (as in the plant process's plant.json).
     pub guard: GuardCounts,
+}
+
+/// What an offline run produced, its records kept (the caller asked: for
+/// files, [`simulate_streaming`] keeps none).
+#[derive(Debug, Clone)]
+pub struct SimOutput {
+    /// One sample per control period.
+    pub samples: Vec<PeriodRecord>,
+    /// What it found beside them.
+    pub stats: SimStats,
 }
 
 /// Runs a scenario offline. `progress` is called with the fraction done
@@ -167,25 +177,66 @@ fn simulate_sized_any(
     progress: &mut dyn FnMut(f64),
     watch: &mut dyn FnMut(&PeriodRecord) -> bool,
 ) -> Result<(SimOutput, Option<Stop>)> {
+    let mut samples = Vec::new();
+    let (stats, stop) = streaming(cfg, setup, progress, &mut |r| {
+        samples.push(*r);
+        Ok(watch(r))
+    })?;
+    Ok((SimOutput { samples, stats }, stop))
+}
+
+/// [`simulate_from`] that keeps no record: `each` takes every record as
+/// it is made (trajectory.csv, the measures: `crate::record_stream`), and
+/// an error of its ends the run. Memory stays the same however long the
+/// run. The law in `scalar`.
+pub fn simulate_streaming(
+    cfg: &RunConfig,
+    start: Start,
+    scalar: Scalar,
+    progress: &mut dyn FnMut(f64),
+    each: &mut dyn FnMut(&PeriodRecord) -> Result<()>,
+) -> Result<SimStats> {
+    let setup = Setup { start, scalar };
+    let (stats, stop) = streaming(cfg, setup, progress, &mut |r| each(r).map(|()| false))?;
+    match stop {
+        None => Ok(stats),
+        Some(Stop { t_s, cause }) => Err(anyhow!("at t = {t_s:.3} s: {cause}")),
+    }
+}
+
+/// An offline run needs an end ([`crate::BadInput`] if it has none).
+pub fn bounded(cfg: &RunConfig) -> Result<()> {
+    match cfg.cycles == flexloop_node::config::UNBOUNDED {
+        true => Err(crate::BadInput::wrap(anyhow!(
+            "an offline run needs an end: `duration_s` is inf (that is for `flexloop run`)"
+        ))),
+        false => Ok(()),
+    }
+}
+
+/// The offline loop: `each` takes every record and says whether to stop.
+fn streaming(
+    cfg: &RunConfig,
+    setup: Setup,
+    progress: &mut dyn FnMut(f64),
+    each: &mut dyn FnMut(&PeriodRecord) -> Result<bool>,
+) -> Result<(SimStats, Option<Stop>)> {
+    bounded(cfg)?;
     let law = match setup.scalar {
         Scalar::F64 => Law::F64,
         Scalar::F32 => Law::F32,
     };
     let mut run = Lockstep::new(cfg, setup.start, law)?;
-    let mut out = SimOutput {
-        samples: vec![PeriodRecord::default(); cfg.cycles],
-        phi_max: 0.0,
-        delta_u_max: 0.0,
-        layer_width: 0.0,
-        flags: 0,
+    let mut out = SimStats {
         substeps: run.plant().substeps(),
         omega_max: run.plant().omega_max(),
-        guard: GuardCounts::default(),
+        ..SimStats::default()
     };
     let report_every = (cfg.cycles / 50).max(1);
     let mut stop = None;
+    let mut rec = PeriodRecord::default();
     for k in 0..cfg.cycles {
-        let p = run.settle(k as u64, &mut out.samples[k]);
+        let p = run.settle(k as u64, &mut rec);
         if let Some(cmd) = p.command {
             if cmd.phi > out.phi_max {
                 out.phi_max = cmd.phi;
@@ -195,20 +246,19 @@ fn simulate_sized_any(
             out.delta_u_max = out.delta_u_max.max(du);
             out.flags |= cmd.flags.0;
         }
-        let t_s = out.samples[k].t;
-        if watch(&out.samples[k]) {
+        out.periods = k + 1;
+        if each(&rec)? {
             stop = Some(Stop {
-                t_s,
+                t_s: rec.t,
                 cause: StopCause::Watcher,
             });
         } else if let Err(e) = run.advance() {
             stop = Some(Stop {
-                t_s,
+                t_s: rec.t,
                 cause: StopCause::Plant(e),
             });
         }
         if stop.is_some() {
-            out.samples.truncate(k + 1);
             break;
         }
         if k % report_every == 0 {

@@ -4,9 +4,10 @@
 //! of an offline run ([`offline`]), which `flexloop sim` and the Python
 //! package share.
 
+use crate::record_stream::Streamed;
 use crate::results::{PeakFinal, TrackingErrors};
 use crate::scenario::Scenario;
-use crate::sim::SimOutput;
+use crate::sim::SimStats;
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
 use std::path::Path;
@@ -16,8 +17,7 @@ use std::process::ExitStatus;
 /// table2`'s cases, Python's `simulate_with_summary`): the scenario, the
 /// meshes, the plant's guard, the controller's figures and the tracking
 /// errors.
-pub fn offline(s: &Scenario, out: &SimOutput) -> Value {
-    let errors = TrackingErrors::of(&out.samples);
+pub fn offline(s: &Scenario, out: &SimStats, records: &Streamed) -> Value {
     json!({
         "case": s.name,
         "description": s.description,
@@ -28,7 +28,7 @@ pub fn offline(s: &Scenario, out: &SimOutput) -> Value {
         "plant_integrator": s.plant.integrator,
         "rate_hz": s.rate_hz,
         "duration_s": s.duration_s,
-        "cycles": out.samples.len(),
+        "cycles": out.periods,
         "plant_substeps": out.substeps,
         "plant_omega_max_rad_s": out.omega_max,
         // The plant's guard, as in a run's plant.json: the offline run is
@@ -45,9 +45,25 @@ pub fn offline(s: &Scenario, out: &SimOutput) -> Value {
             "delta_u_max_rad_s2": out.delta_u_max,
             "step_flags": out.flags,
         },
-        "errors": errors,
+        "errors": records.errors,
+        "repeat": records.cycles,
         "scenario": s,
     })
+}
+
+/// [`offline`] of a run whose records were kept (Python's
+/// `simulate_with_summary`): the records through the same stream as a
+/// run's files, none written.
+pub fn offline_kept(s: &Scenario, out: &crate::sim::SimOutput) -> Result<Value> {
+    let opts = crate::record_stream::StreamOptions {
+        cycle: s.cycle_s().map(|c| (c, None)),
+        ..Default::default()
+    };
+    let mut stream = crate::record_stream::RecordStream::new(&opts)?;
+    for r in &out.samples {
+        stream.push(r)?;
+    }
+    Ok(offline(s, &out.stats, &stream.finish()?))
 }
 
 /// summary.json from the two reports (`controller` is `Null` if the
@@ -89,6 +105,7 @@ pub fn merge(
         },
         "events": plant_json["events"],
         "errors": plant_json["errors"],
+        "repeat": plant_json["repeat"],
         "latency_us": latency,
         "allocations_in_loop": {
             "plant": plant_json["allocations_in_loop"],
@@ -162,6 +179,18 @@ pub fn print_errors(e: &TrackingErrors) {
     row("tip vel. error (m/s)", &e.tip_vel_m_s, 4);
 }
 
+/// Prints a repeated helix's cycles: how many, and the worst of them.
+pub fn print_cycles(c: &crate::record_stream::CycleSummary) {
+    println!(
+        "repeated helix: {} complete cycles of {} s (per cycle: cycles.csv)",
+        c.complete, c.length_s
+    );
+    if let Some(w) = &c.worst {
+        println!("the worst cycle's measures, each on its own:");
+        print_errors(w);
+    }
+}
+
 /// Prints the run's tables: counts, tracking errors, latency.
 pub fn print(s: &Value) {
     println!(
@@ -213,6 +242,10 @@ pub fn print(s: &Value) {
     match serde_json::from_value::<TrackingErrors>(s["errors"].clone()) {
         Ok(e) => print_errors(&e),
         Err(e) => println!("(no tracking errors in the summary: {e})"),
+    }
+    if let Ok(c) = serde_json::from_value::<crate::record_stream::CycleSummary>(s["repeat"].clone())
+    {
+        print_cycles(&c);
     }
     println!(
         "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",

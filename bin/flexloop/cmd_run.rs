@@ -8,7 +8,8 @@ use flexloop::cli_common::loop_args::LoopArgs;
 use flexloop::cli_common::recorder_main::{LiveArgs, SceneArgs};
 use flexloop::supervise::run::RunOptions;
 
-/// `flexloop run`.
+/// `flexloop run`. `--duration inf` runs until Ctrl-C or SIGTERM, which
+/// end it cleanly (exit 0, the summary written).
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// Settings shared with both processes.
@@ -37,6 +38,10 @@ pub struct RunArgs {
     /// The recording's 3D scene.
     #[command(flatten)]
     pub scene: SceneArgs,
+    /// A soak's verdict: more deadline misses than this and the run exits
+    /// non-zero (3), its summary written as always.
+    #[arg(long, value_name = "N")]
+    pub max_misses: Option<u64>,
 }
 
 /// `flexloop run`.
@@ -50,5 +55,6 @@ pub fn run(a: &RunArgs) -> Result<()> {
         record_max_bytes: a.record_max_bytes,
         live: a.live.clone(),
         scene: a.scene.clone(),
+        max_misses: a.max_misses,
     })
 }

@@ -3,9 +3,10 @@
 use crate::cli::parse_elements;
 use anyhow::{Context, Result};
 use clap::Args;
-use flexloop::results::{TrackingErrors, write_json, write_trajectory_csv};
+use flexloop::record_stream::Streamed;
+use flexloop::results::write_json;
 use flexloop::scenario::Scenario;
-use flexloop::sim::{SimOutput, simulate};
+use flexloop::sim::{Scalar, SimStats};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
@@ -60,37 +61,18 @@ pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
     }
 }
 
-/// Runs one scenario and writes summary.json, trajectory.csv and plots.
-pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimOutput, TrackingErrors)> {
+/// Runs one scenario, streaming trajectory.csv, then summary.json and
+/// plots.
+pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimStats, Streamed)> {
     let cfg = s.to_config().map_err(flexloop::BadInput::wrap)?;
-    let out = simulate(
+    flexloop::offline_files::run_to_dir(
+        s,
         &cfg,
+        Scalar::F64,
+        dir,
+        plots,
         &mut progress_printer(&format!("simulating {}", s.name)),
-    )?;
-    let errors = write_outputs(s, &out, dir, plots)?;
-    Ok((out, errors))
-}
-
-/// Writes one run's summary.json, trajectory.csv and (optionally) plots.
-pub fn write_outputs(
-    s: &Scenario,
-    out: &SimOutput,
-    dir: &Path,
-    plots: bool,
-) -> Result<TrackingErrors> {
-    let errors = TrackingErrors::of(&out.samples);
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_trajectory_csv(&dir.join("trajectory.csv"), &out.samples)?;
-    let summary = flexloop::summary::offline(s, out);
-    write_json(&dir.join("summary.json"), &summary)?;
-    if plots {
-        flexloop::plots::tracking_figures(
-            &out.samples,
-            &format!("{} ({})", s.name, s.description),
-            dir,
-        )?;
-    }
-    Ok(errors)
+    )
 }
 
 pub fn run_sim(args: &SimArgs) -> Result<()> {
@@ -100,16 +82,19 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(&s.name));
-    let (out, e) = run_and_write(&s, &dir, !args.no_plots)?;
+    let (out, streamed) = run_and_write(&s, &dir, !args.no_plots)?;
     println!(
         "{}: {} ({} cycles at {} Hz, {})",
         s.name,
         s.description,
-        out.samples.len(),
+        out.periods,
         s.rate_hz,
         mesh_line(&s)
     );
-    flexloop::summary::print_errors(&e);
+    flexloop::summary::print_errors(&streamed.errors);
+    if let Some(c) = &streamed.cycles {
+        flexloop::summary::print_cycles(c);
+    }
     if s.robust.enabled {
         println!(
             "robust compensator: Phi up to {:.3e} rad/s^2, boundary layer {:.3e}, |Delta u| up to {:.3e} rad/s^2",
@@ -140,7 +125,10 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
             args.plant_elements,
             flexloop::sim::Scalar::F64,
             &mut progress,
-            &mut |s, out| write_outputs(s, out, &dir.join(&s.name), !args.no_plots).map(|_| ()),
+            &mut |s, out| {
+                flexloop::offline_files::write_kept(s, out, &dir.join(&s.name), !args.no_plots)
+                    .map(|_| ())
+            },
         )?;
         write_json(&dir.join(format!("{file}.json")), &table)?;
         let md = dir.join(format!("{file}.md"));

@@ -63,7 +63,7 @@ fn simulate_with_summary<'py>(
     scenario: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>)> {
     let (s, out) = run_offline(py, scenario)?;
-    let summary = flexloop::summary::offline(&s, &out);
+    let summary = flexloop::summary::offline_kept(&s, &out).map_err(to_py_err)?;
     Ok((
         trajectory::to_dict(py, &out.samples)?,
         pythonize::pythonize(py, &summary)?,

@@ -7,6 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use flexloop_control::{BoundaryLayer, ControllerConfig, Gains, HelixConfig, RobustConfig};
 use flexloop_control::{ConfigError, RobustKey, TimingKey, TrajectoryError};
 use flexloop_node::RunConfig;
+use flexloop_node::config::UNBOUNDED;
 use flexloop_node::safety::{SafetyConfig, WatchdogLimit};
 use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_plant::Integrator;
@@ -76,8 +77,9 @@ pub struct Scenario {
     /// Control rate, Hz.
     #[serde(default = "default_rate")]
     pub rate_hz: f64,
-    /// Length of the run, s (the trajectory, then stage II).
-    #[serde(default = "default_duration")]
+    /// Length of the run, s (the trajectory, then stage II); `inf`: until
+    /// a SIGINT or SIGTERM.
+    #[serde(default = "default_duration", with = "seconds_or_inf")]
     pub duration_s: f64,
     /// The controller's computed model and switch.
     #[serde(default)]
@@ -108,6 +110,38 @@ fn default_rate() -> f64 {
 }
 fn default_duration() -> f64 {
     3.0
+}
+
+/// `duration_s`: seconds, or infinity, which JSON cannot hold as a
+/// number: written as the string "inf" (read back from TOML's `inf`, a
+/// number, or that string), so that a run with no end survives the JSON
+/// the processes announce it in.
+mod seconds_or_inf {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        match *v == f64::INFINITY {
+            true => s.serialize_str("inf"),
+            false => s.serialize_f64(*v),
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Either {
+        Number(f64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Either::deserialize(d)? {
+            Either::Number(v) => Ok(v),
+            Either::Text(t) if t == "inf" => Ok(f64::INFINITY),
+            Either::Text(t) => Err(D::Error::custom(format!(
+                "expected seconds or \"inf\", got \"{t}\""
+            ))),
+        }
+    }
 }
 
 /// `[controller]`.
@@ -193,6 +227,11 @@ pub struct TrajectorySection {
     pub duration_s: f64,
     /// "up" (q3 < 0, the paper's) or "down".
     pub branch: BranchChoice,
+    /// Run the helix forth and back for ever instead of holding its end
+    /// point (a long run's arm keeps moving); stage I throughout unless
+    /// `controller.switch_time_s` says otherwise. Table 2's measures are
+    /// then reported per cycle of `2 duration_s` too (cycles.csv).
+    pub repeat: bool,
 }
 
 impl Default for TrajectorySection {
@@ -206,6 +245,7 @@ impl Default for TrajectorySection {
             start_angle: h.start_angle,
             duration_s: h.duration,
             branch: BranchChoice::Up,
+            repeat: false,
         }
     }
 }
@@ -483,6 +523,38 @@ impl Scenario {
         Self::from_toml(&text, &path.display().to_string())
     }
 
+    /// The run's number of periods: `duration_s` at `rate_hz`, at least
+    /// one; [`UNBOUNDED`] for `duration_s = inf` (until a signal). No
+    /// bound comes from memory: no process keeps anything per period.
+    pub fn cycles(&self) -> Result<usize> {
+        let d = self.duration_s;
+        if d == f64::INFINITY {
+            return Ok(UNBOUNDED);
+        }
+        if !(d.is_finite() && d > 0.0) {
+            bail!("`duration_s` must be positive (inf: until stopped), got {d}");
+        }
+        let n = (d * self.rate_hz).round();
+        if n < 1.0 {
+            bail!(
+                "`duration_s` = {d} s is not one period at `rate_hz` = {} Hz",
+                self.rate_hz
+            );
+        }
+        // Exact in f64 and in a period count: 285 years at 1 MHz.
+        if n > 2f64.powi(53) {
+            bail!("`duration_s` = {d} s is too long to count its periods; inf runs until stopped");
+        }
+        Ok(n as usize)
+    }
+
+    /// A cycle of the repeated helix (forth and back), s, if it repeats.
+    pub fn cycle_s(&self) -> Option<f64> {
+        self.trajectory
+            .repeat
+            .then_some(2.0 * self.trajectory.duration_s)
+    }
+
     /// Checks ranges that the crates do not own and builds their configs;
     /// the crates validate the rest when constructed.
     pub fn to_config(&self) -> Result<RunConfig> {
@@ -497,15 +569,9 @@ impl Scenario {
                 self.rate_hz
             );
         }
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
-            bail!(
-                "`duration_s` must be in (0, 3600] s, got {}",
-                self.duration_s
-            );
-        }
+        let cycles = self.cycles()?;
         let c = &self.controller;
         let period = 1.0 / self.rate_hz;
-        let cycles = (self.duration_s * self.rate_hz).round() as usize;
         let (plant, model) = self.arms()?;
         let t = &self.trajectory;
         let r = &self.robust;
@@ -543,6 +609,7 @@ impl Scenario {
                 start_angle: t.start_angle,
                 duration: t.duration_s,
                 branch: t.branch.into(),
+                repeat: t.repeat,
             },
             robust,
             switch_time: c.switch_time_s,

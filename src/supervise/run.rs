@@ -38,7 +38,31 @@ pub struct RunOptions {
     pub live: LiveArgs,
     /// The recording's 3D scene.
     pub scene: SceneArgs,
+    /// More deadline misses than this fail the run ([`TooManyMisses`]).
+    pub max_misses: Option<u64>,
 }
+
+/// A run that missed more deadlines than `--max-misses` allows (exit 3):
+/// the loops ran to their end and the summary is written.
+#[derive(Debug)]
+pub struct TooManyMisses {
+    /// Misses counted.
+    pub misses: u64,
+    /// The most allowed.
+    pub allowed: u64,
+}
+
+impl std::fmt::Display for TooManyMisses {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} deadline misses, more than --max-misses {} allows",
+            self.misses, self.allowed
+        )
+    }
+}
+
+impl std::error::Error for TooManyMisses {}
 
 /// The child's JSON report, if it wrote one this run.
 fn report(dir: &Path, name: &str) -> Option<Value> {
@@ -152,11 +176,14 @@ pub fn run(args: &RunOptions) -> Result<()> {
             recorder_died = true;
         }
         if tty && polls.is_multiple_of(10) {
+            let of = match scenario.duration_s.is_finite() {
+                true => format!("/ {:.1} s", scenario.duration_s),
+                false => "s (until Ctrl-C)".into(),
+            };
             eprint!(
-                "\rrunning {}: {:.1} / {:.1} s",
+                "\rrunning {}: {:.1} {of}",
                 scenario.name,
                 started.elapsed().as_secs_f64(),
-                scenario.duration_s
             );
         }
         polls += 1;
@@ -294,5 +321,9 @@ fn finish(
             crate::summary::failure(&summary, plant_status, controller_status)
         );
     }
-    Ok(())
+    let misses = summary["deadline_misses"].as_u64().unwrap_or(0);
+    match args.max_misses {
+        Some(allowed) if misses > allowed => Err(TooManyMisses { misses, allowed }.into()),
+        _ => Ok(()),
+    }
 }

@@ -227,7 +227,7 @@ pub fn run_point(base: &Scenario, point: &Point) -> Result<PointResult> {
         diverged: stopped_at.is_some(),
         diverged_at_s: stopped_at,
         simulated_s,
-        phi_max_rad_s2: out.phi_max,
+        phi_max_rad_s2: out.stats.phi_max,
         analysis_min_eigenvalue: a.min_lambda_closed_loop,
         analysis_at_s: a.at_t_s,
         analysis_positive: a.positive_definite_along_path,

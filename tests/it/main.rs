@@ -18,6 +18,7 @@ mod cli_top;
 #[path = "../../crates/live/tests/it/client/mod.rs"]
 mod client;
 mod live_view;
+mod long_runs;
 mod recording;
 mod recording_scene;
 mod sim_offline;

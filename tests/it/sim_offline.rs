@@ -27,7 +27,7 @@ fn exact_inversion_in_continuous_time_tracks_the_joints_exactly() {
     // The links do bend while the joints track: the tip leaves the helix.
     assert!(e.tip_pos_m.peak.iter().any(|&v| v > 1e-3));
     assert_eq!(out.samples.len(), 400);
-    assert_eq!(out.flags, 0);
+    assert_eq!(out.stats.flags, 0);
 }
 
 #[test]

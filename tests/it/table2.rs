@@ -20,7 +20,7 @@ fn rows<'a>(a: &'a TrackingErrors, b: &'a TrackingErrors) -> [(&'a PeakFinal, &'
 fn table2_has_the_papers_shape() {
     let mut seen = Vec::new();
     let table = run(&mut |_, _| {}, &mut |s, out| {
-        seen.push((s.name.clone(), out.samples.len(), out.flags));
+        seen.push((s.name.clone(), out.samples.len(), out.stats.flags));
         Ok(())
     })
     .unwrap();
@@ -64,7 +64,7 @@ fn table2_on_a_finer_plant_keeps_the_shape_and_barely_moves() {
     let coarse = run(&mut |_, _| {}, &mut |_, _| Ok(())).unwrap();
     let mut seen = Vec::new();
     let fine = run_on(8, &mut |_, _| {}, &mut |s, out| {
-        seen.push((s.meshes(), out.samples[0].n_flex, out.flags));
+        seen.push((s.meshes(), out.samples[0].n_flex, out.stats.flags));
         Ok(())
     })
     .unwrap();
@@ -102,7 +102,7 @@ fn table2_with_the_f32_law_is_the_f64_laws_to_a_micrometre() {
     let double = run(&mut |_, _| {}, &mut |_, _| Ok(())).unwrap();
     let mut flags = Vec::new();
     let single = run_as(2, Scalar::F32, &mut |_, _| {}, &mut |_, out| {
-        flags.push(out.flags);
+        flags.push(out.stats.flags);
         Ok(())
     })
     .unwrap();

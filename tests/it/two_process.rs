@@ -395,8 +395,9 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
     let child = Command::new(env!("CARGO_BIN_EXE_flexloop"))
         .args([
             "run",
+            // No end: only the signal stops it.
             "--duration",
-            "20",
+            "inf",
             "--instance",
             &inst,
             "--out",
@@ -408,7 +409,7 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
         .spawn()
         .unwrap();
     // Long enough for both processes to be in their loops even on a loaded
-    // machine, well inside the 20 s run.
+    // machine.
     std::thread::sleep(Duration::from_millis(3000));
     // SAFETY: SIGTERM to our own child.
     #[allow(unsafe_code)]
@@ -425,7 +426,7 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
         serde_json::from_slice(&std::fs::read(dir.0.join("run/summary.json")).unwrap()).unwrap();
     assert_eq!(s["stopped_early"], true);
     let cycles = s["cycles"].as_u64().unwrap();
-    assert!(cycles > 0 && cycles < 20_000, "{cycles}");
+    assert!(cycles > 0, "{cycles}");
     let (_, rows) = csv(dir.0.join("run/trajectory.csv"));
     assert_eq!(rows.len() as u64, cycles);
     assert!(dir.0.join("run/controller.json").exists());

@@ -333,7 +333,13 @@ impl<const NE: usize, const D: usize, const N: usize> Controller<NE, D, N> {
             return Err(ConfigError::Timing(TimingKey::TorqueLimit));
         }
         let helix = Helix::new(cfg.trajectory, *model.rigid())?;
-        let switch_time = cfg.switch_time.unwrap_or(cfg.trajectory.duration);
+        // A repeated helix never ends: stage I throughout, unless the
+        // configuration says when to switch.
+        let path_end = match cfg.trajectory.repeat {
+            true => f64::INFINITY,
+            false => cfg.trajectory.duration,
+        };
+        let switch_time = cfg.switch_time.unwrap_or(path_end);
         if switch_time.is_nan() || switch_time < 0.0 {
             return Err(ConfigError::Timing(TimingKey::SwitchTime));
         }

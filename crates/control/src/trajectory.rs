@@ -27,6 +27,11 @@ pub struct HelixConfig {
     pub duration: f64,
     /// Elbow branch of the inverse kinematics.
     pub branch: ElbowBranch,
+    /// Run the helix forth and back for ever (a cycle of `2 duration`)
+    /// instead of holding its end point after `duration`: what keeps a
+    /// long run's arm moving. Back is forth in reverse, so the reference
+    /// stays continuous in position, rate and acceleration at both turns.
+    pub repeat: bool,
 }
 
 impl HelixConfig {
@@ -42,6 +47,22 @@ impl HelixConfig {
             start_angle: 0.0,
             duration: 1.0,
             branch: ElbowBranch::Up,
+            repeat: false,
+        }
+    }
+
+    /// Where on the path time t falls: the path's own time in [0, T] and
+    /// the direction of travel (+1 forth, -1 back). Without repeat the
+    /// path is held before 0 and after T.
+    fn phase(&self, t: f64) -> (f64, f64) {
+        if !self.repeat || t <= 0.0 {
+            return (t, 1.0);
+        }
+        let m = t % (2.0 * self.duration);
+        if m <= self.duration {
+            (m, 1.0)
+        } else {
+            (2.0 * self.duration - m, -1.0)
         }
     }
 }
@@ -228,13 +249,16 @@ impl Helix {
     }
 
     /// Tip position, velocity and acceleration at time t (held after T,
-    /// and before 0). The time and the path's phase u = t / T are f64 (an
+    /// and before 0; with `repeat`, forth and back). The time and the path's phase u = t / T are f64 (an
     /// f32 time would lose resolution on a long run); the rest is in `T`,
     /// each constant rounded once from its f64 value.
     fn cartesian<T: Real>(&self, t: f64) -> (Vector3<T>, Vector3<T>, Vector3<T>) {
         let c = &self.cfg;
         let of = T::of;
         let sweep = of(2.0 * PI * c.turns);
+        // Back is forth in reverse: the same point, the rate negated, the
+        // acceleration (the rate's rate, both reversed) the same.
+        let (t, direction) = c.phase(t);
         let u = (t / c.duration).clamp(0.0, 1.0);
         let moving = t > 0.0 && t < c.duration;
         // Cycloidal profile s(u) = u - sin(2 pi u) / (2 pi): zero rate and
@@ -243,7 +267,7 @@ impl Helix {
         let theta = sweep * (of(u) - sn / of(2.0 * PI));
         let (theta_d, theta_dd) = if moving {
             (
-                sweep * (T::one() - cs) / of(c.duration),
+                of(direction) * sweep * (T::one() - cs) / of(c.duration),
                 sweep * of(2.0) * of(PI) * sn / of(c.duration * c.duration),
             )
         } else {
@@ -337,6 +361,43 @@ mod tests {
         assert_eq!(later.qd, Vector3::zeros());
         assert_eq!(later.qdd, Vector3::zeros());
         assert!((e.tip[2] - (0.04453 + 0.025 * 1.5)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_repeated_helix_goes_back_the_way_it_came_and_is_smooth_at_the_turns() {
+        let h = Helix::new(
+            HelixConfig {
+                repeat: true,
+                ..HelixConfig::paper()
+            },
+            ARM,
+        )
+        .unwrap();
+        let once = Helix::new(HelixConfig::paper(), ARM).unwrap();
+        for t in [0.2, 0.55, 0.9] {
+            let (forth, back, again) = (
+                h.at(t).unwrap(),
+                h.at(2.0 - t).unwrap(),
+                h.at(2.0 + t).unwrap(),
+            );
+            assert_eq!(forth, once.at(t).unwrap());
+            assert!((forth.q - back.q).norm() < 1e-12);
+            assert!((forth.qd + back.qd).norm() < 1e-9);
+            assert!((forth.qdd - back.qdd).norm() < 1e-6);
+            assert!((forth.q - again.q).norm() < 1e-9);
+        }
+        // At the turns the rate is 0 and the acceleration continuous.
+        let dt = 1e-7;
+        for turn in [1.0, 2.0, 3.0] {
+            let (a, b) = (h.at(turn - dt).unwrap(), h.at(turn + dt).unwrap());
+            assert!(a.qd.norm() < 1e-4 && b.qd.norm() < 1e-4, "{turn}");
+            assert!(
+                (a.qdd - b.qdd).norm() < 1e-3 * a.qdd.norm().max(1.0),
+                "{turn}"
+            );
+        }
+        // Halfway back is the point halfway forth.
+        assert!((h.at(1.5).unwrap().tip - once.at(0.5).unwrap().tip).norm() < 1e-12);
     }
 
     #[test]

@@ -12,6 +12,11 @@ use flexloop_model::{ArmParams, Hub3, MeshMap, RigidArm};
 use flexloop_plant::{Integrator, Plant, PlantConfig};
 use flexloop_rt::RtRequest;
 
+/// [`RunConfig::cycles`] of a run with no end (`duration_s = inf`): it
+/// runs until a SIGINT or SIGTERM. No loop keeps anything per period, so
+/// nothing grows with it.
+pub const UNBOUNDED: usize = usize::MAX;
+
 /// A scenario turned into the configurations the crates take.
 #[derive(Debug, Clone, Copy)]
 pub struct RunConfig {
@@ -23,7 +28,8 @@ pub struct RunConfig {
     pub controller_elements: usize,
     /// Control period, s.
     pub period: f64,
-    /// Number of control periods.
+    /// Number of control periods; [`UNBOUNDED`]: until a SIGINT or
+    /// SIGTERM.
     pub cycles: usize,
     /// The plant's parameters (Table 1 plus damping).
     pub plant: ArmParams,

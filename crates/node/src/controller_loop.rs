@@ -96,7 +96,7 @@ impl<'a> ControllerLoop<'a> {
             last_seen: monotonic_ns(),
             gone: false,
             probe: AllocProbe::new(SECTIONS),
-            last_seq: cfg.cycles as u64 - 1,
+            last_seq: (cfg.cycles as u64).saturating_sub(1),
             stage: Stage::Tracking as u32,
             rt,
         })

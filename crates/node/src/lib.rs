@@ -8,6 +8,7 @@ pub mod outputs;
 mod plant_loop;
 pub mod record;
 pub mod safety;
+pub mod sink;
 pub mod task;
 
 pub use config::{LoopSettings, RunConfig, build_controller, build_plant, reference_helix};
@@ -19,6 +20,7 @@ pub use outputs::{
 };
 pub use plant_loop::run_plant;
 pub use record::fill_record;
+pub use sink::{Discard, RecordSink};
 
 /// Sleeps for a fault's stall or delay (fault injection only).
 fn sleep_ns(ns: u64) {

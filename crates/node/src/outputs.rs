@@ -1,9 +1,8 @@
-//! What each loop hands back when it ends: its record, histograms,
-//! counters and events. The application writes them out (JSON, CSV,
+//! What each loop hands back when it ends: its histograms, counters and
+//! events (the records went to a [`crate::RecordSink`] as they came). The application writes them out (JSON, CSV,
 //! .hgrm, plots); nothing here formats or writes anything.
 
 use crate::safety::{GuardCounts, Transition};
-use flexloop_msgs::PeriodRecord;
 use flexloop_rt::{AllocProbe, LatencyHistogram, RtReport};
 use serde::Serialize;
 
@@ -70,8 +69,8 @@ impl LoopAllocations {
 /// What the plant process measured and recorded.
 #[derive(Debug)]
 pub struct PlantOutput {
-    /// One record per period.
-    pub samples: Vec<PeriodRecord>,
+    /// Periods run (each record went to the run's [`crate::RecordSink`]).
+    pub periods: usize,
     /// Wake-up latency against the scheduled release (coordinated-omission
     /// corrected), state-publish to torque-receive round trip, and
     /// integration time of one period.

@@ -14,6 +14,7 @@ use crate::announce;
 use crate::config::{LoopSettings, RunConfig};
 use crate::inject::{Fault, Injector};
 use crate::outputs::{Event, LoopAllocations, MAX_EVENTS, PlantCounters, PlantOutput};
+use crate::sink::RecordSink;
 use crate::sleep_ns;
 use crate::task::{PlantTask, Start, plant_task};
 use anyhow::{Context, Result, bail};
@@ -45,10 +46,16 @@ const PUBLISH_RECORD: usize = 6;
 /// again, ns.
 const HANDSHAKE_RETRY_NS: u64 = 10_000_000;
 
-/// Runs the plant emulator for `cfg.cycles` periods, or until a SIGINT or
-/// SIGTERM (then `stopped_early`, with what was recorded).
-pub fn run_plant(cfg: &RunConfig, set: &LoopSettings) -> Result<PlantOutput> {
-    PlantLoop::new(cfg, set)?.run()
+/// Runs the plant emulator for `cfg.cycles` periods (with
+/// [`crate::config::UNBOUNDED`], until a signal), or until a SIGINT or
+/// SIGTERM (then `stopped_early`), handing each period's record to `sink`
+/// as it is complete: the loop keeps none.
+pub fn run_plant(
+    cfg: &RunConfig,
+    set: &LoopSettings,
+    sink: &mut dyn RecordSink,
+) -> Result<PlantOutput> {
+    PlantLoop::new(cfg, set, sink)?.run()
 }
 
 /// Everything the plant's loop owns, allocated before its first period.
@@ -64,7 +71,9 @@ struct PlantLoop<'a> {
     epoch: u64,
     /// Wake-up, round trip, integration.
     hist: [LatencyHistogram; 3],
-    samples: Vec<PeriodRecord>,
+    /// This period's record (one, reused: the sink takes each).
+    record: PeriodRecord,
+    sink: &'a mut dyn RecordSink,
     events: Vec<Event>,
     inj: Injector,
     /// The state being published (reused every period).
@@ -83,7 +92,11 @@ struct PlantLoop<'a> {
 }
 
 impl<'a> PlantLoop<'a> {
-    fn new(cfg: &'a RunConfig, set: &'a LoopSettings) -> Result<Self> {
+    fn new(
+        cfg: &'a RunConfig,
+        set: &'a LoopSettings,
+        sink: &'a mut dyn RecordSink,
+    ) -> Result<Self> {
         let task = plant_task(cfg, Start::StaticDeflection)?;
         let ports = PlantPorts::create(&set.instance)?;
         announce::config(ports.events(), SOURCE_PLANT, &set.announce);
@@ -95,7 +108,6 @@ impl<'a> PlantLoop<'a> {
             LatencyHistogram::new("round_trip"),
             LatencyHistogram::new("plant_integration"),
         ];
-        let samples = vec![PeriodRecord::default(); cfg.cycles];
         let events = Vec::with_capacity(MAX_EVENTS);
         let rt = flexloop_rt::apply_scoped(&set.rt);
         let epoch = monotonic_ns();
@@ -107,7 +119,8 @@ impl<'a> PlantLoop<'a> {
             period_ns: (cfg.period * 1e9).round() as u64,
             epoch,
             hist,
-            samples,
+            record: PeriodRecord::default(),
+            sink,
             events,
             inj: Injector::new(set.inject),
             state: PlantState {
@@ -150,7 +163,7 @@ impl<'a> PlantLoop<'a> {
         self.probe.mark(k as u64, RECORD);
         self.step_plant(t)?;
         self.probe.mark(k as u64, PLANT_STEP);
-        self.publish_record(k, release);
+        self.publish_record(release);
         self.probe.mark(k as u64, PUBLISH_RECORD);
         if k == 0 {
             self.end_handshake()?;
@@ -278,7 +291,7 @@ impl<'a> PlantLoop<'a> {
     fn settle(&mut self, k: usize, t: f64, answer: Option<TorqueCommand>) {
         let p = self
             .task
-            .settle(k as u64, answer.as_ref(), &mut self.samples[k]);
+            .settle(k as u64, answer.as_ref(), &mut self.record);
         if p.accepted {
             self.n.last_accepted_cycle = Some(k as u64);
         }
@@ -314,17 +327,18 @@ impl<'a> PlantLoop<'a> {
         Ok(())
     }
 
-    /// Period k's record and latency figures, for the recorder: best
-    /// effort, never waits (a recorder that is slow or gone loses records,
-    /// the loop does not notice).
-    fn publish_record(&mut self, k: usize, release: u64) {
-        let o = &mut self.samples[k];
+    /// Period k's record and latency figures, for the recorder (best
+    /// effort, never waits: a recorder that is slow or gone loses records,
+    /// the loop does not notice), then for the sink.
+    fn publish_record(&mut self, release: u64) {
+        let o = &mut self.record;
         o.epoch = self.epoch;
         o.release_ns = release;
         o.state_publish_ns = self.state.publish_ns;
         o.missed = u32::from(self.missing);
         (o.wakeup_ns, o.round_trip_ns, o.integration_ns) = self.timing;
         let _ = self.ports.publish_record(o);
+        self.sink.take(o);
     }
 
     /// After period 0 was answered: connect to every port of the
@@ -332,10 +346,17 @@ impl<'a> PlantLoop<'a> {
     fn end_handshake(&mut self) -> Result<()> {
         // Before the periodic loop starts: a line for people (and tests)
         // to know both sides are up.
-        eprintln!(
-            "flexloop-plant: the controller answered on instance `{}`; running {} periods",
-            self.set.instance, self.cfg.cycles
-        );
+        if self.cfg.cycles == crate::config::UNBOUNDED {
+            eprintln!(
+                "flexloop-plant: the controller answered on instance `{}`; running until SIGINT or SIGTERM",
+                self.set.instance
+            );
+        } else {
+            eprintln!(
+                "flexloop-plant: the controller answered on instance `{}`; running {} periods",
+                self.set.instance, self.cfg.cycles
+            );
+        }
         // iceoryx2 would connect lazily (~90 allocations) on the first
         // publish that sees a new port; the controller's listener, made
         // after its subscriber, can appear after state 0 was published.
@@ -382,11 +403,9 @@ impl<'a> PlantLoop<'a> {
         );
         self.n.injected = self.inj.counts;
         self.n.guard = self.task.guard_counts();
-        // Stopped early by a signal: keep what was recorded.
-        self.samples.truncate(done);
         PlantOutput {
             stopped_early: done < self.cfg.cycles,
-            samples: self.samples,
+            periods: done,
             counters: self.n,
             events: self.events,
             skipped_periods: self.timer.as_ref().map_or(0, |t| t.skipped_total()),

@@ -64,7 +64,7 @@ fn run_both(
     cfg: &RunConfig,
     set: &LoopSettings,
     during: impl FnMut() + Send,
-) -> (PlantOutput, ControllerOutput) {
+) -> (PlantOutput, Vec<PeriodRecord>, ControllerOutput) {
     let done = std::sync::atomic::AtomicBool::new(false);
     std::thread::scope(|s| {
         let ctrl = s.spawn(|| run_controller(cfg, set));
@@ -76,11 +76,14 @@ fn run_both(
                 std::thread::sleep(std::time::Duration::from_millis(5));
             }
         });
-        let plant = run_plant(cfg, set);
+        let mut records = Vec::with_capacity(cfg.cycles);
+        let plant = run_plant(cfg, set, &mut records);
         done.store(true, std::sync::atomic::Ordering::Relaxed);
         watcher.join().unwrap();
         let ctrl = ctrl.join().unwrap();
-        (plant.expect("plant loop"), ctrl.expect("controller loop"))
+        let plant = plant.expect("plant loop");
+        assert_eq!(plant.periods, records.len());
+        (plant, records, ctrl.expect("controller loop"))
     })
 }
 
@@ -135,19 +138,19 @@ fn stepped_in_turn<
 fn lockstep_loops_allocate_nothing_and_equal_the_two_stepped_in_turn() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let cfg = case3(1200);
-    let (plant, ctrl) = run_both(&cfg, &settings("lockstep", true), || {});
+    let (plant, records, ctrl) = run_both(&cfg, &settings("lockstep", true), || {});
     assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
     assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
     assert_eq!(ctrl.ended, ControllerEnd::Finished);
     assert_eq!(ctrl.counters.answered, 1200);
     assert_eq!(plant.counters.deadline_misses, 0);
     // Stage I and the switch into stage II at 1 s are both in the run.
-    assert!(plant.samples.iter().any(|s| s.stage == 2));
+    assert!(records.iter().any(|s| s.stage == 2));
     let reference = stepped_in_turn::<2, 19, 16, 2, 19, 16>(&cfg);
-    for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
+    for (k, (a, b)) in records.iter().zip(&reference).enumerate() {
         assert_eq!(task_part(a), *b, "period {k} differs");
     }
-    assert_eq!(plant.samples.len(), reference.len());
+    assert_eq!(records.len(), reference.len());
 }
 
 #[test]
@@ -160,17 +163,17 @@ fn unequal_meshes_in_lockstep_allocate_nothing_and_equal_the_two_stepped_in_turn
         integrator: Integrator::generalized_alpha(),
         ..case3(300)
     };
-    let (plant, ctrl) = run_both(&cfg, &settings("meshes", true), || {});
+    let (plant, records, ctrl) = run_both(&cfg, &settings("meshes", true), || {});
     assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
     assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
     assert_eq!(ctrl.counters.answered, 300);
     let reference = stepped_in_turn::<2, 19, 16, 8, 67, 64>(&cfg);
-    assert_eq!(plant.samples.len(), reference.len());
-    for (k, (a, b)) in plant.samples.iter().zip(&reference).enumerate() {
+    assert_eq!(records.len(), reference.len());
+    for (k, (a, b)) in records.iter().zip(&reference).enumerate() {
         assert_eq!(task_part(a), *b, "period {k} differs");
     }
     // The record is the plant's: 64 flexible coordinates.
-    assert_eq!(plant.samples[0].n_flex, 64);
+    assert_eq!(records[0].n_flex, 64);
 }
 
 /// Paper case 3 (mass -25 %, stiffness +25 %, robust) on actuators too
@@ -188,7 +191,7 @@ fn guarded(cycles: usize) -> RunConfig {
 fn lockstep_loops_whose_guard_acts_equal_the_tasks_stepped_in_turn() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let cfg = guarded(600);
-    let (plant, ctrl) = run_both(&cfg, &settings("guarded", true), || {});
+    let (plant, records, ctrl) = run_both(&cfg, &settings("guarded", true), || {});
     assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
     assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
     let g = plant.counters.guard;
@@ -196,12 +199,12 @@ fn lockstep_loops_whose_guard_acts_equal_the_tasks_stepped_in_turn() {
     assert!(g.safe_mode_entries >= 1, "{g:?}");
     let mut run = Lockstep::new(&cfg, Start::StaticDeflection, Law::F64).unwrap();
     let mut rec = PeriodRecord::default();
-    for (k, a) in plant.samples.iter().enumerate() {
+    for (k, a) in records.iter().enumerate() {
         run.settle(k as u64, &mut rec);
         assert_eq!(task_part(a), rec, "period {k} differs");
         run.advance().unwrap();
     }
-    assert_eq!(plant.samples.len(), 600);
+    assert_eq!(records.len(), 600);
     assert_eq!(run.plant().guard_counts(), g);
 }
 
@@ -227,7 +230,14 @@ fn meshes_that_do_not_divide_and_the_coupled_hub_with_generalized_alpha_are_refu
         e.contains("plant.integrator") && e.contains("plant.hub3"),
         "{e}"
     );
-    assert!(run_plant(&cfg, &settings("refused", true)).is_err());
+    assert!(
+        run_plant(
+            &cfg,
+            &settings("refused", true),
+            &mut flexloop_node::Discard
+        )
+        .is_err()
+    );
 }
 
 #[test]
@@ -236,14 +246,14 @@ fn real_time_loops_allocate_nothing_and_hold_the_cpu_latency_request() {
     let before = flexloop_rt::read_cpu_latency_us();
     let cfg = case3(400);
     let mut lowest: Option<u32> = None;
-    let (plant, ctrl) = run_both(&cfg, &settings("rt", false), || {
+    let (plant, records, ctrl) = run_both(&cfg, &settings("rt", false), || {
         if let Ok(v) = flexloop_rt::read_cpu_latency_us() {
             lowest = Some(lowest.map_or(v, |l| l.min(v)));
         }
     });
     assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
     assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
-    assert_eq!(plant.samples.len(), 400);
+    assert_eq!(records.len(), 400);
     // Every period was answered in time or counted as a miss.
     assert_eq!(
         plant.counters.deadline_misses + plant.histograms[1].count(),
