@@ -14,6 +14,7 @@ pub mod offline_files;
 pub mod paper_fit;
 pub mod plots;
 pub mod process;
+pub mod provenance;
 pub mod record_stream;
 pub mod record_writer;
 pub mod report;

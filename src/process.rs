@@ -47,6 +47,7 @@ fn announcing(
         "deadline_us": settings.deadline_ns as f64 / 1e3,
         "wake": settings.wake.to_string(),
         "instance": settings.instance,
+        "provenance": crate::provenance::json(),
         // Whole, overrides applied: the recorder draws the arm from it.
         "scenario": scenario,
     });
@@ -73,7 +74,7 @@ pub fn plant(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     // The records stream to trajectory.csv (and cycles.csv) as the run
     // goes, on a thread of their own; the loop keeps none.
-    let stream = RecordStream::in_dir(dir, scenario.cycle_s(), plots)?;
+    let stream = RecordStream::of_loops_in(dir, scenario.cycle_s(), plots)?;
     let (mut sink, writer) = crate::record_writer::start(stream, settings.lockstep)?;
     let out = flexloop_node::run_plant(cfg, settings, &mut sink);
     let written = writer.finish(sink);
@@ -125,6 +126,7 @@ pub fn plant(
         "events": out.events,
         "errors": streamed.errors,
         "repeat": streamed.cycles,
+        "latency_windows": streamed.windows,
         "trajectory_rows_lost": records_lost,
         "latency_us": latency,
         "allocations_in_loop": out.allocations.total,
@@ -139,6 +141,9 @@ pub fn plant(
             scenario.name, scenario.description
         );
         crate::plots::tracking_figures(&streamed.figure_records, &title, dir)?;
+        if streamed.window_rows.len() > 1 {
+            crate::plots::latency_over_time_figure(&streamed.window_rows, &title, dir)?;
+        }
     }
     Ok(())
 }

@@ -47,6 +47,7 @@ pub fn offline(s: &Scenario, out: &SimStats, records: &Streamed) -> Value {
         },
         "errors": records.errors,
         "repeat": records.cycles,
+        "provenance": crate::provenance::json(),
         "scenario": s,
     })
 }
@@ -106,6 +107,7 @@ pub fn merge(
         "events": plant_json["events"],
         "errors": plant_json["errors"],
         "repeat": plant_json["repeat"],
+        "latency_windows": plant_json["latency_windows"],
         "latency_us": latency,
         "allocations_in_loop": {
             "plant": plant_json["allocations_in_loop"],
@@ -116,6 +118,8 @@ pub fn merge(
             "controller": controller_json["allocations"],
         },
         "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
+        "memory": {"plant": plant_json["memory"], "controller": controller_json["memory"]},
+        "provenance": crate::provenance::json(),
     })
 }
 
@@ -191,6 +195,35 @@ pub fn print_cycles(c: &crate::record_stream::CycleSummary) {
     }
 }
 
+/// Prints a long run's windows: the one with the most misses, the one
+/// with the slowest round trip, the last.
+pub fn print_windows(w: &crate::record_stream::WindowSummary) {
+    println!(
+        "\nby window of {} s ({} windows; each in latency_windows.csv):",
+        w.length_s, w.windows
+    );
+    let rows = [
+        ("most misses", w.most_misses),
+        ("slowest round trip", w.worst_round_trip_p99),
+        ("last", w.last),
+    ];
+    for (what, row) in rows {
+        if let Some(r) = row {
+            println!(
+                "{what:<20} window {:>5} (t = {:>9.1} s): misses {:>5} of {:>6}, round trip p50 {:>7.1} p99 {:>7.1} max {:>8.1} µs, wake-up p99 {:>7.1} µs",
+                r.window,
+                r.t_start,
+                r.misses,
+                r.periods,
+                r.round_trip_p50_us,
+                r.round_trip_p99_us,
+                r.round_trip_max_us,
+                r.wakeup_p99_us
+            );
+        }
+    }
+}
+
 /// Prints the run's tables: counts, tracking errors, latency.
 pub fn print(s: &Value) {
     println!(
@@ -246,6 +279,12 @@ pub fn print(s: &Value) {
     if let Ok(c) = serde_json::from_value::<crate::record_stream::CycleSummary>(s["repeat"].clone())
     {
         print_cycles(&c);
+    }
+    if let Ok(w) =
+        serde_json::from_value::<crate::record_stream::WindowSummary>(s["latency_windows"].clone())
+        && w.windows > 1
+    {
+        print_windows(&w);
     }
     println!(
         "\nlatency (µs)              {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",

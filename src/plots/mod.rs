@@ -58,6 +58,7 @@ use flexloop_node::PeriodRecord;
 mod axes;
 mod heatmap;
 mod latency;
+mod over_time;
 mod panels;
 mod raster;
 mod scaling;
@@ -71,6 +72,7 @@ use panels::*;
 use raster::*;
 // Named, not only globbed: plotters's prelude has a `DrawResult` of its own.
 pub use heatmap::{Heatmap, Marker, heatmap_figure};
+pub use over_time::{OVER_TIME_FIGURE_NAME, latency_over_time_figure};
 use raster::{Chart2d, DrawResult};
 pub use scaling::{SCALING_FIGURE_NAME, ScalingPoint, scaling_figure};
 use tracking::*;

@@ -62,6 +62,11 @@ impl LatencyHistogram {
         }
     }
 
+    /// Forgets every value (a window's histogram, reused). No allocation.
+    pub fn reset(&mut self) {
+        self.h.reset();
+    }
+
     /// Number of values recorded.
     pub fn count(&self) -> u64 {
         self.h.len()

@@ -4,12 +4,20 @@
 //! for the figures. The plant process feeds it from its loop's ring, an
 //! offline run from its own loop; neither keeps the run in memory.
 
+mod cycles;
+mod thinned;
+mod windows;
+
+pub use cycles::{CycleRow, CycleSummary};
+pub use thinned::Thinned;
+pub use windows::{WINDOW_ROWS, WindowRow, WindowSummary};
+
 use crate::results::{Tracking, TrackingErrors, TrajectoryCsv};
-use anyhow::{Context, Result};
+use anyhow::Result;
+use cycles::Cycles;
 use flexloop_msgs::PeriodRecord;
-use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
+use windows::Windows;
 
 /// Records kept at most for the figures: a run longer than this is drawn
 /// from every 2nd, 4th, ... record (a 3 s run at 1 kHz is drawn whole).
@@ -26,181 +34,14 @@ pub struct StreamOptions {
     /// A repeated helix's cycle (forth and back), s: Table 2's measures
     /// per cycle, and cycles.csv's path if given.
     pub cycle: Option<(f64, Option<PathBuf>)>,
+    /// Misses and latency per window of this length, s (a two-process
+    /// run's records have timing), and latency_windows.csv's path if
+    /// given.
+    pub windows: Option<(f64, Option<PathBuf>)>,
 }
 
-/// Table 2's measures of one cycle of a repeated helix.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CycleRow {
-    /// Its number, from 0.
-    pub cycle: u64,
-    /// Its first record's time, s.
-    pub t_start: f64,
-    /// Records in it.
-    pub records: u64,
-    /// Whether the run went on to its end (the last one may be cut short).
-    pub complete: bool,
-    /// Its peaks and finals.
-    pub errors: TrackingErrors,
-}
-
-/// The per-cycle measures, as a run of a repeated helix goes.
-struct Cycles {
-    length_s: f64,
-    csv: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
-    current: Option<(u64, f64, u64, Tracking)>,
-    done: u64,
-    worst: Option<TrackingErrors>,
-}
-
-/// The cycles of a repeated run, for its summary.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CycleSummary {
-    /// A cycle's length (the helix forth and back), s.
-    pub length_s: f64,
-    /// Cycles run to their end.
-    pub complete: u64,
-    /// The worst of the complete cycles' peaks and finals, each measure on
-    /// its own (None before one completes).
-    pub worst: Option<TrackingErrors>,
-    /// The last cycle, cut short by the run's end, if it was.
-    pub partial: Option<CycleRow>,
-}
-
-impl Cycles {
-    fn new(length_s: f64, path: Option<PathBuf>) -> Result<Self> {
-        let csv = match path {
-            None => None,
-            Some(p) => {
-                let f = std::fs::File::create(&p)
-                    .with_context(|| format!("cannot create {}", p.display()))?;
-                let mut w = std::io::BufWriter::new(f);
-                let mut head = vec!["cycle".to_string(), "t_start".into(), "records".into()];
-                for m in [
-                    "joint_pos_deg",
-                    "joint_vel_deg_s",
-                    "tip_pos_m",
-                    "tip_vel_m_s",
-                ] {
-                    for kind in ["peak", "final"] {
-                        head.extend((0..3).map(|i| format!("{m}_{kind}_{i}")));
-                    }
-                }
-                writeln!(w, "{}", head.join(","))?;
-                Some((w, p))
-            }
-        };
-        Ok(Self {
-            length_s,
-            csv,
-            current: None,
-            done: 0,
-            worst: None,
-        })
-    }
-
-    fn add(&mut self, r: &PeriodRecord) -> Result<()> {
-        let n = (r.t / self.length_s).floor().max(0.0) as u64;
-        if let Some((c, ..)) = self.current
-            && c != n
-        {
-            self.close(true)?;
-        }
-        let cur = self.current.get_or_insert((n, r.t, 0, Tracking::default()));
-        cur.2 += 1;
-        cur.3.add(r);
-        Ok(())
-    }
-
-    /// Ends the current cycle: a row of cycles.csv, and the worst.
-    fn close(&mut self, complete: bool) -> Result<Option<CycleRow>> {
-        let Some((cycle, t_start, records, t)) = self.current.take() else {
-            return Ok(None);
-        };
-        let row = CycleRow {
-            cycle,
-            t_start,
-            records,
-            complete,
-            errors: t.errors(),
-        };
-        if let Some((w, p)) = &mut self.csv {
-            let e = &row.errors;
-            let mut line = format!("{cycle},{t_start},{records}");
-            for pf in [
-                e.joint_pos_deg,
-                e.joint_vel_deg_s,
-                e.tip_pos_m,
-                e.tip_vel_m_s,
-            ] {
-                for v in pf.peak.iter().chain(&pf.r#final) {
-                    line += &format!(",{v:e}");
-                }
-            }
-            writeln!(w, "{line}").with_context(|| format!("cannot write {}", p.display()))?;
-        }
-        if complete {
-            self.done += 1;
-            self.worst = Some(match self.worst {
-                None => row.errors,
-                Some(w) => w.worst(&row.errors),
-            });
-        }
-        Ok(Some(row))
-    }
-
-    fn finish(mut self) -> Result<CycleSummary> {
-        let partial = self.close(false)?;
-        if let Some((w, p)) = &mut self.csv {
-            w.flush()
-                .with_context(|| format!("cannot write {}", p.display()))?;
-        }
-        Ok(CycleSummary {
-            length_s: self.length_s,
-            complete: self.done,
-            worst: self.worst,
-            partial,
-        })
-    }
-}
-
-/// At most [`FIGURE_RECORDS`] records, evenly spread over the run so far:
-/// when full, every other one is dropped and the stride doubles.
-struct Thinned {
-    kept: Vec<PeriodRecord>,
-    stride: u64,
-    seen: u64,
-}
-
-impl Thinned {
-    fn new() -> Self {
-        // Written once now: the memory of a run's first second is that of
-        // its last.
-        let mut kept = vec![PeriodRecord::default(); FIGURE_RECORDS];
-        kept.clear();
-        Self {
-            kept,
-            stride: 1,
-            seen: 0,
-        }
-    }
-
-    fn add(&mut self, r: &PeriodRecord) {
-        if self.seen.is_multiple_of(self.stride) {
-            if self.kept.len() == FIGURE_RECORDS {
-                let mut i = 0;
-                self.kept.retain(|_| {
-                    i += 1;
-                    i % 2 == 1
-                });
-                self.stride *= 2;
-            }
-            if self.seen.is_multiple_of(self.stride) {
-                self.kept.push(*r);
-            }
-        }
-        self.seen += 1;
-    }
-}
+/// The default window of a two-process run's misses and latency, s.
+pub const WINDOW_S: f64 = 60.0;
 
 /// What a run's records came to.
 #[derive(Debug, Clone)]
@@ -216,6 +57,11 @@ pub struct Streamed {
     pub figure_records: Vec<PeriodRecord>,
     /// Every `figure_stride`-th record is in `figure_records`.
     pub figure_stride: u64,
+    /// Misses and latency per window, if asked for.
+    pub windows: Option<WindowSummary>,
+    /// The windows' rows, thinned to at most
+    /// [`WINDOW_ROWS`] (for the figure of latency over time).
+    pub window_rows: Vec<WindowRow>,
 }
 
 /// Takes a run's records one by one ([`StreamOptions`] says what it
@@ -224,7 +70,8 @@ pub struct RecordStream {
     csv: Option<TrajectoryCsv>,
     tracking: Tracking,
     cycles: Option<Cycles>,
-    figures: Option<Thinned>,
+    figures: Option<Thinned<PeriodRecord>>,
+    windows: Option<Windows>,
     records: u64,
 }
 
@@ -238,7 +85,11 @@ impl RecordStream {
                 Some((len, path)) => Some(Cycles::new(*len, path.clone())?),
                 None => None,
             },
-            figures: opts.figures.then(Thinned::new),
+            figures: opts.figures.then(|| Thinned::new(FIGURE_RECORDS)),
+            windows: match &opts.windows {
+                Some((len, path)) => Some(Windows::new(*len, path.clone())?),
+                None => None,
+            },
             records: 0,
         })
     }
@@ -247,11 +98,25 @@ impl RecordStream {
     /// repeated helix of cycle `cycle_s`, and the figures' series if
     /// `figures`.
     pub fn in_dir(dir: &Path, cycle_s: Option<f64>, figures: bool) -> Result<Self> {
+        Self::new(&Self::options_in(dir, cycle_s, figures))
+    }
+
+    /// [`Self::in_dir`] of a two-process run: latency_windows.csv too, a
+    /// row per [`WINDOW_S`].
+    pub fn of_loops_in(dir: &Path, cycle_s: Option<f64>, figures: bool) -> Result<Self> {
         Self::new(&StreamOptions {
+            windows: Some((WINDOW_S, Some(dir.join("latency_windows.csv")))),
+            ..Self::options_in(dir, cycle_s, figures)
+        })
+    }
+
+    fn options_in(dir: &Path, cycle_s: Option<f64>, figures: bool) -> StreamOptions {
+        StreamOptions {
             csv: Some(dir.join("trajectory.csv")),
             figures,
             cycle: cycle_s.map(|c| (c, Some(dir.join("cycles.csv")))),
-        })
+            windows: None,
+        }
     }
 
     /// Takes the next record.
@@ -265,6 +130,9 @@ impl RecordStream {
         }
         if let Some(f) = &mut self.figures {
             f.add(r);
+        }
+        if let Some(w) = &mut self.windows {
+            w.add(r)?;
         }
         self.records += 1;
         Ok(())
@@ -281,10 +149,16 @@ impl RecordStream {
             c.finish()?;
         }
         let (figure_records, figure_stride) = match self.figures {
-            Some(f) => (f.kept, f.stride),
+            Some(f) => f.into_parts(),
             None => (Vec::new(), 1),
         };
+        let (windows, window_rows) = match self.windows.map(Windows::finish).transpose()? {
+            Some((s, rows)) => (Some(s), rows),
+            None => (None, Vec::new()),
+        };
         Ok(Streamed {
+            windows,
+            window_rows,
             records: self.records,
             errors: self.tracking.errors(),
             cycles: self.cycles.map(Cycles::finish).transpose()?,
@@ -340,6 +214,41 @@ mod tests {
         }
         let out = s.finish().unwrap();
         assert_eq!((out.figure_records.len(), out.figure_stride), (3000, 1));
+    }
+
+    #[test]
+    fn windows_count_misses_and_measure_the_round_trip_each() {
+        let mut s = RecordStream::new(&StreamOptions {
+            windows: Some((1.0, None)),
+            ..StreamOptions::default()
+        })
+        .unwrap();
+        // 3.5 windows of 1,000 periods; window 1 misses 7 deadlines and
+        // window 2 has the slow round trips.
+        for k in 0..3500u64 {
+            let mut r = record(k, 0.0);
+            r.wakeup_ns = 20_000;
+            r.round_trip_ns = if (2000..2100).contains(&k) {
+                400_000
+            } else {
+                50_000
+            };
+            if (1100..1107).contains(&k) {
+                (r.missed, r.round_trip_ns) = (1, u64::MAX);
+            }
+            s.push(&r).unwrap();
+        }
+        let out = s.finish().unwrap();
+        let w = out.windows.unwrap();
+        assert_eq!(w.windows, 4);
+        let most = w.most_misses.unwrap();
+        assert_eq!((most.window, most.misses, most.answered), (1, 7, 993));
+        let slow = w.worst_round_trip_p99.unwrap();
+        assert_eq!(slow.window, 2);
+        assert!((slow.round_trip_p99_us - 400.0).abs() < 1.0, "{slow:?}");
+        assert!((slow.round_trip_p50_us - 50.0).abs() < 0.1, "{slow:?}");
+        assert_eq!(w.last.unwrap().periods, 500);
+        assert_eq!(out.window_rows.len(), 4);
     }
 
     #[test]
