@@ -75,6 +75,7 @@ pub fn plant(
     // The records stream to trajectory.csv (and cycles.csv) as the run
     // goes, on a thread of their own; the loop keeps none.
     let stream = RecordStream::of_loops_in(dir, scenario.cycle_s(), plots)?;
+    flexloop_rt::one_malloc_arena();
     let (mut sink, writer) = crate::record_writer::start(stream, settings.lockstep)?;
     let out = flexloop_node::run_plant(cfg, settings, &mut sink);
     let written = writer.finish(sink);

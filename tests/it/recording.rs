@@ -247,6 +247,10 @@ fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
         let mut v = json(dir.join(name));
         let o = v.as_object_mut().unwrap();
         o.remove("recording");
+        // What each process measured of its own memory, and the latency
+        // by window: the machine's, not the loops' behaviour.
+        o.remove("memory");
+        o.remove("latency_windows");
         if let Some(Value::Object(latency)) = o.get_mut("latency_us") {
             for h in latency.values_mut() {
                 *h = h["count"].clone();

@@ -458,3 +458,18 @@ mod tests {
         }
     }
 }
+
+/// Makes glibc's malloc keep one arena for every thread of the process.
+/// Call it before starting a second thread that allocates (the plant's
+/// record writer): each further thread would get an arena of its own,
+/// 64 MB of address space, which `mlockall` counts as locked memory
+/// (VmLck) although almost none of it is ever touched. The loops do not
+/// allocate, so the arena's lock is never theirs to wait on.
+pub fn one_malloc_arena() {
+    // SAFETY: mallopt takes two integers and changes a malloc parameter.
+    #[cfg(target_env = "gnu")]
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
+    }
+}
