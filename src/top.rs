@@ -7,6 +7,7 @@
 //! let mut top = flexloop::top::Top::default();
 //! top.take(&flexloop_recorder::Raw {
 //!     channel: flexloop_recorder::Channel::Latency,
+//!     sequence: 0,
 //!     log_time: 0,
 //!     data: br#"{"seq":0,"round_trip_ns":41000,"plant_wakeup_ns":3000}"#.to_vec(),
 //! });

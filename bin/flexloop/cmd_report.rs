@@ -1,5 +1,5 @@
 //! `flexloop report RUN.mcap`: summary.json, trajectory.csv, .hgrm files
-//! and plots from a recording alone.
+//! and plots from a recording alone, in one pass.
 
 use anyhow::Result;
 use clap::Args;
@@ -7,9 +7,11 @@ use clap::Args;
 /// `flexloop report`.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// The recording (an MCAP file).
+    /// The recording: an MCAP file, a directory of pieces (run.mcap.d), or
+    /// a run's output directory.
     pub recording: std::path::PathBuf,
-    /// Output directory (default: the recording's directory).
+    /// Output directory (default: the run's directory: the file's, or the
+    /// one holding the pieces' directory).
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
     /// Skip the figures.
@@ -18,38 +20,45 @@ pub struct ReportArgs {
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
-    if !args.recording.is_file() {
-        return Err(flexloop::BadInput::wrap(anyhow::anyhow!(
-            "{} is not a file",
-            args.recording.display()
-        )));
-    }
+    let bad = flexloop::BadInput::wrap;
+    let reader = flexloop_recorder::Reader::open(&args.recording).map_err(bad)?;
     let dir = match &args.out {
         Some(d) => d.clone(),
+        // A run's output directory, not a directory of pieces.
+        None if args.recording.is_dir()
+            && flexloop_recorder::layout::pieces(&args.recording).is_ok_and(|p| p.is_empty()) =>
+        {
+            args.recording.clone()
+        }
+        // A piece's directory is the recorder's: the run's is above it.
         None => args
             .recording
-            .parent()
+            .ancestors()
+            .skip(1)
+            .find(|p| !p.as_os_str().is_empty() && !p.to_string_lossy().ends_with(".mcap.d"))
             .map_or_else(|| ".".into(), |p| p.to_path_buf()),
     };
-    flexloop::results::ensure_writable_dir(&dir).map_err(flexloop::BadInput::wrap)?;
-    let rec = flexloop_recorder::read(&args.recording).map_err(flexloop::BadInput::wrap)?;
-    let r = flexloop::report::analyse(&rec, &args.recording)?;
-    let title = flexloop::report::title(&rec);
-    flexloop::report::write(&r, &title, &dir, false, !args.no_plots)?;
+    flexloop::results::ensure_writable_dir(&dir).map_err(bad)?;
+    let out = flexloop::report::Output {
+        dir: &dir,
+        keep_hgrms: false,
+        plots: !args.no_plots,
+    };
+    let r = flexloop::report::analyse(reader, &args.recording, &out)?;
     flexloop::results::write_json(&dir.join("summary.json"), &r.summary)?;
-    if !rec.finished {
+    if !r.info.finished {
         eprintln!(
             "flexloop report: {} is unfinished (the recorder did not close it{}); reported what it holds: {} periods",
             args.recording.display(),
-            rec.cut_off.as_ref().map_or(String::new(), |c| format!(
+            r.info.cut_off.as_ref().map_or(String::new(), |c| format!(
                 "; its last chunk is cut off: {c}"
             )),
-            r.samples.len()
+            r.cycles
         );
     }
     println!(
         "{} periods from {}; results in {}",
-        r.samples.len(),
+        r.cycles,
         args.recording.display(),
         dir.display()
     );

@@ -5,7 +5,7 @@
 use anyhow::Result;
 use clap::Args;
 use flexloop::cli_common::loop_args::LoopArgs;
-use flexloop::cli_common::recorder_main::{LiveArgs, SceneArgs};
+use flexloop::cli_common::recorder_main::{LiveArgs, SceneArgs, SplitArgs};
 use flexloop::supervise::run::RunOptions;
 
 /// `flexloop run`.
@@ -37,10 +37,14 @@ pub struct RunArgs {
     /// The recording's 3D scene.
     #[command(flatten)]
     pub scene: SceneArgs,
+    /// The recording in pieces (run.mcap.d), and which to keep.
+    #[command(flatten)]
+    pub split: SplitArgs,
 }
 
 /// `flexloop run`.
 pub fn run(a: &RunArgs) -> Result<()> {
+    let (record_split, record_keep) = a.split.options()?;
     flexloop::supervise::run::run(&RunOptions {
         run: a.run.clone(),
         no_plots: a.no_plots,
@@ -50,5 +54,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         record_max_bytes: a.record_max_bytes,
         live: a.live.clone(),
         scene: a.scene.clone(),
+        record_split,
+        record_keep,
     })
 }

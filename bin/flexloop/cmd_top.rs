@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 /// `flexloop top`.
 #[derive(Debug, Args)]
 pub struct TopArgs {
-    /// The recording (an MCAP file, or a run's output directory holding
-    /// run.mcap).
+    /// The recording: an MCAP file, a directory of pieces (run.mcap.d),
+    /// or a run's output directory holding either.
     #[arg(default_value = "results/run.mcap")]
     pub recording: std::path::PathBuf,
     /// Redraw every this many seconds.
@@ -32,28 +32,22 @@ fn positive_s(s: &str) -> Result<f64, String> {
 pub fn run(args: &TopArgs) -> Result<()> {
     let idle = Duration::from_secs_f64(args.idle_s);
     let bad = flexloop::BadInput::wrap;
-    // A run's directory means its run.mcap; the run may not have made
-    // either yet.
-    let path = || {
-        if args.recording.is_dir() {
-            args.recording.join("run.mcap")
-        } else {
-            args.recording.clone()
-        }
-    };
+    // A run's directory means its pieces (run.mcap.d) or its run.mcap;
+    // the run may not have made either yet.
+    let locate = || flexloop_recorder::layout::locate(&args.recording);
     let start = Instant::now();
-    while !path().is_file() {
+    while locate().is_none() {
         if start.elapsed() >= idle {
             return Err(bad(anyhow::anyhow!(
                 "no recording at {} after {:.1} s",
-                path().display(),
+                args.recording.display(),
                 args.idle_s
             )));
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    let path = path();
-    let mut follow = flexloop_recorder::Follow::open(&path).map_err(bad)?;
+    let path = &args.recording;
+    let mut follow = flexloop_recorder::Follow::open(path).map_err(bad)?;
     let mut top = flexloop::top::Top::default();
     let terminal = std::io::stdout().is_terminal();
     let interval = Duration::from_secs_f64(args.interval_s);

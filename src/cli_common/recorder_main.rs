@@ -30,6 +30,78 @@ pub struct RecorderArgs {
     /// The live view.
     #[command(flatten)]
     pub live: LiveArgs,
+    /// Splitting and retention.
+    #[command(flatten)]
+    pub split: SplitArgs,
+}
+
+/// A recording in pieces, and which to keep (`flexloop run` and the
+/// recorder take the same flags). Split, the recording is the directory
+/// `run.mcap.d` of pieces `run-000000.mcap`, ..., each a whole MCAP file.
+#[derive(Debug, Clone, Default, Args)]
+pub struct SplitArgs {
+    /// Start a new piece once one holds this many bytes (at least 16384).
+    #[arg(long, value_name = "BYTES", value_parser = clap::value_parser!(u64).range(16384..))]
+    pub split_bytes: Option<u64>,
+    /// Start a new piece every this many seconds of log time.
+    #[arg(long, value_name = "S", value_parser = positive_s)]
+    pub split_seconds: Option<f64>,
+    /// Keep the newest N pieces (the one being written counted); older
+    /// ones are deleted as new ones close.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub keep_pieces: Option<u64>,
+    /// Keep the newest closed pieces that total at most this many bytes
+    /// (the one being written comes on top).
+    #[arg(long, value_name = "BYTES", value_parser = clap::value_parser!(u64).range(1..))]
+    pub keep_bytes: Option<u64>,
+}
+
+impl SplitArgs {
+    /// The recorder's options; retention without splitting is bad input.
+    ///
+    /// # Errors
+    /// `--keep-*` without `--split-*`.
+    pub fn options(&self) -> Result<(flexloop_recorder::Split, flexloop_recorder::Keep)> {
+        let split = flexloop_recorder::Split {
+            bytes: self.split_bytes,
+            seconds: self.split_seconds,
+        };
+        let keep = flexloop_recorder::Keep {
+            pieces: self.keep_pieces,
+            bytes: self.keep_bytes,
+        };
+        if keep != flexloop_recorder::Keep::default() && !split.is_split() {
+            return Err(crate::BadInput::wrap(anyhow::anyhow!(
+                "--keep-pieces and --keep-bytes need --split-bytes or --split-seconds"
+            )));
+        }
+        Ok((split, keep))
+    }
+
+    /// The flags that give `split` and `keep` (for a child's command line).
+    pub fn flags(split: &flexloop_recorder::Split, keep: &flexloop_recorder::Keep) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(n) = split.bytes {
+            a.push(format!("--split-bytes={n}"));
+        }
+        if let Some(s) = split.seconds {
+            a.push(format!("--split-seconds={s}"));
+        }
+        if let Some(n) = keep.pieces {
+            a.push(format!("--keep-pieces={n}"));
+        }
+        if let Some(n) = keep.bytes {
+            a.push(format!("--keep-bytes={n}"));
+        }
+        a
+    }
+}
+
+fn positive_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive time in s")),
+    }
 }
 
 /// The live view: the recording's channels served over the Foxglove
@@ -73,12 +145,15 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         crate::results::ensure_writable_dir(dir).map_err(crate::BadInput::wrap)?;
     }
+    let (split, keep) = a.split.options()?;
     let opts = flexloop_recorder::Options {
         instance: a.instance.clone(),
         path: a.out.clone(),
         poll_ms: a.poll_ms,
         max_bytes: a.max_bytes,
         scene_rate_hz: a.scene.scene_rate_hz,
+        split,
+        keep,
     };
     let ready = || {
         let mut out = std::io::stdout();
@@ -111,7 +186,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         c.events_lost,
         c.messages_not_written,
         cpu_seconds(),
-        a.out.display()
+        split.recording_path(&a.out).display()
     );
     if let Some(e) = o.write_error {
         bail!("the recording is incomplete: {e}");

@@ -88,6 +88,10 @@ pub struct RecorderCommand {
     pub scene: SceneArgs,
     /// `--max-bytes`.
     pub max_bytes: Option<u64>,
+    /// `--split-bytes`, `--split-seconds`.
+    pub split: flexloop_recorder::Split,
+    /// `--keep-pieces`, `--keep-bytes`.
+    pub keep: flexloop_recorder::Keep,
 }
 
 impl ChildCommand for RecorderCommand {
@@ -112,6 +116,10 @@ impl ChildCommand for RecorderCommand {
         if let Some(n) = self.max_bytes {
             a.push(format!("--max-bytes={n}"));
         }
+        a.extend(crate::cli_common::recorder_main::SplitArgs::flags(
+            &self.split,
+            &self.keep,
+        ));
         a
     }
 
@@ -325,15 +333,26 @@ mod tests {
                 no_scene: false,
             },
             max_bytes: Some(4096),
+            split: flexloop_recorder::Split {
+                bytes: Some(1_000_000),
+                seconds: Some(600.0),
+            },
+            keep: flexloop_recorder::Keep {
+                pieces: Some(3),
+                bytes: None,
+            },
         };
         assert_eq!(
             rec.args().join(" "),
             "recorder --instance lab1 --out r/run.mcap --live=127.0.0.1:8765 \
-             --live-rate-hz=50 --scene-rate-hz=25 --max-bytes=4096"
+             --live-rate-hz=50 --scene-rate-hz=25 --max-bytes=4096 \
+             --split-bytes=1000000 --split-seconds=600 --keep-pieces=3"
         );
         rec.live.live = None;
         rec.scene.no_scene = true;
         rec.max_bytes = None;
+        rec.split = flexloop_recorder::Split::default();
+        rec.keep = flexloop_recorder::Keep::default();
         assert_eq!(
             rec.args().join(" "),
             "recorder --instance lab1 --out r/run.mcap --no-scene"

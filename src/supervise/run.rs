@@ -34,6 +34,11 @@ pub struct RunOptions {
     pub no_record: bool,
     /// The recorder's file may grow to this many bytes.
     pub record_max_bytes: Option<u64>,
+    /// When the recording starts a new piece (default: one file; a run
+    /// with no end should ask for [`flexloop_recorder::Split::UNBOUNDED_RUN`]).
+    pub record_split: flexloop_recorder::Split,
+    /// Which pieces the recording keeps.
+    pub record_keep: flexloop_recorder::Keep,
     /// The live view (served by the recorder).
     pub live: LiveArgs,
     /// The recording's 3D scene.
@@ -100,8 +105,12 @@ pub fn run(args: &RunOptions) -> Result<()> {
             live: args.live.clone(),
             scene: args.scene.clone(),
             max_bytes: args.record_max_bytes,
+            split: args.record_split,
+            keep: args.record_keep,
         })?),
     };
+    // Read back from the file, or from its pieces' directory.
+    let mcap = args.record_split.recording_path(&mcap);
     let mut controller = start(LoopRole::Controller, &args.inject_controller)?;
     let mut plant = start(LoopRole::Plant, &args.inject_plant)?;
     let started = Instant::now();
@@ -199,11 +208,13 @@ pub fn run(args: &RunOptions) -> Result<()> {
     // A plant that finished wrote its whole record; one that died wrote
     // nothing: its tables and figures come from the recording.
     let from_recording = recording.filter(|_| plant_json.is_none()).and_then(|path| {
-        let made = flexloop_recorder::read(path).and_then(|rec| {
-            let r = crate::report::analyse(&rec, path)?;
-            crate::report::write(&r, &crate::report::title(&rec), dir, true, !args.no_plots)?;
-            Ok(r)
-        });
+        let out = crate::report::Output {
+            dir,
+            keep_hgrms: true,
+            plots: !args.no_plots,
+        };
+        let made = flexloop_recorder::Reader::open(path)
+            .and_then(|reader| crate::report::analyse(reader, path, &out));
         made.map_err(|e| eprintln!("flexloop: warning: no report from the recording: {e:#}"))
             .ok()
     });
@@ -249,13 +260,8 @@ pub fn run(args: &RunOptions) -> Result<()> {
         controller_status,
     );
     if let Some(path) = recording {
-        summary["recording"] = match flexloop_recorder::read(path) {
-            Ok(rec) => {
-                let states = rec.of(flexloop_recorder::Channel::State).count();
-                crate::report::recording_json(&rec, path, states)
-            }
-            Err(e) => serde_json::json!({"error": format!("{e:#}")}),
-        };
+        summary["recording"] = crate::report::count(path)
+            .unwrap_or_else(|e| serde_json::json!({"error": format!("{e:#}")}));
     }
     finish(
         args,

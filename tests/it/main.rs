@@ -20,6 +20,7 @@ mod client;
 mod live_view;
 mod recording;
 mod recording_scene;
+mod recording_split;
 mod sim_offline;
 mod table2;
 mod two_process;

@@ -4,10 +4,10 @@
 //! read that finds none yet is simply tried again later).
 
 use crate::channels::Channel;
-use anyhow::{Context, Result, bail};
-use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
-use std::fs::File;
-use std::io::{Read as _, Seek as _};
+use crate::layout::{self, Source};
+use crate::read::Sequences;
+use crate::stream::{Event, Stop, Stream};
+use anyhow::{Result, anyhow, bail};
 use std::path::{Path, PathBuf};
 
 /// One message of a data channel, as written.
@@ -15,13 +15,16 @@ use std::path::{Path, PathBuf};
 pub struct Raw {
     /// Its channel.
     pub channel: Channel,
+    /// Its sequence number on the channel (modulo 2^32: it wraps).
+    pub sequence: u32,
     /// Log time, ns since 1970.
     pub log_time: u64,
     /// The JSON bytes.
     pub data: Vec<u8>,
 }
 
-/// A recording being followed.
+/// A recording being followed: one file, or a directory of pieces, piece
+/// after piece as the recorder makes them.
 ///
 /// ```no_run
 /// let mut f = flexloop_recorder::Follow::open("results/run.mcap".as_ref())?;
@@ -32,95 +35,122 @@ pub struct Raw {
 /// # Ok::<(), anyhow::Error>(())
 /// ```
 pub struct Follow {
-    path: PathBuf,
-    file: File,
-    reader: MessageReader,
+    /// The directory of pieces, if split.
+    dir: Option<PathBuf>,
+    stream: Stream,
+    /// The open piece's number.
+    piece: u64,
+    /// The recorder's closing metadata was read: nothing comes after.
+    closed: bool,
+    sequences: Sequences,
+    gaps: u64,
     ended: bool,
 }
 
 impl std::fmt::Debug for Follow {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Follow")
-            .field("path", &self.path)
+            .field("path", &self.stream.path())
             .field("ended", &self.ended)
             .finish_non_exhaustive()
     }
 }
 
 impl Follow {
-    /// Opens `path` (it must exist and start as an MCAP file does).
+    /// Opens `path`: an MCAP file (it must start as one does), a
+    /// directory of pieces (from its oldest), or a run's output directory.
     ///
     /// # Errors
-    /// It cannot be read, or it is not MCAP.
+    /// It names no recording, cannot be read, or is not MCAP.
     pub fn open(path: &Path) -> Result<Self> {
-        let mut file =
-            File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let mut magic = [0u8; 8];
-        let n = file
-            .read(&mut magic)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        if n > 0 && !mcap::MAGIC.starts_with(&magic[..n.min(mcap::MAGIC.len())]) {
-            bail!("{} is not an MCAP file", path.display());
-        }
-        file.rewind()
-            .with_context(|| format!("cannot read {}", path.display()))?;
+        let (dir, piece, file) = match layout::locate(path) {
+            Some(Source::File(f)) => (None, 0, f),
+            Some(Source::Pieces(d)) => {
+                let (k, f) = layout::pieces(&d)?
+                    .into_iter()
+                    .next()
+                    .ok_or_else(|| anyhow!("{} holds no pieces", d.display()))?;
+                (Some(d), k, f)
+            }
+            None => bail!("no recording at {}", path.display()),
+        };
+        check_magic(&file)?;
         Ok(Self {
-            path: path.to_owned(),
-            file,
-            // Done at the end magic: a closed file has nothing after it,
-            // and waiting for the end of a file that may grow never ends.
-            reader: MessageReader::new_with_options(
-                LinearReaderOptions::default().with_check_finishes_after_end_magic(false),
-            ),
+            dir,
+            stream: Stream::open(&file, true)?,
+            piece,
+            closed: false,
+            sequences: Sequences::default(),
+            gaps: 0,
             ended: false,
         })
     }
 
-    /// Whether the end of the file (its footer) was read: the recorder
-    /// closed it and nothing more will come.
+    /// Whether the end of the recording was read (the footer of its file,
+    /// or of the piece the recorder closed it with): nothing more will
+    /// come.
     pub fn ended(&self) -> bool {
         self.ended
     }
 
     /// Hands every message of a data channel written since the last call
-    /// to `f` (the 3D scene's are skipped) and returns how many. Never
-    /// waits: what is not in the file yet comes at a later call.
+    /// to `f` (the 3D scene's, and a piece's repeated configuration, are
+    /// skipped) and returns how many. Never waits: what is not in the
+    /// file yet comes at a later call.
     ///
     /// # Errors
-    /// The file cannot be read, or what it holds is not valid MCAP.
+    /// A file cannot be read, or what it holds is not valid MCAP.
     pub fn poll(&mut self, mut f: impl FnMut(Raw)) -> Result<usize> {
         let mut n = 0;
         while !self.ended {
-            match self.reader.next_event() {
-                None => self.ended = true,
-                Some(Err(e)) => bail!("{}: {e}", self.path.display()),
-                Some(Ok(MessageReadEvent::ReadRequest(want))) => {
-                    let buf = self.reader.insert(want);
-                    let got = self
-                        .file
-                        .read(buf)
-                        .with_context(|| format!("cannot read {}", self.path.display()))?;
-                    if got == 0 {
-                        // Not written yet. (Zero would tell the reader
-                        // "end of file", so it is not passed on.)
-                        return Ok(n);
-                    }
-                    self.reader.notify_read(got);
-                }
-                Some(Ok(MessageReadEvent::Message(m))) => {
-                    if let Some(channel) =
-                        Channel::of_topic(&m.channel.topic).filter(|c| c.is_json())
+            match self.stream.next() {
+                Ok(Event::Pending) => return Ok(n),
+                Ok(Event::Message(m)) => {
+                    let Some(channel) = m.channel else { continue };
+                    if self.sequences.take(channel, m.sequence, &mut self.gaps) && channel.is_json()
                     {
                         n += 1;
                         f(Raw {
                             channel,
+                            sequence: m.sequence,
                             log_time: m.log_time,
-                            data: m.data.into_owned(),
+                            data: m.data,
                         });
                     }
                 }
+                Ok(Event::Metadata(name, _)) => self.closed |= name == "flexloop.recorder",
+                Ok(Event::End) => match &self.dir {
+                    Some(dir) if !self.closed => {
+                        // The next piece, once the recorder has made it
+                        // (or the oldest kept, if it deleted some since).
+                        let next = layout::pieces(dir)?.into_iter().find(|p| p.0 > self.piece);
+                        let Some((k, file)) = next else {
+                            return Ok(n);
+                        };
+                        self.stream = Stream::open(&file, true)?;
+                        self.piece = k;
+                    }
+                    _ => self.ended = true,
+                },
+                Err(Stop::Cut(e)) => bail!("{}: {e}", self.stream.path().display()),
+                Err(Stop::Fatal(e)) => return Err(e),
             }
         }
         Ok(n)
     }
+}
+
+/// Fails unless `path` starts as an MCAP file does (or is still empty).
+fn check_magic(path: &Path) -> Result<()> {
+    use std::io::Read as _;
+    let mut file =
+        std::fs::File::open(path).map_err(|e| anyhow!("cannot read {}: {e}", path.display()))?;
+    let mut magic = [0u8; 8];
+    let n = file
+        .read(&mut magic)
+        .map_err(|e| anyhow!("cannot read {}: {e}", path.display()))?;
+    if n > 0 && !mcap::MAGIC.starts_with(&magic[..n.min(mcap::MAGIC.len())]) {
+        bail!("{} is not an MCAP file", path.display());
+    }
+    Ok(())
 }

@@ -2,10 +2,13 @@
 //! controller publish (the plant's record of each period, the torques,
 //! both loops' events) from iceoryx2 shared memory with deep subscriber
 //! buffers, never slowing the loops, and writes it to an MCAP file as the
-//! run goes; and the reader that gets a recording back, finished or not.
+//! run goes, in one file or in pieces ([`Split`], [`Keep`]); and the
+//! readers that get a recording back in one pass, finished or not
+//! ([`Reader`]), or follow it as it grows ([`Follow`]).
 //!
-//! Every message passes through one [`Sink`]: the MCAP file
-//! ([`McapFile`]), and any other sink given to [`record`] (a live view).
+//! Every message passes through one [`Sink`]: the recording
+//! ([`Pieces`], each file an [`McapFile`]), and any other sink given to
+//! [`record`] (a live view).
 //! The channels and their JSON Schemas are in [`channels`]; what is lost
 //! in which failure is in docs/recording.md.
 //!
@@ -16,12 +19,15 @@
 //!     poll_ms: 2,
 //!     max_bytes: None,
 //!     scene_rate_hz: 50.0,
+//!     split: flexloop_recorder::Split::default(),
+//!     keep: flexloop_recorder::Keep::default(),
 //! };
 //! // Runs until SIGINT or SIGTERM.
 //! let outcome = flexloop_recorder::record(&opts, || println!("ready"), None, None)?;
 //! println!("{} records, {} lost", outcome.counts.records, outcome.counts.records_lost);
-//! let rec = flexloop_recorder::read(&opts.path)?;
-//! assert!(rec.finished);
+//! let mut reader = flexloop_recorder::Reader::open(&opts.path)?;
+//! let messages = reader.by_ref().count();
+//! assert!(reader.info().finished);
 //! # Ok::<(), anyhow::Error>(())
 //! ```
 
@@ -29,23 +35,28 @@
 
 pub mod channels;
 mod follow;
+pub mod layout;
 mod live;
 mod mcap_file;
+mod pieces;
 mod read;
 mod recorder;
 mod run;
 pub mod scene;
 mod sink;
+mod stream;
 
 pub use channels::Channel;
 pub use follow::{Follow, Raw};
 pub use live::LiveSink;
 pub use mcap_file::McapFile;
-pub use read::{Read, Recording, read};
+pub use pieces::{Keep, Pieces, Split};
+pub use read::{Info, Reader};
 pub use recorder::{Counts, Recorder};
 pub use run::{Options, Outcome, record};
 pub use scene::{ArmGeometry, ArmShape, GeometryFactory};
 pub use sink::{OutMessage, Sink, Tee};
+pub use stream::RECORD_LIMIT;
 
 /// The longest time between two closed chunks, ms: a recorder killed with
 /// SIGKILL loses at most what arrived in this time (plus what was still

@@ -25,6 +25,8 @@ use crate::sink::{OutMessage, Sink};
 ///     poll_ms: 2,
 ///     max_bytes: None,
 ///     scene_rate_hz: 50.0,
+///     split: flexloop_recorder::Split::default(),
+///     keep: flexloop_recorder::Keep::default(),
 /// };
 /// flexloop_recorder::record(&opts, || {}, Some(Box::new(live)), None)?;
 /// # Ok::<(), anyhow::Error>(())

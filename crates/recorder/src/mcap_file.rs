@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A chunk is closed when it holds this many bytes, or at the next tick
 /// (at most 100 ms later), whichever comes first.
@@ -17,19 +19,21 @@ const CHUNK_BYTES: u64 = 1 << 20;
 /// tried without one (`flexloop-recorder --max-bytes`).
 struct Limited {
     file: File,
-    written: u64,
+    /// Shared with the [`McapFile`], which splits by it.
+    written: Arc<AtomicU64>,
     limit: Option<u64>,
 }
 
 impl std::io::Write for Limited {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let written = self.written.load(Ordering::Relaxed);
         if let Some(limit) = self.limit
-            && self.written + buf.len() as u64 > limit
+            && written + buf.len() as u64 > limit
         {
             return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
         }
         let n = self.file.write(buf)?;
-        self.written += n as u64;
+        self.written.store(written + n as u64, Ordering::Relaxed);
         Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
@@ -54,6 +58,7 @@ pub struct McapFile {
     writer: Option<mcap::Writer<BufWriter<Limited>>>,
     ids: BTreeMap<Channel, u16>,
     path: PathBuf,
+    written: Arc<AtomicU64>,
     dirty: bool,
     /// The first write error: from then on nothing more is written (the
     /// writer's state is unknown), every message is refused and counted.
@@ -80,9 +85,10 @@ impl McapFile {
     ) -> Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let written = Arc::new(AtomicU64::new(0));
         let file = Limited {
             file,
-            written: 0,
+            written: Arc::clone(&written),
             limit: max_bytes,
         };
         let mut w = mcap::WriteOptions::new()
@@ -113,9 +119,58 @@ impl McapFile {
             writer: Some(w),
             ids,
             path: path.to_owned(),
+            written,
             dirty: false,
             broken: None,
         })
+    }
+
+    /// Bytes in the file so far (closed chunks; the open one is in memory).
+    pub fn written(&self) -> u64 {
+        self.written.load(Ordering::Relaxed)
+    }
+
+    /// The first write error, if writing failed.
+    pub fn broken(&self) -> Option<&str> {
+        self.broken.as_deref()
+    }
+
+    /// Closes the file with `notes` as its metadata record `name` (the
+    /// summary and footer after it); [`Sink::close`] is this with
+    /// `flexloop.recorder`, the end of a recording.
+    ///
+    /// # Errors
+    /// An earlier write failed (then nothing more is written: the file
+    /// reads front to back up to its last whole chunk), or this one did.
+    pub fn close_as(&mut self, name: &str, notes: &[(&str, String)]) -> Result<()> {
+        let path = self.path.display().to_string();
+        let mut w = self
+            .writer
+            .take()
+            .ok_or_else(|| anyhow!("{path} is closed"))?;
+        if let Some(e) = self.broken.take() {
+            // Its state is unknown after a failed write: no summary.
+            std::mem::forget(w);
+            return Err(anyhow!("{e}"));
+        }
+        let metadata = notes
+            .iter()
+            .map(|(k, v)| ((*k).to_owned(), v.clone()))
+            .collect();
+        let r = w
+            .write_metadata(&mcap::records::Metadata {
+                name: name.into(),
+                metadata,
+            })
+            .and_then(|()| w.finish())
+            .with_context(|| format!("cannot finish {path}"));
+        if let Err(e) = r {
+            std::mem::forget(w);
+            return Err(e);
+        }
+        let mut inner = w.into_inner();
+        std::io::Write::flush(&mut inner).with_context(|| format!("cannot write {path}"))?;
+        Ok(())
     }
 
     fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<Limited>>> {
@@ -170,29 +225,6 @@ impl Sink for McapFile {
     }
 
     fn close(&mut self, notes: &[(&str, String)]) -> Result<()> {
-        let path = self.path.display().to_string();
-        let mut w = self
-            .writer
-            .take()
-            .ok_or_else(|| anyhow!("{path} is closed"))?;
-        if let Some(e) = self.broken.take() {
-            // Its state is unknown after a failed write: no summary (the
-            // file reads front to back up to its last whole chunk).
-            std::mem::forget(w);
-            return Err(anyhow!("{e}"));
-        }
-        let metadata = notes
-            .iter()
-            .map(|(k, v)| ((*k).to_owned(), v.clone()))
-            .collect();
-        w.write_metadata(&mcap::records::Metadata {
-            name: "flexloop.recorder".into(),
-            metadata,
-        })?;
-        w.finish()
-            .with_context(|| format!("cannot finish {path}"))?;
-        let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).with_context(|| format!("cannot write {path}"))?;
-        Ok(())
+        self.close_as("flexloop.recorder", notes)
     }
 }

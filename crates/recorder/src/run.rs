@@ -2,7 +2,7 @@
 //! sample to the [`Recorder`], close a chunk every
 //! [`FLUSH_EVERY_MS`](crate::FLUSH_EVERY_MS) ms, stop on SIGINT or SIGTERM.
 
-use crate::mcap_file::McapFile;
+use crate::pieces::{Keep, Pieces, Split};
 use crate::recorder::{Counts, Recorder};
 use crate::scene::GeometryFactory;
 use crate::sink::Sink;
@@ -28,6 +28,10 @@ pub struct Options {
     /// Most arm frames of the 3D scene per second of log time (with a
     /// geometry given to [`record`]).
     pub scene_rate_hz: f64,
+    /// When to start a new piece (default: never, one file).
+    pub split: Split,
+    /// Which pieces to keep (default: all).
+    pub keep: Keep,
 }
 
 /// What a recording came to.
@@ -40,7 +44,7 @@ pub struct Outcome {
     pub write_error: Option<String>,
 }
 
-/// Records the instance to `opts.path` until SIGINT or SIGTERM; calls
+/// Records the instance to `opts.path` (or its pieces) until SIGINT or SIGTERM; calls
 /// `ready` once subscribed and the file is open (the launcher starts the
 /// loops only then). `extra` sinks (a live view) get every message too.
 /// With `geometry`, the arm is drawn on the 3D scene's channels too.
@@ -64,7 +68,7 @@ pub fn record(
         ("instance".to_owned(), opts.instance.clone()),
         ("recorder".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
     ]);
-    let file = McapFile::create(&opts.path, &meta, opts.max_bytes)?;
+    let file = Pieces::create(&opts.path, &meta, opts.split, opts.keep, opts.max_bytes)?;
     let sink: Box<dyn Sink> = match extra {
         Some(live) => Box::new(crate::sink::Tee(file, live)),
         None => Box::new(file),

@@ -10,7 +10,9 @@ use crate::channels::Channel;
 pub struct OutMessage<'a> {
     /// The channel it belongs to.
     pub channel: Channel,
-    /// Per-channel sequence number, from 0.
+    /// Per-channel sequence number, from 0, modulo 2^32 (it wraps to 0;
+    /// readers take a wrap for the next number, not a gap); it runs on
+    /// across the pieces of a split recording.
     pub sequence: u32,
     /// When it was recorded (the loop's own time stamp), ns since 1970.
     pub log_time: u64,

@@ -5,14 +5,23 @@
 //! tracking figures, latency histograms rebuilt from the per-period
 //! figures, and a summary.
 
-use crate::results::{TrackingErrors, latency_map, write_hgrms, write_trajectory_csv};
-use anyhow::{Result, bail};
+mod csv;
+mod fold;
+mod series;
+
+pub use fold::{EVENTS_CAP, SERIES_CAP};
+
+use crate::results::{latency_map, write_hgrms};
+use anyhow::{Result, anyhow, bail};
+use csv::TrajectoryCsv;
 use flexloop_msgs::record::Slot;
 use flexloop_msgs::{FIELDS, Kind};
 use flexloop_node::PeriodRecord;
-use flexloop_recorder::{Channel, Recording};
+use flexloop_recorder::{Channel, Info, Reader};
 use flexloop_rt::LatencyHistogram;
+use fold::Fold;
 use serde_json::{Value, json};
+use series::Decimated;
 use std::path::Path;
 
 /// A float of a message (`null`, written for NaN, reads as NaN).
@@ -73,148 +82,150 @@ pub const HISTOGRAMS: [&str; 6] = [
     "controller_total",
 ];
 
+/// Where a report writes, and what.
+#[derive(Debug, Clone, Copy)]
+pub struct Output<'a> {
+    /// The directory of trajectory.csv, the .hgrm files and the figures.
+    pub dir: &'a Path,
+    /// Write only the .hgrm files not in `dir` already (the processes'
+    /// own, which are exact, win).
+    pub keep_hgrms: bool,
+    /// Draw the tracking figures.
+    pub plots: bool,
+}
+
 /// What a report found in a recording.
 #[derive(Debug)]
 pub struct FromRecording {
-    /// The plant's record, one per period recorded (of the last plant run
-    /// if there were several).
-    pub samples: Vec<PeriodRecord>,
-    /// The six latency histograms rebuilt from the per-period figures.
-    pub histograms: Vec<LatencyHistogram>,
+    /// Periods of the plant's record (of the last plant run if there were
+    /// several): rows of trajectory.csv.
+    pub cycles: u64,
     /// The summary of what the recording holds.
     pub summary: Value,
+    /// What the reader found besides the messages.
+    pub info: Info,
 }
 
-/// The plant's configuration message, if one was recorded.
-fn plant_config(rec: &Recording) -> Value {
-    rec.of(Channel::Config)
-        .find(|c| c["source"] == "plant")
-        .map_or(Value::Null, |c| c["config"].clone())
-}
-
-/// Reads what `rec` holds: samples, histograms and a summary.
-pub fn analyse(rec: &Recording, path: &Path) -> Result<FromRecording> {
-    let config = plant_config(rec);
-    let mut samples = Vec::new();
-    let mut epoch = None;
-    let mut misses = 0u64;
-    let mut gaps = 0u64;
-    let mut last_accepted = None;
-    for m in rec.of(Channel::State) {
-        // A restarted plant starts a new record.
-        if epoch != Some(m["epoch"].as_u64()) {
-            epoch = Some(m["epoch"].as_u64());
-            samples.clear();
+/// Reads the recording `reader` opened at `path` in one pass, writing
+/// trajectory.csv as it goes, then the histograms rebuilt from the
+/// per-period figures and (with `out.plots`) the tracking figures. The
+/// memory it keeps does not grow with the recording: counters, peaks,
+/// histograms, at most [`EVENTS_CAP`] events and, for the figures, at
+/// most [`SERIES_CAP`] periods (a longer run is drawn from every second,
+/// fourth, ... period). No trajectory.csv is left if it fails.
+pub fn analyse(mut reader: Reader, path: &Path, out: &Output<'_>) -> Result<FromRecording> {
+    let csv = TrajectoryCsv::create(&out.dir.join("trajectory.csv"))?;
+    let mut fold = Fold::new(Some(csv));
+    let mut pass = || -> Result<()> {
+        while let Some(m) = reader.next() {
+            let m = m?;
+            // Known from the first file's metadata, before any message.
+            fold.mid_run = reader.info().first_piece.is_some_and(|k| k > 0);
+            fold.take(&m)?;
         }
-        let seq = m["seq"].as_u64().unwrap_or(0) as usize;
-        if seq != samples.len() {
-            gaps += 1;
-        }
-        misses += u64::from(m["missed"] == true);
-        if m["missed"] != true {
-            last_accepted = Some(seq);
-        }
-        samples.push(sample_of(m));
+        Ok(())
+    };
+    let pass = pass();
+    let csv = fold.take_csv().expect("given above");
+    let checked = pass
+        .map_err(|e| anyhow!("{}: {e:#}", path.display()))
+        .and_then(|()| check(&fold, path));
+    if let Err(e) = checked {
+        csv.abandon();
+        return Err(e);
     }
-    if samples.is_empty() {
+    csv.finish()?;
+    let info = reader.info().clone();
+    let histograms: Vec<LatencyHistogram> = fold
+        .histograms
+        .iter()
+        .filter(|h| h.count() > 0)
+        .cloned()
+        .collect();
+    let missing: Vec<LatencyHistogram> = histograms
+        .iter()
+        .filter(|h| !out.keep_hgrms || !out.dir.join(format!("{}.hgrm", h.name())).exists())
+        .cloned()
+        .collect();
+    write_hgrms(out.dir, &missing)?;
+    let lockstep = fold.config["lockstep"] == true;
+    let mut summary = json!({
+        "case": fold.config["case"],
+        "mode": if lockstep { "lockstep" } else { "real-time" },
+        "rate_hz": fold.config["rate_hz"],
+        "duration_s": fold.config["duration_s"],
+        "cycles": fold.cycles,
+        "deadline_misses": fold.misses,
+        "safe_mode_entries": fold.safe_mode_entries,
+        "counters": {"plant": {"last_accepted_cycle": fold.last_accepted}},
+        "events": fold.events,
+        "errors": fold.errors,
+        "latency_us": latency_map(&histograms),
+        "recording": recording_json(&info, path, fold.cycles, fold.torques),
+    });
+    if fold.events_dropped > 0 {
+        summary["events_not_listed"] = fold.events_dropped.into();
+    }
+    if out.plots {
+        let title = title(&fold.config);
+        let series = std::mem::replace(&mut fold.series, Decimated::new(2)).into_values();
+        crate::plots::tracking_figures(&series, &title, out.dir)?;
+    }
+    Ok(FromRecording {
+        cycles: fold.cycles,
+        summary,
+        info,
+    })
+}
+
+/// The recording must hold a whole plant record.
+fn check(fold: &Fold, path: &Path) -> Result<()> {
+    if fold.cycles == 0 {
         bail!("{} holds no state messages", path.display());
     }
-    if gaps > 0 {
+    if fold.gaps > 0 {
         bail!(
             "{} misses periods of the plant's record ({} gaps): no trajectory can be made from it",
             path.display(),
-            gaps
+            fold.gaps
         );
-    }
-    let lockstep = config["lockstep"] == true;
-    let period_ns = (f(&config["period_s"]) * 1e9).round();
-    let mut h = HISTOGRAMS.map(LatencyHistogram::new);
-    for m in rec.of(Channel::Latency) {
-        let seq = m["seq"].as_u64().unwrap_or(0);
-        if let Some(w) = m["plant_wakeup_ns"].as_u64()
-            && seq > 0
-            && !lockstep
-            && period_ns > 0.0
-        {
-            h[0].record_corrected(w, period_ns as u64);
-        }
-        if let Some(r) = m["round_trip_ns"].as_u64() {
-            h[1].record(r);
-        }
-        if let Some(i) = m["plant_integration_ns"].as_u64() {
-            h[2].record(i);
-        }
-    }
-    for m in rec.of(Channel::Torque) {
-        let ns = |k: &str| m[k].as_u64().unwrap_or(0);
-        h[3].record(ns("receive_ns").saturating_sub(ns("state_publish_ns")));
-        h[4].record(ns("computed_ns").saturating_sub(ns("receive_ns")));
-        h[5].record(ns("publish_ns").saturating_sub(ns("receive_ns")));
-    }
-    let events: Vec<Value> = rec.of(Channel::Events).cloned().collect();
-    let safe = events.iter().filter(|e| e["kind"] == "safe_mode").count();
-    let histograms: Vec<LatencyHistogram> = h.into_iter().filter(|h| h.count() > 0).collect();
-    let summary = json!({
-        "case": config["case"],
-        "mode": if lockstep { "lockstep" } else { "real-time" },
-        "rate_hz": config["rate_hz"],
-        "duration_s": config["duration_s"],
-        "cycles": samples.len(),
-        "deadline_misses": misses,
-        "safe_mode_entries": safe,
-        "counters": {"plant": {"last_accepted_cycle": last_accepted}},
-        "events": events,
-        "errors": TrackingErrors::of(&samples),
-        "latency_us": latency_map(&histograms),
-        "recording": recording_json(rec, path, samples.len()),
-    });
-    Ok(FromRecording {
-        samples,
-        histograms,
-        summary,
-    })
-}
-
-/// What the recording is: its path, whether the recorder closed it, what
-/// it counted.
-pub fn recording_json(rec: &Recording, path: &Path, states: usize) -> Value {
-    json!({
-        "path": path.display().to_string(),
-        "finished": rec.finished,
-        "cut_off": rec.cut_off,
-        "states": states,
-        "torques": rec.of(Channel::Torque).count(),
-        "recorder": rec.recorder,
-    })
-}
-
-/// Writes trajectory.csv, the histograms (with `keep_hgrms`, only those
-/// not in `dir` already: the processes' own, which are exact, win) and,
-/// with `plots`, the tracking figures into `dir`.
-pub fn write(
-    r: &FromRecording,
-    config_title: &str,
-    dir: &Path,
-    keep_hgrms: bool,
-    plots: bool,
-) -> Result<()> {
-    write_trajectory_csv(&dir.join("trajectory.csv"), &r.samples)?;
-    let missing: Vec<LatencyHistogram> = r
-        .histograms
-        .iter()
-        .filter(|h| !keep_hgrms || !dir.join(format!("{}.hgrm", h.name())).exists())
-        .cloned()
-        .collect();
-    write_hgrms(dir, &missing)?;
-    if plots {
-        crate::plots::tracking_figures(&r.samples, config_title, dir)?;
     }
     Ok(())
 }
 
-/// The figures' title for a recording.
-pub fn title(rec: &Recording) -> String {
-    let c = plant_config(rec);
+/// What the recording is: its path, whether the recorder closed it, what
+/// it counted.
+pub fn recording_json(info: &Info, path: &Path, states: u64, torques: u64) -> Value {
+    json!({
+        "path": path.display().to_string(),
+        "finished": info.finished,
+        "cut_off": info.cut_off,
+        "states": states,
+        "torques": torques,
+        "recorder": info.recorder,
+        "pieces": info.pieces,
+        "sequence_gaps": info.sequence_gaps,
+    })
+}
+
+/// [`recording_json`] of the recording at `path`, counted in one pass
+/// (for `flexloop run`'s summary).
+///
+/// # Errors
+/// It cannot be read.
+pub fn count(path: &Path) -> Result<Value> {
+    let mut reader = Reader::open(path)?;
+    let (mut states, mut torques) = (0, 0);
+    for m in &mut reader {
+        let m = m?;
+        states += u64::from(m.channel == Channel::State);
+        torques += u64::from(m.channel == Channel::Torque);
+    }
+    Ok(recording_json(reader.info(), path, states, torques))
+}
+
+/// The figures' title for a recording of the plant configuration `c`.
+pub fn title(c: &Value) -> String {
     format!(
         "{} ({}, two processes)",
         c["case"].as_str().unwrap_or("recording"),
@@ -282,6 +293,35 @@ mod tests {
             assert_eq!(declared.contains_key(f.key), f.outputs.state, "{}", f.key);
         }
         assert_eq!(message["missed"], true);
+    }
+
+    /// The report's trajectory.csv, written row by row, is the plant's
+    /// (`results::write_trajectory_csv`) byte for byte, also after a
+    /// restart; and it takes its name only when finished.
+    #[test]
+    fn trajectory_csv_streamed_equals_the_one_written_whole() {
+        let dir = std::env::temp_dir().join(format!("flexloop-csv-stream-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (whole, streamed) = (dir.join("whole.csv"), dir.join("trajectory.csv"));
+        let mut a = distinct();
+        let mut b = distinct();
+        b.seq += 1;
+        b.t += 0.001;
+        crate::results::write_trajectory_csv(&whole, &[a, b]).unwrap();
+        let mut csv = TrajectoryCsv::create(&streamed).unwrap();
+        a.n_flex = 2;
+        csv.row(&a).unwrap();
+        csv.restart().unwrap();
+        a.n_flex = 5;
+        csv.row(&a).unwrap();
+        csv.row(&b).unwrap();
+        assert!(!streamed.exists(), "not before it is finished");
+        csv.finish().unwrap();
+        let same = std::fs::read(&whole).unwrap() == std::fs::read(&streamed).unwrap();
+        let left = std::fs::read_dir(&dir).unwrap().count();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(same, "the streamed trajectory.csv differs");
+        assert_eq!(left, 2, "no temporary file left");
     }
 
     #[test]

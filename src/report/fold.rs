@@ -1,0 +1,182 @@
+//! The report as a fold over a recording's messages: each message is
+//! read once and dropped; what is kept is of constant size (counters,
+//! peaks and finals, histograms, the newest events up to a bound, and
+//! the figures' series thinned to [`SERIES_CAP`] periods).
+
+use super::csv::TrajectoryCsv;
+use super::series::Decimated;
+use super::{HISTOGRAMS, f, sample_of};
+use crate::results::TrackingErrors;
+use anyhow::Result;
+use flexloop_node::PeriodRecord;
+use flexloop_recorder::{Channel, Raw};
+use flexloop_rt::LatencyHistogram;
+use serde_json::Value;
+
+/// Periods kept for the figures at most (beyond, thinned evenly): 20 s
+/// at 1 kHz is drawn from every period, as before.
+pub const SERIES_CAP: usize = 20_000;
+
+/// Events kept for the summary at most (the first ones); the rest are
+/// counted.
+pub const EVENTS_CAP: usize = 10_000;
+
+/// What a pass over a recording has gathered so far.
+pub struct Fold {
+    /// The first plant configuration, `null` until one comes.
+    pub config: Value,
+    /// The recording starts mid-run: its first state need not be 0.
+    pub mid_run: bool,
+    epoch: Option<Option<u64>>,
+    /// The `seq` the next state should have.
+    expected: u64,
+    /// Periods of the newest plant run.
+    pub cycles: u64,
+    pub misses: u64,
+    pub gaps: u64,
+    pub last_accepted: Option<u64>,
+    pub errors: Option<TrackingErrors>,
+    pub series: Decimated<PeriodRecord>,
+    pub histograms: [LatencyHistogram; 6],
+    pub torques: u64,
+    pub events: Vec<Value>,
+    pub events_dropped: u64,
+    pub safe_mode_entries: u64,
+    csv: Option<TrajectoryCsv>,
+}
+
+impl Fold {
+    /// An empty fold, writing trajectory.csv to `csv` if given.
+    pub fn new(csv: Option<TrajectoryCsv>) -> Self {
+        Self {
+            config: Value::Null,
+            mid_run: false,
+            epoch: None,
+            expected: 0,
+            cycles: 0,
+            misses: 0,
+            gaps: 0,
+            last_accepted: None,
+            errors: None,
+            series: Decimated::new(SERIES_CAP),
+            histograms: HISTOGRAMS.map(LatencyHistogram::new),
+            torques: 0,
+            events: Vec::new(),
+            events_dropped: 0,
+            safe_mode_entries: 0,
+            csv,
+        }
+    }
+
+    /// Takes one message.
+    pub fn take(&mut self, m: &Raw) -> Result<()> {
+        if m.channel == Channel::Torque {
+            self.torques += 1;
+        }
+        let v: Value = serde_json::from_slice(&m.data)
+            .map_err(|e| anyhow::anyhow!("a message on {} is not JSON: {e}", m.channel.topic()))?;
+        match m.channel {
+            Channel::State => self.state(&v)?,
+            Channel::Latency => self.latency(&v),
+            Channel::Torque => {
+                let ns = |k: &str| v[k].as_u64().unwrap_or(0);
+                let h = &mut self.histograms;
+                h[3].record(ns("receive_ns").saturating_sub(ns("state_publish_ns")));
+                h[4].record(ns("computed_ns").saturating_sub(ns("receive_ns")));
+                h[5].record(ns("publish_ns").saturating_sub(ns("receive_ns")));
+            }
+            Channel::Events => {
+                self.safe_mode_entries += u64::from(v["kind"] == "safe_mode");
+                if self.events.len() < EVENTS_CAP {
+                    self.events.push(v);
+                } else {
+                    self.events_dropped += 1;
+                }
+            }
+            Channel::Config if self.config.is_null() && v["source"] == "plant" => {
+                self.config = v["config"].clone();
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn state(&mut self, m: &Value) -> Result<()> {
+        let seq = m["seq"].as_u64().unwrap_or(0);
+        // A restarted plant starts a new record.
+        let epoch = Some(m["epoch"].as_u64());
+        if self.epoch != epoch {
+            // A recording that begins mid-run begins at its first state.
+            self.expected = if self.epoch.is_none() && self.mid_run {
+                seq
+            } else {
+                0
+            };
+            self.epoch = epoch;
+            self.cycles = 0;
+            self.errors = None;
+            self.series.clear();
+            if let Some(csv) = &mut self.csv {
+                csv.restart()?;
+            }
+        }
+        if seq != self.expected + self.cycles {
+            self.gaps += 1;
+        }
+        self.misses += u64::from(m["missed"] == true);
+        if m["missed"] != true {
+            self.last_accepted = Some(seq);
+        }
+        let s = sample_of(m);
+        if let Some(csv) = &mut self.csv {
+            csv.row(&s)?;
+        }
+        let e = TrackingErrors::of(std::slice::from_ref(&s));
+        self.errors = Some(match self.errors {
+            None => e,
+            Some(mut all) => {
+                let pairs = [
+                    (&mut all.joint_pos_deg, e.joint_pos_deg),
+                    (&mut all.joint_vel_deg_s, e.joint_vel_deg_s),
+                    (&mut all.tip_pos_m, e.tip_pos_m),
+                    (&mut all.tip_vel_m_s, e.tip_vel_m_s),
+                ];
+                for (a, b) in pairs {
+                    for i in 0..3 {
+                        a.peak[i] = a.peak[i].max(b.peak[i]);
+                    }
+                    a.r#final = b.r#final;
+                }
+                all
+            }
+        });
+        self.series.push(s);
+        self.cycles += 1;
+        Ok(())
+    }
+
+    fn latency(&mut self, m: &Value) {
+        let lockstep = self.config["lockstep"] == true;
+        let period_ns = (f(&self.config["period_s"]) * 1e9).round();
+        let h = &mut self.histograms;
+        let seq = m["seq"].as_u64().unwrap_or(0);
+        if let Some(w) = m["plant_wakeup_ns"].as_u64()
+            && seq > 0
+            && !lockstep
+            && period_ns > 0.0
+        {
+            h[0].record_corrected(w, period_ns as u64);
+        }
+        if let Some(r) = m["round_trip_ns"].as_u64() {
+            h[1].record(r);
+        }
+        if let Some(i) = m["plant_integration_ns"].as_u64() {
+            h[2].record(i);
+        }
+    }
+
+    /// The trajectory file, to finish or abandon.
+    pub fn take_csv(&mut self) -> Option<TrajectoryCsv> {
+        self.csv.take()
+    }
+}
