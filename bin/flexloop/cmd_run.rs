@@ -5,7 +5,7 @@
 use anyhow::Result;
 use clap::Args;
 use flexloop::cli_common::loop_args::LoopArgs;
-use flexloop::cli_common::recorder_main::{LiveArgs, SceneArgs};
+use flexloop::cli_common::recorder_main::{LiveArgs, SceneArgs, SplitArgs};
 use flexloop::supervise::run::RunOptions;
 
 /// `flexloop run`. `--duration inf` runs until Ctrl-C or SIGTERM, which
@@ -42,10 +42,14 @@ pub struct RunArgs {
     /// non-zero (3), its summary written as always.
     #[arg(long, value_name = "N")]
     pub max_misses: Option<u64>,
+    /// The recording in pieces (run.mcap.d), and which to keep.
+    #[command(flatten)]
+    pub split: SplitArgs,
 }
 
 /// `flexloop run`.
 pub fn run(a: &RunArgs) -> Result<()> {
+    let (record_split, record_keep) = a.split.options()?;
     flexloop::supervise::run::run(&RunOptions {
         run: a.run.clone(),
         no_plots: a.no_plots,
@@ -56,5 +60,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         live: a.live.clone(),
         scene: a.scene.clone(),
         max_misses: a.max_misses,
+        record_split,
+        record_keep,
     })
 }

@@ -21,6 +21,7 @@ mod live_view;
 mod long_runs;
 mod recording;
 mod recording_scene;
+mod recording_split;
 mod sim_offline;
 mod table2;
 mod two_process;

@@ -430,4 +430,20 @@ fn sigterm_stops_both_processes_and_keeps_what_was_recorded() {
     let (_, rows) = csv(dir.0.join("run/trajectory.csv"));
     assert_eq!(rows.len() as u64, cycles);
     assert!(dir.0.join("run/controller.json").exists());
+    // A run with no end records in pieces by default, readable as one.
+    let pieces = dir.0.join("run/run.mcap.d");
+    assert!(pieces.join("run-000000.mcap").is_file(), "{pieces:?}");
+    assert!(!dir.0.join("run/run.mcap").exists());
+    let report = flexloop(&[
+        "report",
+        &pieces.display().to_string(),
+        "--out",
+        &dir.path("report"),
+        "--no-plots",
+    ]);
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
 }
