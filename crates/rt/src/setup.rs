@@ -323,6 +323,21 @@ fn thread_steps(req: &RtRequest) -> RtReport {
     }
 }
 
+/// Makes glibc's malloc keep one arena for every thread of the process.
+/// Call it before starting a second thread that allocates (the plant's
+/// record writer): each further thread would get an arena of its own,
+/// 64 MB of address space, which `mlockall` counts as locked memory
+/// (VmLck) although almost none of it is ever touched. The loops do not
+/// allocate, so the arena's lock is never theirs to wait on.
+pub fn one_malloc_arena() {
+    // SAFETY: mallopt takes two integers and changes a malloc parameter.
+    #[cfg(target_env = "gnu")]
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::mallopt(libc::M_ARENA_MAX, 1);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -456,20 +471,5 @@ mod tests {
         } else {
             assert_eq!(read_cpu_latency_us().unwrap(), before, "after release");
         }
-    }
-}
-
-/// Makes glibc's malloc keep one arena for every thread of the process.
-/// Call it before starting a second thread that allocates (the plant's
-/// record writer): each further thread would get an arena of its own,
-/// 64 MB of address space, which `mlockall` counts as locked memory
-/// (VmLck) although almost none of it is ever touched. The loops do not
-/// allocate, so the arena's lock is never theirs to wait on.
-pub fn one_malloc_arena() {
-    // SAFETY: mallopt takes two integers and changes a malloc parameter.
-    #[cfg(target_env = "gnu")]
-    #[allow(unsafe_code)]
-    unsafe {
-        libc::mallopt(libc::M_ARENA_MAX, 1);
     }
 }
