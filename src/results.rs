@@ -109,18 +109,81 @@ impl TrackingErrors {
     }
 }
 
-/// trajectory.csv, written a row at a time as records come: one row per
-/// control period, a column (or three, or one per flexible coordinate) per
-/// field of the record's list that goes to the CSV
-/// ([`flexloop_msgs::FIELDS`]). The header is written with the first row
-/// (its flexible columns are the run's mesh), or at [`Self::finish`].
-pub struct TrajectoryCsv {
-    w: std::io::BufWriter<std::fs::File>,
-    path: std::path::PathBuf,
+/// trajectory.csv's format: a header, then one row per control period, a
+/// column (or three, or one per flexible coordinate) per field of the
+/// record's list that goes to the CSV ([`flexloop_msgs::FIELDS`]). The
+/// header is written before the first row (its flexible columns are the
+/// run's mesh). Every writer of trajectory.csv formats through this.
+pub struct CsvRows {
     fields: Vec<&'static Field>,
     /// Flexible coordinates per row, once the header is written.
     n: Option<usize>,
     row: String,
+}
+
+impl Default for CsvRows {
+    fn default() -> Self {
+        Self {
+            fields: FIELDS.iter().filter(|f| f.outputs.csv).collect(),
+            n: None,
+            row: String::new(),
+        }
+    }
+}
+
+impl CsvRows {
+    /// Whether the header is written.
+    pub fn started(&self) -> bool {
+        self.n.is_some()
+    }
+
+    /// Forgets the header (the file starts over).
+    pub fn reset(&mut self) {
+        self.n = None;
+    }
+
+    /// Writes the header for `n` flexible coordinates.
+    pub fn header(&mut self, w: &mut dyn std::io::Write, n: usize) -> std::io::Result<()> {
+        let header: Vec<String> = self.fields.iter().flat_map(|f| f.columns(n)).collect();
+        writeln!(w, "{}", header.join(","))?;
+        self.n = Some(n);
+        Ok(())
+    }
+
+    /// Writes the record's row (the header first if it is the first).
+    pub fn write(&mut self, w: &mut dyn std::io::Write, s: &PeriodRecord) -> std::io::Result<()> {
+        let n = match self.n {
+            Some(n) => n,
+            None => {
+                self.header(w, s.n_flex())?;
+                s.n_flex()
+            }
+        };
+        let row = &mut self.row;
+        row.clear();
+        for f in &self.fields {
+            // Scalars as Rust prints them, arrays in exponent form. (A
+            // String's fmt::Write cannot fail.)
+            let _ = match f.view(s) {
+                View::U64(v) => write!(row, ",{v}"),
+                View::U32(v) => write!(row, ",{v}"),
+                View::F64(v) => write!(row, ",{v}"),
+                View::F64s(v) => {
+                    let v = if f.kind == Kind::Flex { &v[..n] } else { v };
+                    v.iter().try_for_each(|x| write!(row, ",{x:e}"))
+                }
+            };
+        }
+        writeln!(w, "{}", &row[1..])
+    }
+}
+
+/// trajectory.csv, written a row at a time as records come
+/// ([`CsvRows`]); the header alone at [`Self::finish`] if no row came.
+pub struct TrajectoryCsv {
+    w: std::io::BufWriter<std::fs::File>,
+    path: std::path::PathBuf,
+    rows: CsvRows,
 }
 
 impl TrajectoryCsv {
@@ -131,52 +194,21 @@ impl TrajectoryCsv {
         Ok(Self {
             w: std::io::BufWriter::new(file),
             path: path.to_path_buf(),
-            fields: FIELDS.iter().filter(|f| f.outputs.csv).collect(),
-            n: None,
-            row: String::new(),
+            rows: CsvRows::default(),
         })
-    }
-
-    fn header(&mut self, n: usize) -> Result<()> {
-        let header: Vec<String> = self.fields.iter().flat_map(|f| f.columns(n)).collect();
-        writeln!(self.w, "{}", header.join(","))?;
-        self.n = Some(n);
-        Ok(())
     }
 
     /// Writes the record's row.
     pub fn push(&mut self, s: &PeriodRecord) -> Result<()> {
-        let n = match self.n {
-            Some(n) => n,
-            None => {
-                self.header(s.n_flex())?;
-                s.n_flex()
-            }
-        };
-        let row = &mut self.row;
-        row.clear();
-        for f in &self.fields {
-            // Scalars as Rust prints them, arrays in exponent form.
-            match f.view(s) {
-                View::U64(v) => write!(row, ",{v}")?,
-                View::U32(v) => write!(row, ",{v}")?,
-                View::F64(v) => write!(row, ",{v}")?,
-                View::F64s(v) => {
-                    let v = if f.kind == Kind::Flex { &v[..n] } else { v };
-                    for x in v {
-                        write!(row, ",{x:e}")?;
-                    }
-                }
-            }
-        }
-        writeln!(self.w, "{}", &row[1..])
+        self.rows
+            .write(&mut self.w, s)
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 
     /// Flushes the file (a header alone if no row came).
     pub fn finish(mut self) -> Result<()> {
-        if self.n.is_none() {
-            self.header(0)?;
+        if !self.rows.started() {
+            self.rows.header(&mut self.w, 0)?;
         }
         self.w
             .flush()
