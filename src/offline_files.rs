@@ -29,6 +29,9 @@ pub fn run_to_dir(
         stream.push(r)
     })?;
     let streamed = stream.finish()?;
+    if let Some(e) = &streamed.file_error {
+        anyhow::bail!("{e}");
+    }
     finish(s, &stats, &streamed, dir, plots)?;
     Ok((stats, streamed))
 }
@@ -41,6 +44,9 @@ pub fn write_kept(s: &Scenario, out: &SimOutput, dir: &Path, plots: bool) -> Res
         stream.push(r)?;
     }
     let streamed = stream.finish()?;
+    if let Some(e) = &streamed.file_error {
+        anyhow::bail!("{e}");
+    }
     finish(s, &out.stats, &streamed, dir, plots)?;
     Ok(streamed)
 }

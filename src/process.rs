@@ -103,6 +103,9 @@ pub fn plant(
             out.periods
         );
     }
+    if let Some(e) = &streamed.file_error {
+        eprintln!("flexloop-plant: warning: {e}; the run went on, its measures are whole");
+    }
     if records_lost > 0 {
         eprintln!(
             "flexloop-plant: warning: {records_lost} records did not reach trajectory.csv (its writer fell behind)"
@@ -129,6 +132,7 @@ pub fn plant(
         "repeat": streamed.cycles,
         "latency_windows": streamed.windows,
         "trajectory_rows_lost": records_lost,
+        "file_error": streamed.file_error,
         "latency_us": latency,
         "allocations_in_loop": out.allocations.total,
         "allocations": out.allocations,

@@ -108,6 +108,7 @@ pub fn merge(
         "errors": plant_json["errors"],
         "repeat": plant_json["repeat"],
         "latency_windows": plant_json["latency_windows"],
+        "file_error": plant_json["file_error"],
         "latency_us": latency,
         "allocations_in_loop": {
             "plant": plant_json["allocations_in_loop"],

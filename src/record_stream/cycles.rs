@@ -30,6 +30,8 @@ pub(super) struct Cycles {
     current: Option<(u64, f64, u64, Tracking)>,
     done: u64,
     worst: Option<TrackingErrors>,
+    /// The first write error of cycles.csv.
+    failed: Option<String>,
 }
 
 /// The cycles of a repeated run, for its summary.
@@ -75,6 +77,7 @@ impl Cycles {
             current: None,
             done: 0,
             worst: None,
+            failed: None,
         })
     }
 
@@ -116,7 +119,10 @@ impl Cycles {
                     line += &format!(",{v:e}");
                 }
             }
-            writeln!(w, "{line}").with_context(|| format!("cannot write {}", p.display()))?;
+            if let Err(e) = writeln!(w, "{line}") {
+                self.failed = Some(format!("cannot write {}: {e}", p.display()));
+                self.csv = None;
+            }
         }
         if complete {
             self.done += 1;
@@ -128,17 +134,22 @@ impl Cycles {
         Ok(Some(row))
     }
 
-    pub(super) fn finish(mut self) -> Result<CycleSummary> {
+    /// The summary, and the first write error of cycles.csv (after it,
+    /// the rows are measured but no longer written).
+    pub(super) fn finish(mut self) -> Result<(CycleSummary, Option<String>)> {
         let partial = self.close(false)?;
-        if let Some((w, p)) = &mut self.csv {
-            w.flush()
-                .with_context(|| format!("cannot write {}", p.display()))?;
+        if let Some((w, p)) = &mut self.csv
+            && let Err(e) = w.flush()
+        {
+            self.failed
+                .get_or_insert(format!("cannot write {}: {e}", p.display()));
         }
-        Ok(CycleSummary {
+        let summary = CycleSummary {
             length_s: self.length_s,
             complete: self.done,
             worst: self.worst,
             partial,
-        })
+        };
+        Ok((summary, self.failed))
     }
 }

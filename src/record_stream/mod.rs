@@ -59,6 +59,9 @@ pub struct Streamed {
     pub figure_stride: u64,
     /// Misses and latency per window, if asked for.
     pub windows: Option<WindowSummary>,
+    /// The first file that could not be written (a full disk): it was
+    /// written no further, while the measures went on.
+    pub file_error: Option<String>,
     /// The windows' rows, thinned to at most
     /// [`WINDOW_ROWS`] (for the figure of latency over time).
     pub window_rows: Vec<WindowRow>,
@@ -73,6 +76,8 @@ pub struct RecordStream {
     figures: Option<Thinned<PeriodRecord>>,
     windows: Option<Windows>,
     records: u64,
+    /// The first file that could not be written.
+    file_error: Option<String>,
 }
 
 impl RecordStream {
@@ -91,6 +96,7 @@ impl RecordStream {
                 None => None,
             },
             records: 0,
+            file_error: None,
         })
     }
 
@@ -120,9 +126,15 @@ impl RecordStream {
     }
 
     /// Takes the next record.
+    ///
+    /// A file that cannot be written (a full disk) is written no more;
+    /// the measures go on, and [`Streamed::file_error`] says what failed.
     pub fn push(&mut self, r: &PeriodRecord) -> Result<()> {
-        if let Some(c) = &mut self.csv {
-            c.push(r)?;
+        if let Some(c) = &mut self.csv
+            && let Err(e) = c.push(r)
+        {
+            self.file_error.get_or_insert(format!("{e:#}"));
+            self.csv = None;
         }
         self.tracking.add(r);
         if let Some(c) = &mut self.cycles {
@@ -144,24 +156,37 @@ impl RecordStream {
     }
 
     /// Flushes the files; what the records came to.
-    pub fn finish(self) -> Result<Streamed> {
-        if let Some(c) = self.csv {
-            c.finish()?;
+    pub fn finish(mut self) -> Result<Streamed> {
+        if let Some(c) = self.csv
+            && let Err(e) = c.finish()
+        {
+            self.file_error.get_or_insert(format!("{e:#}"));
         }
         let (figure_records, figure_stride) = match self.figures {
             Some(f) => f.into_parts(),
             None => (Vec::new(), 1),
         };
         let (windows, window_rows) = match self.windows.map(Windows::finish).transpose()? {
-            Some((s, rows)) => (Some(s), rows),
+            Some((s, rows, failed)) => {
+                self.file_error = self.file_error.or(failed);
+                (Some(s), rows)
+            }
             None => (None, Vec::new()),
+        };
+        let cycles = match self.cycles.map(Cycles::finish).transpose()? {
+            Some((c, failed)) => {
+                self.file_error = self.file_error.or(failed);
+                Some(c)
+            }
+            None => None,
         };
         Ok(Streamed {
             windows,
             window_rows,
             records: self.records,
             errors: self.tracking.errors(),
-            cycles: self.cycles.map(Cycles::finish).transpose()?,
+            cycles,
+            file_error: self.file_error,
             figure_records,
             figure_stride,
         })
@@ -214,6 +239,30 @@ mod tests {
         }
         let out = s.finish().unwrap();
         assert_eq!((out.figure_records.len(), out.figure_stride), (3000, 1));
+    }
+
+    #[test]
+    fn a_full_disk_stops_the_files_and_not_the_measures() {
+        // /dev/full refuses every write with ENOSPC, as a full disk does.
+        let full = std::path::PathBuf::from("/dev/full");
+        let mut s = RecordStream::new(&StreamOptions {
+            csv: Some(full.clone()),
+            cycle: Some((1.0, Some(full.clone()))),
+            windows: Some((1.0, Some(full))),
+            figures: false,
+        })
+        .unwrap();
+        for k in 0..2500 {
+            s.push(&record(k, if k == 1200 { 1.0 } else { 0.0 }))
+                .unwrap();
+        }
+        let out = s.finish().unwrap();
+        let e = out.file_error.expect("the write error is reported");
+        assert!(e.contains("/dev/full"), "{e}");
+        assert_eq!(out.records, 2500);
+        assert!((out.errors.joint_pos_deg.peak[0] - 1f64.to_degrees()).abs() < 1e-9);
+        assert_eq!(out.cycles.unwrap().complete, 2);
+        assert_eq!(out.windows.unwrap().windows, 3);
     }
 
     #[test]

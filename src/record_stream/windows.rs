@@ -69,6 +69,8 @@ pub(super) struct Windows {
     most_misses: Option<WindowRow>,
     worst_round_trip: Option<WindowRow>,
     last: Option<WindowRow>,
+    /// The first write error of latency_windows.csv.
+    failed: Option<String>,
 }
 
 const HEADER: &str = "window,t_start,periods,misses,answered,wakeup_p99_us,wakeup_max_us,round_trip_p50_us,round_trip_p99_us,round_trip_max_us";
@@ -96,6 +98,7 @@ impl Windows {
             most_misses: None,
             worst_round_trip: None,
             last: None,
+            failed: None,
         })
     }
 
@@ -141,7 +144,7 @@ impl Windows {
         self.round_trip.reset();
         if let Some((out, p)) = &mut self.csv {
             let r = &row;
-            writeln!(
+            let written = writeln!(
                 out,
                 "{},{},{},{},{},{},{},{},{},{}",
                 r.window,
@@ -155,7 +158,11 @@ impl Windows {
                 r.round_trip_p99_us,
                 r.round_trip_max_us
             )
-            .with_context(|| format!("cannot write {}", p.display()))?;
+            .map_err(|e| format!("cannot write {}: {e}", p.display()));
+            if let Err(e) = written {
+                self.failed = Some(e);
+                self.csv = None;
+            }
         }
         if self.most_misses.is_none_or(|m| row.misses > m.misses) {
             self.most_misses = Some(row);
@@ -173,11 +180,15 @@ impl Windows {
         Ok(())
     }
 
-    pub(super) fn finish(mut self) -> Result<(WindowSummary, Vec<WindowRow>)> {
+    /// The summary, the rows kept, and the first write error of
+    /// latency_windows.csv (after it, windows are measured, not written).
+    pub(super) fn finish(mut self) -> Result<(WindowSummary, Vec<WindowRow>, Option<String>)> {
         self.close()?;
-        if let Some((w, p)) = &mut self.csv {
-            w.flush()
-                .with_context(|| format!("cannot write {}", p.display()))?;
+        if let Some((w, p)) = &mut self.csv
+            && let Err(e) = w.flush()
+        {
+            self.failed
+                .get_or_insert(format!("cannot write {}: {e}", p.display()));
         }
         let summary = WindowSummary {
             length_s: self.length_s,
@@ -186,6 +197,6 @@ impl Windows {
             worst_round_trip_p99: self.worst_round_trip,
             last: self.last,
         };
-        Ok((summary, self.series.into_parts().0))
+        Ok((summary, self.series.into_parts().0, self.failed))
     }
 }
