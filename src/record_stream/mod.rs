@@ -5,11 +5,11 @@
 //! offline run from its own loop; neither keeps the run in memory.
 
 mod cycles;
-mod thinned;
+mod decimated;
 mod windows;
 
 pub use cycles::{CycleRow, CycleSummary};
-pub use thinned::Thinned;
+pub use decimated::Decimated;
 pub use windows::{WINDOW_ROWS, WindowRow, WindowSummary};
 
 use crate::results::{Tracking, TrackingErrors, TrajectoryCsv};
@@ -20,7 +20,8 @@ use std::path::{Path, PathBuf};
 use windows::Windows;
 
 /// Records kept at most for the figures: a run longer than this is drawn
-/// from every 2nd, 4th, ... record (a 3 s run at 1 kHz is drawn whole).
+/// from every 2nd, 4th, ... record and its last (a 3 s run at 1 kHz is
+/// drawn whole).
 /// 5.5 MB, allocated once.
 pub const FIGURE_RECORDS: usize = 4096;
 
@@ -73,7 +74,7 @@ pub struct RecordStream {
     csv: Option<TrajectoryCsv>,
     tracking: Tracking,
     cycles: Option<Cycles>,
-    figures: Option<Thinned<PeriodRecord>>,
+    figures: Option<Decimated<PeriodRecord>>,
     windows: Option<Windows>,
     records: u64,
     /// The first file that could not be written.
@@ -90,7 +91,7 @@ impl RecordStream {
                 Some((len, path)) => Some(Cycles::new(*len, path.clone())?),
                 None => None,
             },
-            figures: opts.figures.then(|| Thinned::new(FIGURE_RECORDS)),
+            figures: opts.figures.then(|| Decimated::prefaulted(FIGURE_RECORDS)),
             windows: match &opts.windows {
                 Some((len, path)) => Some(Windows::new(*len, path.clone())?),
                 None => None,
@@ -141,7 +142,7 @@ impl RecordStream {
             c.add(r)?;
         }
         if let Some(f) = &mut self.figures {
-            f.add(r);
+            f.push(*r);
         }
         if let Some(w) = &mut self.windows {
             w.add(r)?;
@@ -162,9 +163,9 @@ impl RecordStream {
         {
             self.file_error.get_or_insert(format!("{e:#}"));
         }
-        let (figure_records, figure_stride) = match self.figures {
-            Some(f) => f.into_parts(),
-            None => (Vec::new(), 1),
+        let (figure_stride, figure_records) = match self.figures {
+            Some(f) => (f.stride(), f.into_values()),
+            None => (1, Vec::new()),
         };
         let (windows, window_rows) = match self.windows.map(Windows::finish).transpose()? {
             Some((s, rows, failed)) => {

@@ -4,7 +4,7 @@
 //! time) are kept. Made from the records' timing fields, so only a
 //! two-process run has it.
 
-use super::Thinned;
+use super::Decimated;
 use anyhow::{Context, Result};
 use flexloop_msgs::PeriodRecord;
 use flexloop_rt::LatencyHistogram;
@@ -64,7 +64,7 @@ pub(super) struct Windows {
     current: Option<(u64, f64, u64, u64)>,
     wakeup: LatencyHistogram,
     round_trip: LatencyHistogram,
-    series: Thinned<WindowRow>,
+    series: Decimated<WindowRow>,
     windows: u64,
     most_misses: Option<WindowRow>,
     worst_round_trip: Option<WindowRow>,
@@ -93,7 +93,7 @@ impl Windows {
             current: None,
             wakeup: LatencyHistogram::new("window_wakeup"),
             round_trip: LatencyHistogram::new("window_round_trip"),
-            series: Thinned::new(WINDOW_ROWS),
+            series: Decimated::prefaulted(WINDOW_ROWS),
             windows: 0,
             most_misses: None,
             worst_round_trip: None,
@@ -174,7 +174,7 @@ impl Windows {
         {
             self.worst_round_trip = Some(row);
         }
-        self.series.add(&row);
+        self.series.push(row);
         self.windows += 1;
         self.last = Some(row);
         Ok(())
@@ -197,6 +197,6 @@ impl Windows {
             worst_round_trip_p99: self.worst_round_trip,
             last: self.last,
         };
-        Ok((summary, self.series.into_parts().0, self.failed))
+        Ok((summary, self.series.into_values(), self.failed))
     }
 }

@@ -4,8 +4,8 @@
 //! the figures' series thinned to [`SERIES_CAP`] periods).
 
 use super::csv::TrajectoryCsv;
-use super::series::Decimated;
 use super::{HISTOGRAMS, f, sample_of};
+use crate::record_stream::Decimated;
 use crate::results::TrackingErrors;
 use anyhow::Result;
 use flexloop_node::PeriodRecord;

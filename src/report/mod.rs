@@ -7,10 +7,10 @@
 
 mod csv;
 mod fold;
-mod series;
 
 pub use fold::{EVENTS_CAP, SERIES_CAP};
 
+use crate::record_stream::Decimated;
 use crate::results::{latency_map, write_hgrms};
 use anyhow::{Result, anyhow, bail};
 use csv::TrajectoryCsv;
@@ -21,7 +21,6 @@ use flexloop_recorder::{Channel, Info, Reader};
 use flexloop_rt::LatencyHistogram;
 use fold::Fold;
 use serde_json::{Value, json};
-use series::Decimated;
 use std::path::Path;
 
 /// A float of a message (`null`, written for NaN, reads as NaN).

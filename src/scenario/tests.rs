@@ -260,3 +260,21 @@ fn a_structure_read_through_toml_names_the_key_without_a_line() {
     let good: toml::Table = toml::from_str("name = \"x\"\nelements = 4\n").unwrap();
     assert_eq!(Scenario::from_structure(&good, "dict").unwrap().elements, 4);
 }
+
+#[test]
+fn a_run_with_no_end_survives_json_and_toml_and_has_unbounded_periods() {
+    let s = Scenario::from_toml("name = \"soak\"\nduration_s = inf\n", "t").unwrap();
+    assert_eq!(s.duration_s, f64::INFINITY);
+    assert_eq!(s.cycles().unwrap(), flexloop_node::config::UNBOUNDED);
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["duration_s"], "inf");
+    let back: Scenario = serde_json::from_value(json).unwrap();
+    assert_eq!(back, s);
+    let text = toml::to_string(&s).unwrap();
+    assert_eq!(Scenario::from_toml(&text, "t").unwrap(), s);
+    let e = format!(
+        "{:#}",
+        Scenario::from_toml("name = \"x\"\nduration_s = \"long\"\n", "t").unwrap_err()
+    );
+    assert!(e.contains("expected seconds or \"inf\""), "{e}");
+}

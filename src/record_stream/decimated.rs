@@ -1,6 +1,8 @@
 //! A series kept in bounded memory for the figures: every value while it
 //! fits, then every second, fourth, ... (the resolution halves each time
-//! it fills), plus the last value.
+//! it fills), plus the last value. The one thinning of a run of any
+//! length: the plant's and offline runs' figures and windows, and the
+//! report's figures.
 
 /// At most `cap` values of a series of any length, evenly spaced in
 /// their index, the first and the last included.
@@ -14,6 +16,17 @@ pub struct Decimated<T> {
     last: Option<T>,
 }
 
+impl<T: Clone + Default> Decimated<T> {
+    /// [`Self::new`] with its memory allocated and written now, so that a
+    /// process's memory in a run's first second is that of its last.
+    pub fn prefaulted(cap: usize) -> Self {
+        let mut d = Self::new(cap);
+        d.kept = vec![T::default(); d.cap];
+        d.kept.clear();
+        d
+    }
+}
+
 impl<T: Clone> Decimated<T> {
     /// An empty series keeping at most `cap` (at least 2) values.
     pub fn new(cap: usize) -> Self {
@@ -25,6 +38,11 @@ impl<T: Clone> Decimated<T> {
             count: 0,
             last: None,
         }
+    }
+
+    /// The stride between the values kept (1: all of them so far).
+    pub fn stride(&self) -> u64 {
+        self.stride
     }
 
     /// Adds the next value.
