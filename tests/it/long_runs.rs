@@ -201,3 +201,61 @@ fn lengths_and_rates_that_cannot_work_are_refused_before_anything_starts() {
     assert!(stderr.contains("an offline run needs an end"), "{stderr}");
     assert!(!dir.0.join("sim").exists());
 }
+
+/// The largest |rate| of the plant's coordinates (joints and links) over
+/// periods `from..to` of the default case stopped at period `stop` for
+/// 30 periods (the watchdog's 20 ms pass: safe mode, then the
+/// controller's takeover, which holds the arm from then on).
+fn rates_after_a_takeover(stop: u64, windows: &[(u64, u64)]) -> Vec<f64> {
+    use flexloop_msgs::PlantState;
+    use flexloop_node::PeriodRecord;
+    use flexloop_node::task::{Law, Start, answer_of, controller_task, plant_task};
+
+    let mut scenario = flexloop::scenario::Scenario::preset(flexloop::scenario::DEFAULT_CASE)
+        .expect("the default case");
+    let end = windows.iter().map(|w| w.1).max().unwrap();
+    scenario.duration_s = end as f64 / scenario.rate_hz;
+    let cfg = scenario.to_config().unwrap();
+    let mut plant = plant_task(&cfg, Start::default()).unwrap();
+    let mut ctrl = controller_task(&cfg, Law::F64).unwrap();
+    let (mut st, mut rec) = (PlantState::default(), PeriodRecord::default());
+    let mut peaks = vec![0.0f64; windows.len()];
+    let mut resumes = 0;
+    for k in 0..end {
+        plant.state(k, &mut st);
+        let answer = ctrl.step(&st).map(|c| answer_of(&st, &c));
+        let missed = (stop..stop + 30).contains(&k);
+        let settled = plant.settle(k, if missed { None } else { answer.as_ref() }, &mut rec);
+        resumes += settled.transitions.iter().flatten().count();
+        let rate = st.qd[..st.n_coords as usize]
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()));
+        for (peak, w) in peaks.iter_mut().zip(windows) {
+            if (w.0..w.1).contains(&k) {
+                *peak = peak.max(rate);
+            }
+        }
+        plant
+            .advance()
+            .unwrap_or_else(|e| panic!("period {k}, {} s after the stop: {e}", k - stop));
+    }
+    assert_eq!(resumes, 3, "safe mode, resume, resumed");
+    assert!(st.flags & flexloop_msgs::PLANT_STOPPED != 0);
+    peaks
+}
+
+#[test]
+fn the_takeover_of_a_stopped_default_case_holds_the_arm_with_its_vibration_decaying() {
+    // The default case's plant (NE = 8) is finer than the controller's
+    // model (NE = 2, 25 % light and stiff). Stage I's joint inversion on a
+    // stationary reference, the hold before, made the link rates grow
+    // tenfold in some 80 s (measured: from 1e-3 to 1e-2 between 30 and
+    // 130 s after the takeover, diverging after 530 s). Stopped at rest
+    // 20 s into the run, the hold must make them decay instead.
+    let peaks = rates_after_a_takeover(20_000, &[(40_000, 60_000), (100_000, 120_000)]);
+    assert!(peaks[0] > 0.0, "{peaks:?}");
+    assert!(
+        peaks[1] < 0.5 * peaks[0],
+        "the vibration does not decay: {peaks:?}"
+    );
+}

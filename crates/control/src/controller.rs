@@ -467,25 +467,33 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
         self.finish(torque, cmd)
     }
 
-    /// One control step that holds the joints at `q_hold` (rad) instead of
-    /// following the trajectory: stage I's inversion law (eq. 7) on a
-    /// stationary reference, without the robust compensator. What a
-    /// controller runs when it takes over an arm that was stopped (the
-    /// plant's safe mode in flexloop; docs/reliability.md). The same
-    /// guarantees as [`Self::step`]; the command reports stage I.
+    /// One control step that holds the arm at the joints `q_hold` (rad)
+    /// instead of following the trajectory: what a controller runs when it
+    /// takes over an arm that was stopped (the plant's safe mode in
+    /// flexloop; docs/reliability.md). The same guarantees as
+    /// [`Self::step`].
     ///
-    /// Why no compensator: at a stationary reference its high-gain
-    /// boundary layer keeps pumping the link modes. Measured on the
-    /// emulated arm after a stop 0.5 s into the path, NE = 2: with it, the
-    /// link coordinates' rates in case 3 grow until the plant's integration
-    /// fails within 5 s, and in case 1 they stay at 2-5 (SI units) for 8 s;
-    /// without it they stay below 1 in both, and the joints settle within
-    /// 0.005 rad of the hold point in case 3 (the model error's steady
-    /// offset, which the compensator would have removed).
+    /// It is stage II's law (eq. 5) about the hold point: the sensed end
+    /// point pulled to where the rigid arm puts it at `q_hold`, damped with
+    /// the rigid Jacobian's estimate of its velocity (or the measured one,
+    /// as [`ControllerConfig::tip_velocity`] says), plus the model's static
+    /// torque at the hold joints and the sensed deflections:
+    /// J_r^T(q_hold) (-G^_p (z - z_r(q_hold)) - G^_v z') + c_r(q_hold, q_f).
+    /// The command reports stage II. The joints settle where the end point
+    /// is held, which differs from `q_hold` by what the links deflect.
+    ///
+    /// Why not stage I on a stationary reference, as before: that law
+    /// (joint inversion, with or without the compensator) is unstable at
+    /// rest on a plant finer than its model. Measured offline on the
+    /// default case (plant NE = 8, model NE = 2, 25 % light and stiff),
+    /// stopped 84 s into the run: the link rates grew tenfold every 80 s
+    /// or so and the plant's integration diverged 530 s after the
+    /// takeover, as four real-time runs had after a safe mode. Stage II at
+    /// the same point decays (docs/long-runs.md).
     pub fn hold(&mut self, q_hold: &[f64; 3], m: &Measurement<D>) -> Command {
         let mut cmd = Command {
             torque: self.last_torque,
-            stage: Stage::Tracking,
+            stage: Stage::Impedance,
             flags: StepFlags::default(),
             phi: 0.0,
             delta_u: [0.0; 3],
@@ -494,9 +502,17 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
             cmd.flags.0 |= StepFlags::NON_FINITE_INPUT;
             return cmd;
         }
-        let r = Reference::stationary(self.helix.arm(), &Vector3::from(q_hold.map(T::of)));
-        let torque = self.inversion(m, &r, false, &mut cmd);
-        self.finish(torque, cmd)
+        let of = T::of;
+        let arm = self.helix.arm();
+        let qh = Vector3::from(q_hold.map(of));
+        let jt = arm.jacobian(&qh).transpose();
+        let tip_hold = arm.tip_position(&qh);
+        // c_r at the hold joints and the deflections the links have.
+        let mut q = SVector::<T, D>::from(m.q.map(of));
+        q.fixed_rows_mut::<3>(0).copy_from(&qh);
+        let gravity = self.model.gravity_vector(&q);
+        let torque = self.end_point_law(&jt, &tip_hold, m) + gravity.fixed_rows::<3>(0);
+        self.finish(Some(torque), cmd)
     }
 
     /// Checks and limits a computed torque into `cmd`.
@@ -553,19 +569,25 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
 
     /// Stage II (eq. 5): J_r^T(q_r^d) (-G^_p dz - G^_v z') + c_r(q_r^d, q_f^d).
     fn impedance(&self, m: &Measurement<D>) -> Vector3<T> {
+        self.end_point_law(&self.jt_final, &self.tip_final, m) + self.gravity_final
+    }
+
+    /// Stage II's end-point feedback about `tip_d`, through `jt` = J_r^T:
+    /// J_r^T (-G^_p (z - tip_d) - G^_v z'), z' measured or J_r q_r'.
+    fn end_point_law(&self, jt: &Matrix3<T>, tip_d: &Vector3<T>, m: &Measurement<D>) -> Vector3<T> {
         let g = &self.cfg.gains;
         let of = T::of;
         let vel = match self.cfg.tip_velocity {
             TipVelocity::Measured => Vector3::from(m.tip_vel.map(of)),
             TipVelocity::RigidJacobian => {
-                self.jt_final.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]))
+                jt.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]))
             }
         };
         let mut f = Vector3::zeros();
         for i in 0..3 {
-            f[i] = -of(g.gp_tip[i]) * (of(m.tip[i]) - self.tip_final[i]) - of(g.gv_tip[i]) * vel[i];
+            f[i] = -of(g.gp_tip[i]) * (of(m.tip[i]) - tip_d[i]) - of(g.gv_tip[i]) * vel[i];
         }
-        self.jt_final * f + self.gravity_final
+        jt * f
     }
 }
 

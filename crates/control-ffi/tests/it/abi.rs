@@ -374,18 +374,22 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
                     flexloop_controller_hold(c, q_hold.as_ptr(), &m, &mut cmd),
                     FLEXLOOP_OK
                 );
-                assert_eq!(cmd.stage, FLEXLOOP_STAGE_TRACKING);
+                assert_eq!(cmd.stage, FLEXLOOP_STAGE_IMPEDANCE);
                 assert_eq!(flexloop_plant_step(plant, cmd.torque.as_ptr()), FLEXLOOP_OK);
             }
         });
         assert_eq!(n, 0, "allocations in hold");
-        // Four seconds later the joints are back at the hold point (it
-        // coasted some way first) and the links vibrate no more than the
-        // stop left them: hold does not damp them, but it must not pump
-        // them either (with the compensator in the hold law they grew
-        // past 30 within 2 s and the plant failed within 5 s).
+        // Four seconds later the arm stands at the hold point (it coasted
+        // some way first): the law holds the end point where the rigid arm
+        // puts it at `q_hold`, so the joints stand off by what the links
+        // deflect (here 0.01-0.02 rad), and the links vibrate no more than
+        // the stop left them (with the compensator in a joint-space hold
+        // law they grew past 30 within 2 s and the plant failed within 5 s).
         for i in 0..3 {
-            assert!((m.q[i] - q_hold[i]).abs() < 0.01, "joint {i}: {m:?}");
+            assert!(
+                (m.q[i] - q_hold[i]).abs() < 0.03,
+                "joint {i}: {q_hold:?} {m:?}"
+            );
             assert!(m.qd[i].abs() < 0.1, "joint {i}: {m:?}");
         }
         let link_rate = m.qd[3..].iter().map(|v| v.abs()).fold(0.0, f64::max);

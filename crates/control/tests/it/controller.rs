@@ -174,19 +174,19 @@ fn the_papers_phi_is_huge_as_reported() {
 
 #[test]
 fn hold_at_rest_where_the_arm_stands_is_gravity_and_pulls_back_from_elsewhere() {
-    // At rest at the hold point (links at their static deflection), the
-    // hold law is the static torque c_r, exactly as stage I at rest.
+    // At rest with the end point where the rigid arm puts it at the hold
+    // joints (links straight), the hold law is the static torque
+    // c_r(q_hold, q_f) alone, with the deflections the links have.
     let ctrl_cfg = ControllerConfig::paper(ArmParams::table1(), Some(RobustConfig::paper()));
     let mut ctrl = Ctrl::new(ctrl_cfg).unwrap();
     let arm = ArmNe2::new(ArmParams::table1()).unwrap();
-    let qr = Vector3::new(0.36, 1.11, -2.41);
-    let qf = arm.static_deflection(&qr).unwrap();
+    let qr = [0.36, 1.11, -2.41];
     let mut q = SVector::<f64, 19>::zeros();
-    q.fixed_rows_mut::<3>(0).copy_from(&qr);
-    q.fixed_rows_mut::<16>(3).copy_from(&qf);
+    q.fixed_rows_mut::<3>(0).copy_from(&Vector3::from(qr));
     let m = arm.measure(&q, &SVector::zeros());
-    let held = ctrl.hold(&[0.36, 1.11, -2.41], &m);
+    let held = ctrl.hold(&qr, &m);
     assert!(held.flags.is_clear());
+    assert_eq!(held.stage, Stage::Impedance);
     let c = arm.gravity_vector(&q);
     for i in 0..3 {
         assert!(
@@ -195,13 +195,32 @@ fn hold_at_rest_where_the_arm_stands_is_gravity_and_pulls_back_from_elsewhere() 
             held.torque
         );
     }
+    // Deflected links at the same joints: the static torque follows the
+    // deflections, and the end point's pull (it is below the rigid one)
+    // adds to it.
+    let qf = arm.static_deflection(&Vector3::from(qr)).unwrap();
+    q.fixed_rows_mut::<16>(3).copy_from(&qf);
+    let bent = arm.measure(&q, &SVector::zeros());
+    assert!(
+        bent.tip[2] < m.tip[2] - 1e-4,
+        "{:?} vs {:?}",
+        bent.tip,
+        m.tip
+    );
+    assert!(ctrl.hold(&qr, &bent).torque != held.torque);
     // Hold a point 0.1 rad further on joint 1: the torque pushes toward it.
     let pushed = ctrl.hold(&[0.46, 1.11, -2.41], &m);
     assert!(pushed.torque[0] > c[0] + 1.0, "{:?}", pushed.torque);
-    // Without the compensator, although it is configured (it pumps the
-    // link modes at a stationary reference: Controller::hold).
+    // Moving away from the hold point is damped: a joint-1 rate away from
+    // it lowers the torque.
+    let mut moving_q = SVector::<f64, 19>::zeros();
+    moving_q[0] = 0.1;
+    let moving = arm.measure(&q, &moving_q);
+    assert!(ctrl.hold(&qr, &moving).torque[0] < ctrl.hold(&qr, &bent).torque[0]);
+    // Without the compensator, although it is configured.
     assert_eq!((pushed.phi, pushed.delta_u), (0.0, [0.0; 3]));
     // A non-finite hold point holds the last torque with a flag.
+    let _ = ctrl.hold(&[0.46, 1.11, -2.41], &m);
     let bad = ctrl.hold(&[f64::NAN, 1.11, -2.41], &m);
     assert!(!bad.flags.is_clear());
     assert_eq!(bad.torque, pushed.torque);

@@ -128,5 +128,5 @@ fn the_f32_law_keeps_the_contract() {
     assert!(huge.torque.iter().all(|v| v.is_finite()));
     assert!(!huge.flags.is_clear());
     let held = single.hold(&[0.1, 0.9, -1.8], &state(&double, 0.0));
-    assert!(held.flags.is_clear() && held.stage == Stage::Tracking);
+    assert!(held.flags.is_clear() && held.stage == Stage::Impedance);
 }
