@@ -1,5 +1,6 @@
 //! `flexloop top`: a run's counters and latency percentiles while it goes,
-//! read from its recording as the recorder writes it
+//! over its last minute and over the whole run, read from its recording
+//! as the recorder writes it
 //! ([`flexloop_recorder::Follow`]); never from the loops' own services,
 //! which a late subscriber would make allocate.
 //!
@@ -30,6 +31,11 @@ const SHOWN: [&str; 4] = [
 
 /// Events listed (the newest).
 const EVENTS: usize = 5;
+
+/// The "last minute" is this many slices of [`SLICE_S`] of the run's time.
+const SLICES: usize = 6;
+/// One slice, s of the run's (the plant's) time.
+const SLICE_S: f64 = 10.0;
 
 #[derive(Deserialize)]
 struct State {
@@ -69,16 +75,28 @@ struct Status {
     messages_not_written: u64,
 }
 
+/// One slice of the last minute: its number (run time / [`SLICE_S`]), its
+/// histograms and misses.
+struct Slice {
+    number: u64,
+    histograms: [LatencyHistogram; 4],
+    misses: u64,
+}
+
 /// What `flexloop top` shows: counts and percentiles over the whole run
-/// and over the last interval.
+/// and over its last minute. Time is the run's own (the plant's `t`), so
+/// a finished recording shows the minute it ended with, and a run that
+/// stalls does not empty its last minute.
 pub struct Top {
     whole: [LatencyHistogram; 4],
-    window: [LatencyHistogram; 4],
+    /// The last minute, a ring of slices indexed by slice number.
+    slices: [Slice; SLICES],
+    /// The newest slice number seen (from the newest state).
+    newest: u64,
     /// Periods recorded (state messages), and the last one's state.
     pub periods: u64,
     /// Deadline misses: periods the plant ran without a fresh torque.
     pub misses: u64,
-    window_misses: u64,
     last: Option<(f64, u32, u32)>,
     case: Option<String>,
     events: VecDeque<String>,
@@ -89,10 +107,14 @@ impl Default for Top {
     fn default() -> Self {
         Self {
             whole: SHOWN.map(LatencyHistogram::new),
-            window: SHOWN.map(LatencyHistogram::new),
+            slices: core::array::from_fn(|i| Slice {
+                number: i as u64,
+                histograms: SHOWN.map(LatencyHistogram::new),
+                misses: 0,
+            }),
+            newest: 0,
             periods: 0,
             misses: 0,
-            window_misses: 0,
             last: None,
             case: None,
             events: VecDeque::new(),
@@ -108,9 +130,10 @@ impl Top {
             Channel::State => {
                 if let Ok(s) = serde_json::from_slice::<State>(&m.data) {
                     self.periods += 1;
+                    self.advance(s.t);
                     if s.missed {
                         self.misses += 1;
-                        self.window_misses += 1;
+                        self.slice().misses += 1;
                     }
                     self.last = Some((s.t, s.stage, s.plant_mode));
                 }
@@ -151,35 +174,81 @@ impl Top {
         }
     }
 
+    /// Moves the last minute on to run time `t`: the slices it leaves
+    /// behind are emptied for reuse. A time that goes back (a new plant,
+    /// a damaged message) starts the last minute afresh there.
+    fn advance(&mut self, t: f64) {
+        // Saturates: NaN and negative times count as 0.
+        let n = (t / SLICE_S) as u64;
+        if n == self.newest {
+            return;
+        }
+        // A jump of a minute or more (or back) empties every slice.
+        let from = if n > self.newest && n - self.newest < SLICES as u64 {
+            self.newest + 1
+        } else {
+            n.saturating_sub(SLICES as u64 - 1)
+        };
+        for k in from..=n {
+            let s = &mut self.slices[(k % SLICES as u64) as usize];
+            s.number = k;
+            s.misses = 0;
+            s.histograms.iter_mut().for_each(LatencyHistogram::reset);
+        }
+        if n < self.newest {
+            // Back in time: slices numbered beyond n are not its past.
+            for s in &mut self.slices {
+                if s.number > n {
+                    s.number = n;
+                    s.misses = 0;
+                    s.histograms.iter_mut().for_each(LatencyHistogram::reset);
+                }
+            }
+        }
+        self.newest = n;
+    }
+
+    fn slice(&mut self) -> &mut Slice {
+        &mut self.slices[(self.newest % SLICES as u64) as usize]
+    }
+
     fn record(&mut self, i: usize, ns: Option<u64>) {
         if let Some(ns) = ns {
             self.whole[i].record(ns);
-            self.window[i].record(ns);
+            self.slice().histograms[i].record(ns);
         }
     }
 
-    /// Starts a new interval for the "last" columns.
-    pub fn next_interval(&mut self) {
-        self.window = SHOWN.map(LatencyHistogram::new);
-        self.window_misses = 0;
+    /// The last minute's histogram of figure `i` and its misses.
+    fn last_minute(&self, i: usize) -> LatencyHistogram {
+        let mut h = LatencyHistogram::new(SHOWN[i]);
+        for s in &self.slices {
+            h.add(&s.histograms[i]);
+        }
+        h
+    }
+
+    /// Deadline misses in the last minute of the run's time.
+    pub fn misses_last_minute(&self) -> u64 {
+        self.slices.iter().map(|s| s.misses).sum()
     }
 
     /// One line: periods, time, stage, misses (for a pipe or a log).
     pub fn line(&self) -> String {
         let (t, stage, mode) = self.last.unwrap_or((0.0, 1, 0));
         format!(
-            "{} periods, t = {:.3} s, stage {}, plant mode {}, {} deadline misses ({} in the last interval), round trip p99 {}",
+            "{} periods, t = {:.3} s, stage {}, plant mode {}, {} deadline misses ({} in the last minute), round trip p99 {} (last minute)",
             self.periods,
             t,
             roman(stage),
             mode,
             self.misses,
-            self.window_misses,
-            us(percentiles(&self.window[1]).map(|p| p.p99)),
+            self.misses_last_minute(),
+            us(percentiles(&self.last_minute(1)).map(|p| p.p99)),
         )
     }
 
-    /// The whole view: the line, the percentiles (µs) of the last interval
+    /// The whole view: the line, the percentiles (µs) of the last minute
     /// and of the run, losses, the newest events.
     pub fn table(&self) -> String {
         let mut s = String::new();
@@ -188,10 +257,11 @@ impl Top {
         let _ = writeln!(
             s,
             "{:<18} {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} {:>9} {:>9}",
-            "µs", "last p50", "p99", "max", "run p50", "p99", "p99.9", "max", "count"
+            "µs", "1 min p50", "p99", "max", "run p50", "p99", "p99.9", "max", "count"
         );
         for i in 0..SHOWN.len() {
-            let (w, r) = (percentiles(&self.window[i]), percentiles(&self.whole[i]));
+            let minute = self.last_minute(i);
+            let (w, r) = (percentiles(&minute), percentiles(&self.whole[i]));
             let _ = writeln!(
                 s,
                 "{:<18} {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} {:>9} {:>9}",
@@ -238,4 +308,67 @@ fn percentiles(h: &LatencyHistogram) -> Option<flexloop_rt::Percentiles> {
 /// A percentile in µs, or `-` for an empty histogram.
 fn us(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.1}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(channel: Channel, data: String) -> Raw {
+        Raw {
+            channel,
+            sequence: 0,
+            log_time: 0,
+            data: data.into_bytes(),
+        }
+    }
+
+    /// One period at run time `t`: its state (missed or not) and its
+    /// round trip.
+    fn period(top: &mut Top, t: f64, missed: bool, round_trip_ns: u64) {
+        let state = format!(r#"{{"t":{t},"stage":1,"plant_mode":0,"missed":{missed}}}"#);
+        top.take(&raw(Channel::State, state));
+        let latency = format!(r#"{{"round_trip_ns":{round_trip_ns}}}"#);
+        top.take(&raw(Channel::Latency, latency));
+    }
+
+    #[test]
+    fn the_last_minute_is_the_runs_last_sixty_seconds_beside_the_whole_run() {
+        let mut top = Top::default();
+        // A slow first minute with every period missed, then two quick
+        // minutes with none.
+        for k in 0..60 {
+            period(&mut top, f64::from(k), true, 900_000);
+        }
+        assert_eq!((top.misses, top.misses_last_minute()), (60, 60));
+        for k in 60..180 {
+            period(&mut top, f64::from(k), false, 40_000);
+        }
+        assert_eq!((top.misses, top.misses_last_minute()), (60, 0));
+        let minute = top.last_minute(1).percentiles();
+        assert_eq!(minute.count, 60);
+        assert!((39.9..40.1).contains(&minute.max), "{minute:?}");
+        let run = top.whole[1].percentiles();
+        assert_eq!(run.count, 180);
+        assert!(run.max > 899.0, "{run:?}");
+        let table = top.table();
+        assert!(table.contains("1 min p50"), "{table}");
+        assert!(
+            top.line()
+                .contains("60 deadline misses (0 in the last minute)")
+        );
+        // At t = 215 s the minute is the slices of 160 to 219 s: 20
+        // periods of the quick minutes (160-179 s) and this one.
+        period(&mut top, 215.0, true, 40_000);
+        assert_eq!(top.last_minute(1).count(), 20 + 1);
+        assert_eq!(top.misses_last_minute(), 1);
+        // A jump back (a new plant starts at 0) starts the minute afresh.
+        period(&mut top, 0.5, false, 40_000);
+        assert_eq!(top.last_minute(1).count(), 1);
+        assert_eq!(top.misses_last_minute(), 0);
+        // Times that are no times count as the start, and do not panic.
+        period(&mut top, f64::NAN, false, 40_000);
+        period(&mut top, -5.0, false, 40_000);
+        assert_eq!(top.last_minute(1).count(), 3);
+    }
 }

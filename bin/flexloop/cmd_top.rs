@@ -78,7 +78,6 @@ pub fn run(args: &TopArgs) -> Result<()> {
                 writeln!(out, "{}", top.line())?;
             }
             out.flush()?;
-            top.next_interval();
         }
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -105,6 +105,16 @@ impl LatencyHistogram {
         }
     }
 
+    /// Adds every value of `other`: the merge of two histograms (a run's
+    /// windows into a longer one). No allocation: both have the same fixed
+    /// bounds.
+    pub fn add(&mut self, other: &Self) {
+        if self.h.add(&other.h).is_err() {
+            // Not reached with equal bounds; kept exact all the same.
+            self.add_counts(&other.counts());
+        }
+    }
+
     /// HdrHistogram's percentile-distribution text (.hgrm), values in µs,
     /// as HistogramLogProcessor prints it. Allocates: after the loop only.
     pub fn to_hgrm(&self) -> String {
