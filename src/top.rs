@@ -170,7 +170,10 @@ impl Top {
                     self.status = s;
                 }
             }
-            Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {}
+            Channel::Windows
+            | Channel::SceneArm
+            | Channel::SceneDesired
+            | Channel::SceneTipPath => {}
         }
     }
 

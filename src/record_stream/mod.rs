@@ -17,7 +17,7 @@ use anyhow::Result;
 use cycles::Cycles;
 use flexloop_msgs::PeriodRecord;
 use std::path::{Path, PathBuf};
-use windows::Windows;
+pub(crate) use windows::Windows;
 
 /// Records kept at most for the figures: a run longer than this is drawn
 /// from every 2nd, 4th, ... record and its last (a 3 s run at 1 kHz is
@@ -41,8 +41,7 @@ pub struct StreamOptions {
     pub windows: Option<(f64, Option<PathBuf>)>,
 }
 
-/// The default window of a two-process run's misses and latency, s.
-pub const WINDOW_S: f64 = 60.0;
+pub use flexloop_recorder::windows::WINDOW_S;
 
 /// What a run's records came to.
 #[derive(Debug, Clone)]

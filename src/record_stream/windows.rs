@@ -2,12 +2,15 @@
 //! default): each window's row goes to latency_windows.csv as it ends;
 //! the worst windows and a bounded series (for the figure of latency over
 //! time) are kept. Made from the records' timing fields, so only a
-//! two-process run has it.
+//! two-process run has it. The windows themselves are
+//! [`flexloop_recorder::windows::LatencyWindows`], the recorder's and the
+//! report's too.
 
 use super::Decimated;
 use anyhow::{Context, Result};
 use flexloop_msgs::PeriodRecord;
-use flexloop_rt::LatencyHistogram;
+use flexloop_recorder::windows::LatencyWindows;
+pub use flexloop_recorder::windows::WindowRow;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
@@ -15,32 +18,6 @@ use std::path::PathBuf;
 /// Windows kept at most for the figure (1.4 days of minutes before it
 /// thins).
 pub const WINDOW_ROWS: usize = 2048;
-
-/// One window's figures.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct WindowRow {
-    /// Its number, from 0.
-    pub window: u64,
-    /// Its first period's time, s.
-    pub t_start: f64,
-    /// Periods in it.
-    pub periods: u64,
-    /// Periods whose torque missed the deadline.
-    pub misses: u64,
-    /// Periods answered in time (the round trip's count; its figures are
-    /// 0 when none was).
-    pub answered: u64,
-    /// The plant's wake-up lateness, µs: p99 and largest.
-    pub wakeup_p99_us: f64,
-    /// Largest wake-up lateness, µs.
-    pub wakeup_max_us: f64,
-    /// Round trip of the answered periods, µs: median.
-    pub round_trip_p50_us: f64,
-    /// 99th percentile.
-    pub round_trip_p99_us: f64,
-    /// Largest.
-    pub round_trip_max_us: f64,
-}
 
 /// The windows of a run, for its summary.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -57,13 +34,12 @@ pub struct WindowSummary {
     pub last: Option<WindowRow>,
 }
 
-pub(super) struct Windows {
-    length_s: f64,
+/// A run's windows as they end: latency_windows.csv, the worst and the
+/// last, and the rows thinned for the figure. Fed with records
+/// ([`Self::add`]) or with the rows a recording holds ([`Self::row`]).
+pub(crate) struct Windows {
+    windows_of: LatencyWindows,
     csv: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
-    /// The current window: number, first time, periods, misses.
-    current: Option<(u64, f64, u64, u64)>,
-    wakeup: LatencyHistogram,
-    round_trip: LatencyHistogram,
     series: Decimated<WindowRow>,
     windows: u64,
     most_misses: Option<WindowRow>,
@@ -76,7 +52,7 @@ pub(super) struct Windows {
 const HEADER: &str = "window,t_start,periods,misses,answered,wakeup_p99_us,wakeup_max_us,round_trip_p50_us,round_trip_p99_us,round_trip_max_us";
 
 impl Windows {
-    pub(super) fn new(length_s: f64, path: Option<PathBuf>) -> Result<Self> {
+    pub(crate) fn new(length_s: f64, path: Option<PathBuf>) -> Result<Self> {
         let csv = match path {
             None => None,
             Some(p) => {
@@ -88,11 +64,8 @@ impl Windows {
             }
         };
         Ok(Self {
-            length_s,
+            windows_of: LatencyWindows::new(length_s),
             csv,
-            current: None,
-            wakeup: LatencyHistogram::new("window_wakeup"),
-            round_trip: LatencyHistogram::new("window_round_trip"),
             series: Decimated::prefaulted(WINDOW_ROWS),
             windows: 0,
             most_misses: None,
@@ -103,45 +76,14 @@ impl Windows {
     }
 
     pub(super) fn add(&mut self, r: &PeriodRecord) -> Result<()> {
-        let n = (r.t / self.length_s).floor().max(0.0) as u64;
-        if let Some((w, ..)) = self.current
-            && w != n
-        {
-            self.close()?;
-        }
-        let cur = self.current.get_or_insert((n, r.t, 0, 0));
-        cur.2 += 1;
-        if r.missed != 0 {
-            cur.3 += 1;
-        }
-        self.wakeup.record(r.wakeup_ns);
-        // A missed period has no round trip (u64::MAX in the record).
-        if r.missed == 0 && r.round_trip_ns != u64::MAX {
-            self.round_trip.record(r.round_trip_ns);
+        if let Some(row) = self.windows_of.add(r) {
+            self.row(row);
         }
         Ok(())
     }
 
-    fn close(&mut self) -> Result<()> {
-        let Some((window, t_start, periods, misses)) = self.current.take() else {
-            return Ok(());
-        };
-        let (w, rt) = (self.wakeup.percentiles(), self.round_trip.percentiles());
-        let answered = rt.count > 0;
-        let row = WindowRow {
-            window,
-            t_start,
-            periods,
-            misses,
-            wakeup_p99_us: w.p99,
-            wakeup_max_us: w.max,
-            answered: rt.count,
-            round_trip_p50_us: if answered { rt.p50 } else { 0.0 },
-            round_trip_p99_us: if answered { rt.p99 } else { 0.0 },
-            round_trip_max_us: if answered { rt.max } else { 0.0 },
-        };
-        self.wakeup.reset();
-        self.round_trip.reset();
+    /// One window's row, ended.
+    pub(crate) fn row(&mut self, row: WindowRow) {
         if let Some((out, p)) = &mut self.csv {
             let r = &row;
             let written = writeln!(
@@ -167,7 +109,7 @@ impl Windows {
         if self.most_misses.is_none_or(|m| row.misses > m.misses) {
             self.most_misses = Some(row);
         }
-        if answered
+        if row.answered > 0
             && self
                 .worst_round_trip
                 .is_none_or(|m| row.round_trip_p99_us > m.round_trip_p99_us)
@@ -177,13 +119,14 @@ impl Windows {
         self.series.push(row);
         self.windows += 1;
         self.last = Some(row);
-        Ok(())
     }
 
     /// The summary, the rows kept, and the first write error of
     /// latency_windows.csv (after it, windows are measured, not written).
-    pub(super) fn finish(mut self) -> Result<(WindowSummary, Vec<WindowRow>, Option<String>)> {
-        self.close()?;
+    pub(crate) fn finish(mut self) -> Result<(WindowSummary, Vec<WindowRow>, Option<String>)> {
+        if let Some(row) = self.windows_of.finish() {
+            self.row(row);
+        }
         if let Some((w, p)) = &mut self.csv
             && let Err(e) = w.flush()
         {
@@ -191,7 +134,7 @@ impl Windows {
                 .get_or_insert(format!("cannot write {}: {e}", p.display()));
         }
         let summary = WindowSummary {
-            length_s: self.length_s,
+            length_s: self.windows_of.length_s(),
             windows: self.windows,
             most_misses: self.most_misses,
             worst_round_trip_p99: self.worst_round_trip,

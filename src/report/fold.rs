@@ -5,7 +5,7 @@
 
 use super::csv::TrajectoryCsv;
 use super::{HISTOGRAMS, f, sample_of};
-use crate::record_stream::Decimated;
+use crate::record_stream::{Decimated, WINDOW_S, WindowRow, Windows};
 use crate::results::TrackingErrors;
 use anyhow::Result;
 use flexloop_node::PeriodRecord;
@@ -43,11 +43,16 @@ pub struct Fold {
     pub events_dropped: u64,
     pub safe_mode_entries: u64,
     csv: Option<TrajectoryCsv>,
+    /// Where the recording's latency windows go, and them once one came
+    /// (a recording made before the channel has none).
+    windows_csv: Option<std::path::PathBuf>,
+    pub windows: Option<Windows>,
 }
 
 impl Fold {
-    /// An empty fold, writing trajectory.csv to `csv` if given.
-    pub fn new(csv: Option<TrajectoryCsv>) -> Self {
+    /// An empty fold, writing trajectory.csv to `csv` and the
+    /// recording's latency windows to `windows_csv` if given.
+    pub fn new(csv: Option<TrajectoryCsv>, windows_csv: Option<std::path::PathBuf>) -> Self {
         Self {
             config: Value::Null,
             mid_run: false,
@@ -65,6 +70,8 @@ impl Fold {
             events_dropped: 0,
             safe_mode_entries: 0,
             csv,
+            windows_csv,
+            windows: None,
         }
     }
 
@@ -91,6 +98,17 @@ impl Fold {
                     self.events.push(v);
                 } else {
                     self.events_dropped += 1;
+                }
+            }
+            Channel::Windows => {
+                let row: WindowRow = serde_json::from_value(v).map_err(|e| {
+                    anyhow::anyhow!("a message on {} is not a window: {e}", m.channel.topic())
+                })?;
+                if self.windows.is_none() {
+                    self.windows = Some(Windows::new(WINDOW_S, self.windows_csv.take())?);
+                }
+                if let Some(w) = &mut self.windows {
+                    w.row(row);
                 }
             }
             Channel::Config if self.config.is_null() && v["source"] == "plant" => {

@@ -10,7 +10,7 @@ mod fold;
 
 pub use fold::{EVENTS_CAP, SERIES_CAP};
 
-use crate::record_stream::Decimated;
+use crate::record_stream::{Decimated, Windows};
 use crate::results::{latency_map, write_hgrms};
 use anyhow::{Result, anyhow, bail};
 use csv::TrajectoryCsv;
@@ -114,7 +114,11 @@ pub struct FromRecording {
 /// fourth, ... period). No trajectory.csv is left if it fails.
 pub fn analyse(mut reader: Reader, path: &Path, out: &Output<'_>) -> Result<FromRecording> {
     let csv = TrajectoryCsv::create(&out.dir.join("trajectory.csv"))?;
-    let mut fold = Fold::new(Some(csv));
+    // The recording's windows, if it has them (the recorder writes them
+    // since issue 22), replace a plant's latency_windows.csv: a report is
+    // made in a run only when the plant died, its own file cut short.
+    let windows_csv = Some(out.dir.join("latency_windows.csv"));
+    let mut fold = Fold::new(Some(csv), windows_csv);
     let mut pass = || -> Result<()> {
         while let Some(m) = reader.next() {
             let m = m?;
@@ -165,10 +169,24 @@ pub fn analyse(mut reader: Reader, path: &Path, out: &Output<'_>) -> Result<From
     if fold.events_dropped > 0 {
         summary["events_not_listed"] = fold.events_dropped.into();
     }
+    let windows = fold.windows.take().map(Windows::finish).transpose()?;
+    let window_rows = match windows {
+        Some((windows, rows, failed)) => {
+            summary["latency_windows"] = serde_json::to_value(windows)?;
+            if let Some(e) = failed {
+                summary["file_error"] = e.into();
+            }
+            rows
+        }
+        None => Vec::new(),
+    };
     if out.plots {
         let title = title(&fold.config);
         let series = std::mem::replace(&mut fold.series, Decimated::new(2)).into_values();
         crate::plots::tracking_figures(&series, &title, out.dir)?;
+        if window_rows.len() > 1 {
+            crate::plots::latency_over_time_figure(&window_rows, &title, out.dir)?;
+        }
     }
     Ok(FromRecording {
         cycles: fold.cycles,

@@ -110,6 +110,17 @@ fn a_run_records_one_state_and_one_torque_per_period_and_report_remakes_its_tabl
     assert_eq!(rs["cycles"], 500);
     assert_eq!(rs["errors"], s["errors"]);
     assert!(dir.0.join("rep/round_trip.hgrm").exists());
+    // The recording's latency windows (here one, cut short, written at
+    // the close) are the plant's, row for row.
+    assert_eq!(topics["/flexloop/latency_windows"], 1, "{topics:?}");
+    let a = std::fs::read(dir.0.join("run/latency_windows.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("rep/latency_windows.csv")).unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&a),
+        String::from_utf8_lossy(&b),
+        "the recording's windows differ from the plant's"
+    );
+    assert_eq!(rs["latency_windows"], s["latency_windows"]);
 }
 
 #[test]

@@ -27,6 +27,9 @@ pub enum Channel {
     Config,
     /// The recorder's own counts, about once a second and at the end.
     Recorder,
+    /// Deadline misses and latency percentiles of each minute of the run
+    /// ([`crate::windows`]), as each ends, and the last one at the end.
+    Windows,
     /// 3D scene: the arm as it is (links with their deflection, joints,
     /// tip) and the desired tip, at the scene rate.
     SceneArm,
@@ -38,13 +41,14 @@ pub enum Channel {
 }
 
 /// Every channel, in the order they are declared in a file.
-pub const ALL: [Channel; 9] = [
+pub const ALL: [Channel; 10] = [
     Channel::State,
     Channel::Torque,
     Channel::Latency,
     Channel::Events,
     Channel::Config,
     Channel::Recorder,
+    Channel::Windows,
     Channel::SceneArm,
     Channel::SceneDesired,
     Channel::SceneTipPath,
@@ -60,6 +64,7 @@ impl Channel {
             Channel::Events => "/flexloop/events",
             Channel::Config => "/flexloop/config",
             Channel::Recorder => "/flexloop/recorder",
+            Channel::Windows => "/flexloop/latency_windows",
             Channel::SceneArm => "/flexloop/scene/arm",
             Channel::SceneDesired => "/flexloop/scene/desired",
             Channel::SceneTipPath => "/flexloop/scene/tip_path",
@@ -75,6 +80,7 @@ impl Channel {
             Channel::Events => "flexloop.Event",
             Channel::Config => "flexloop.Config",
             Channel::Recorder => "flexloop.RecorderStatus",
+            Channel::Windows => "flexloop.LatencyWindow",
             Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {
                 "foxglove.SceneUpdate"
             }
@@ -195,6 +201,18 @@ impl Channel {
                 ("messages_not_written", int),
                 ("write_error", r#"{"type":["string","null"]}"#),
             ],
+            Channel::Windows => vec![
+                ("window", int),
+                ("t_start", num),
+                ("periods", int),
+                ("misses", int),
+                ("answered", int),
+                ("wakeup_p99_us", num),
+                ("wakeup_max_us", num),
+                ("round_trip_p50_us", num),
+                ("round_trip_p99_us", num),
+                ("round_trip_max_us", num),
+            ],
             Channel::SceneArm | Channel::SceneDesired | Channel::SceneTipPath => {
                 return String::new();
             }
@@ -277,6 +295,12 @@ pub fn latency_json(r: &PeriodRecord, c: Option<&TorqueCommand>) -> Vec<u8> {
         "controller_total_ns": f.map(|f| f[2]),
     }))
     .unwrap_or_default()
+}
+
+/// The latency window message: a [`crate::windows::WindowRow`] by its
+/// field names.
+pub fn window_json(row: &crate::windows::WindowRow) -> Vec<u8> {
+    serde_json::to_vec(row).unwrap_or_default()
 }
 
 /// `plant` or `controller`.

@@ -45,6 +45,7 @@ mod run;
 pub mod scene;
 mod sink;
 mod stream;
+pub mod windows;
 
 pub use channels::Channel;
 pub use follow::{Follow, Raw};

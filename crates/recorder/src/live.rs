@@ -64,7 +64,7 @@ impl LiveSink {
                 Channel::State | Channel::Torque | Channel::Latency => {
                     view.channel(c.topic(), c.schema_name(), &c.json_schema())?
                 }
-                Channel::Events | Channel::Config | Channel::Recorder => {
+                Channel::Events | Channel::Config | Channel::Recorder | Channel::Windows => {
                     view.channel_unthinned(c.topic(), c.schema_name(), &c.json_schema())?
                 }
                 // Thinned already, at the recorder's scene rate.

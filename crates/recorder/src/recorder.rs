@@ -4,6 +4,7 @@
 use crate::channels::{self, Channel};
 use crate::scene::{GeometryFactory, Scene};
 use crate::sink::{OutMessage, Sink};
+use crate::windows::{LatencyWindows, WINDOW_S};
 use flexloop_ipc::Recorded;
 use flexloop_msgs::{PeriodRecord, RunEvent, SOURCE_PLANT, TorqueCommand, event_kind};
 use std::collections::{BTreeMap, VecDeque};
@@ -72,6 +73,8 @@ pub struct Recorder<S: Sink> {
     config: [String; 3],
     first_error: Option<String>,
     scene: Option<Scene>,
+    /// The run's minutes, from the records received.
+    windows: LatencyWindows,
 }
 
 impl<S: Sink> Recorder<S> {
@@ -94,6 +97,7 @@ impl<S: Sink> Recorder<S> {
             config: Default::default(),
             first_error: None,
             scene: None,
+            windows: LatencyWindows::new(WINDOW_S),
         }
     }
 
@@ -206,7 +210,16 @@ impl<S: Sink> Recorder<S> {
         let wall = self.wall(r.state_publish_ns);
         let scene = self.scene.as_mut().map(|s| s.record(r, wall));
         let c = self.emit_scene(scene.unwrap_or_default());
-        a || b || c
+        // The window this record is the first after: written now.
+        let d = match self.windows.add(r) {
+            Some(row) => self.emit(
+                Channel::Windows,
+                r.state_publish_ns,
+                &channels::window_json(&row),
+            ),
+            None => false,
+        };
+        a || b || c || d
     }
 
     fn emit_scene(&mut self, messages: Vec<crate::scene::SceneMessage>) -> bool {
@@ -300,6 +313,10 @@ impl<S: Sink> Recorder<S> {
         self.awaited.clear();
         let scene = self.scene.as_mut().map(Scene::finish);
         self.emit_scene(scene.unwrap_or_default());
+        if let Some(row) = self.windows.finish() {
+            let msg = channels::window_json(&row);
+            self.emit(Channel::Windows, flexloop_ipc::monotonic_ns(), &msg);
+        }
         self.status();
         let c = self.counts.clone();
         let notes = [
@@ -386,6 +403,54 @@ mod tests {
         fn message(&mut self, _: &OutMessage<'_>) -> anyhow::Result<()> {
             Ok(())
         }
+    }
+
+    /// A sink that keeps the latency windows' messages where the test
+    /// sees them, after the recorder's close too.
+    #[derive(Default, Clone)]
+    struct WindowsKept(std::rc::Rc<std::cell::RefCell<Vec<crate::windows::WindowRow>>>);
+    impl Sink for WindowsKept {
+        fn message(&mut self, m: &OutMessage<'_>) -> anyhow::Result<()> {
+            if m.channel == Channel::Windows {
+                self.0.borrow_mut().push(serde_json::from_slice(m.data)?);
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn each_minute_of_records_is_one_window_message_as_it_ends_and_the_last_at_the_close() {
+        let kept = WindowsKept::default();
+        let mut rec = Recorder::new(kept.clone());
+        // 130 s at 10 Hz, every tenth period missed.
+        for seq in 0..1300u64 {
+            rec.handle(Recorded::Record(PeriodRecord {
+                seq,
+                epoch: 1,
+                t: seq as f64 * 0.1,
+                wakeup_ns: 4_000,
+                round_trip_ns: if seq % 10 == 0 { u64::MAX } else { 60_000 },
+                missed: u32::from(seq % 10 == 0),
+                ..PeriodRecord::default()
+            }));
+            // A minute's message comes with the first record after it.
+            let written = kept.0.borrow().len();
+            assert_eq!(written, usize::from(seq >= 600) + usize::from(seq >= 1200));
+        }
+        let _ = rec.close();
+        let rows = kept.0.borrow();
+        assert_eq!(rows.len(), 3, "the close writes the last minute, cut short");
+        assert_eq!(
+            (rows[0].window, rows[0].periods, rows[0].misses),
+            (0, 600, 60)
+        );
+        assert_eq!((rows[1].t_start, rows[1].answered), (60.0, 540));
+        assert!(
+            (59.9..60.1).contains(&rows[1].round_trip_max_us),
+            "{:?}",
+            rows[1]
+        );
+        assert_eq!((rows[2].window, rows[2].periods), (2, 100));
     }
 
     fn record(seq: u64, answered: bool) -> Recorded {
