@@ -119,8 +119,8 @@ pub struct LiveArgs {
     pub live_rate_hz: f64,
 }
 
-/// The 3D scene for Foxglove's 3D panel (`flexloop run` and the recorder
-/// take the same flags).
+/// The 3D scene for Foxglove's 3D panel, and how the per-period channels
+/// are written (`flexloop run` and the recorder take the same flags).
 #[derive(Debug, Clone, Args)]
 pub struct SceneArgs {
     /// Most arm frames per second of the 3D scene (/flexloop/scene/*), in
@@ -130,6 +130,12 @@ pub struct SceneArgs {
     /// Leave the 3D scene out of the recording and the live view.
     #[arg(long)]
     pub no_scene: bool,
+    /// The per-period channels (state, torque, latency) in `protobuf`
+    /// (the schemas in the file; about half the bytes) or `json` (as
+    /// recordings were before). Both are read by `flexloop report`, `top`
+    /// and Foxglove.
+    #[arg(long, default_value = "protobuf", value_name = "ENCODING")]
+    pub encoding: flexloop_recorder::Encoding,
 }
 
 fn positive_hz(s: &str) -> Result<f64, String> {
@@ -154,6 +160,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         scene_rate_hz: a.scene.scene_rate_hz,
         split,
         keep,
+        encoding: a.scene.encoding,
     };
     let ready = || {
         let mut out = std::io::stdout();
@@ -162,8 +169,9 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
     };
     let live = match a.live.live {
         Some(addr) => {
-            let sink = flexloop_recorder::LiveSink::start(addr, a.live.live_rate_hz)
-                .map_err(crate::BadInput::wrap)?;
+            let sink =
+                flexloop_recorder::LiveSink::start(addr, a.live.live_rate_hz, a.scene.encoding)
+                    .map_err(crate::BadInput::wrap)?;
             eprintln!(
                 "flexloop-recorder: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)",
                 sink.local_addr()

@@ -113,6 +113,9 @@ impl ChildCommand for RecorderCommand {
             true => a.push("--no-scene".into()),
             false => a.push(format!("--scene-rate-hz={}", self.scene.scene_rate_hz)),
         }
+        if self.scene.encoding == flexloop_recorder::Encoding::Json {
+            a.push("--encoding=json".into());
+        }
         if let Some(n) = self.max_bytes {
             a.push(format!("--max-bytes={n}"));
         }
@@ -331,6 +334,7 @@ mod tests {
             scene: SceneArgs {
                 scene_rate_hz: 25.0,
                 no_scene: false,
+                encoding: flexloop_recorder::Encoding::Json,
             },
             max_bytes: Some(4096),
             split: flexloop_recorder::Split {
@@ -345,11 +349,12 @@ mod tests {
         assert_eq!(
             rec.args().join(" "),
             "recorder --instance lab1 --out r/run.mcap --live=127.0.0.1:8765 \
-             --live-rate-hz=50 --scene-rate-hz=25 --max-bytes=4096 \
+             --live-rate-hz=50 --scene-rate-hz=25 --encoding=json --max-bytes=4096 \
              --split-bytes=1000000 --split-seconds=600 --keep-pieces=3"
         );
         rec.live.live = None;
         rec.scene.no_scene = true;
+        rec.scene.encoding = flexloop_recorder::Encoding::Protobuf;
         rec.max_bytes = None;
         rec.split = flexloop_recorder::Split::default();
         rec.keep = flexloop_recorder::Keep::default();

@@ -59,7 +59,9 @@ fn a_client_subscribes_to_a_running_loop_and_its_states_arrive() {
         c.expect_advertised(&["/flexloop/state", "/flexloop/events", "/flexloop/scene/arm"]);
     let state = &channels["/flexloop/state"];
     assert_eq!(state.json["schemaName"], "flexloop.State");
-    assert_eq!(state.json["encoding"], "json");
+    // The per-period channels in protobuf, the recording's default.
+    assert_eq!(state.json["encoding"], "protobuf");
+    assert_eq!(state.json["schemaEncoding"], "protobuf");
     // The 3D scene: Foxglove's own SceneUpdate, in protobuf.
     let arm = &channels["/flexloop/scene/arm"];
     assert_eq!(arm.json["schemaName"], "foxglove.SceneUpdate");
@@ -79,7 +81,9 @@ fn a_client_subscribes_to_a_running_loop_and_its_states_arrive() {
             continue;
         }
         assert_eq!(d.subscription, 7);
-        let v: Value = serde_json::from_slice(&d.payload).expect("a state as JSON");
+        let proto = flexloop_recorder::proto::Protobuf::shared().unwrap();
+        let json = proto.to_json(flexloop_recorder::Channel::State, &d.payload);
+        let v: Value = serde_json::from_slice(&json.expect("a state")).unwrap();
         times.push(v["t"].as_f64().expect("the state's time"));
     }
     assert!(

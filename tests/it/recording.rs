@@ -16,9 +16,10 @@ use std::time::{Duration, Instant};
 
 /// Messages per topic, and the `seq` of each state, of an MCAP file read
 /// with the `mcap` crate's own reader: a finished file through
-/// `MessageStream`, an unfinished one as far as it goes. Every channel is
-/// JSON with a JSON Schema but the 3D scene's (`/flexloop/scene/...`,
-/// protobuf).
+/// `MessageStream`, an unfinished one as far as it goes. The per-period
+/// channels are protobuf with the file's own descriptors (decoded with
+/// them), the 3D scene's (`/flexloop/scene/...`) protobuf, every other
+/// channel JSON with a JSON Schema.
 fn read_mcap(path: &Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
     let buf = std::fs::read(path).unwrap();
     let finished = matches!(mcap::Summary::read(&buf), Ok(Some(_)));
@@ -30,14 +31,18 @@ fn read_mcap(path: &Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
     for m in stream {
         let Ok(m) = m else { break };
         *topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
-        if !m.channel.topic.starts_with("/flexloop/scene/") {
-            assert_eq!(m.channel.message_encoding, "json", "{}", m.channel.topic);
-            let schema = m.channel.schema.as_ref().unwrap();
-            assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
-        }
+        let schema = m.channel.schema.as_ref().unwrap();
+        let per_period = ["/flexloop/state", "/flexloop/torque", "/flexloop/latency"];
+        let protobuf = per_period.contains(&m.channel.topic.as_str())
+            || m.channel.topic.starts_with("/flexloop/scene/");
+        let (encoding, schema_encoding) = match protobuf {
+            true => ("protobuf", "protobuf"),
+            false => ("json", "jsonschema"),
+        };
+        assert_eq!(m.channel.message_encoding, encoding, "{}", m.channel.topic);
+        assert_eq!(schema.encoding, schema_encoding, "{}", m.channel.topic);
         if m.channel.topic == "/flexloop/state" {
-            let v: Value = serde_json::from_slice(&m.data).unwrap();
-            seqs.push(v["seq"].as_u64().unwrap());
+            seqs.push(common::message_json(&m)["seq"].as_u64().unwrap());
         }
     }
     (topics, seqs, finished)
@@ -121,6 +126,44 @@ fn a_run_records_one_state_and_one_torque_per_period_and_report_remakes_its_tabl
         "the recording's windows differ from the plant's"
     );
     assert_eq!(rs["latency_windows"], s["latency_windows"]);
+}
+
+#[test]
+fn a_run_recorded_in_json_as_recordings_were_before_reports_the_same() {
+    // `--encoding json`: the per-period channels as JSON with JSON
+    // Schemas, as every recording before issue 22 has them; report reads
+    // either.
+    let dir = TempDir::new("rec-json");
+    let inst = instance("rec-json");
+    let flags = ["--case", "paper-case1", "--lockstep", "--duration", "0.3"];
+    let o = run(
+        &inst,
+        &dir.path("run"),
+        &[&flags[..], &["--encoding", "json"]].concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let buf = std::fs::read(dir.0.join("run/run.mcap")).unwrap();
+    let state = mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(Result::unwrap)
+        .find(|m| m.channel.topic == "/flexloop/state")
+        .unwrap();
+    assert_eq!(state.channel.message_encoding, "json");
+    let rep = dir.path("rep");
+    let r = flexloop(&[
+        "report",
+        &dir.path("run/run.mcap"),
+        "--out",
+        &rep,
+        "--no-plots",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("rep/trajectory.csv")).unwrap();
+    assert!(a == b, "the report's trajectory differs from the run's");
+    let bad = flexloop(&["run", "--encoding", "xml", "--lockstep"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("protobuf or json"));
 }
 
 #[test]

@@ -31,8 +31,7 @@ fn read(path: &std::path::Path) -> Recorded {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
         if topic == "/flexloop/state" {
-            let v: Value = serde_json::from_slice(&m.data).unwrap();
-            rec.states.insert(m.log_time, v);
+            rec.states.insert(m.log_time, common::message_json(&m));
         } else if topic.starts_with("/flexloop/scene/") {
             assert_eq!(m.channel.message_encoding, "protobuf", "{topic}");
             let schema = m.channel.schema.as_ref().unwrap();

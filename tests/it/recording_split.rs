@@ -162,7 +162,10 @@ fn split_again(from: &Path, to: &Path, bytes: u64) {
         bytes: Some(bytes),
         seconds: None,
     };
-    let mut p = Pieces::create(to, &BTreeMap::new(), split, Keep::default(), None).unwrap();
+    // The messages as they are: the run's encoding (protobuf, the default).
+    let encoding = flexloop_recorder::Encoding::default();
+    let mut p =
+        Pieces::create_in(to, &BTreeMap::new(), split, Keep::default(), None, encoding).unwrap();
     for (i, m) in mcap::MessageStream::new(&buf).unwrap().enumerate() {
         let m = m.unwrap();
         let channel = Channel::of_topic(&m.channel.topic).unwrap();

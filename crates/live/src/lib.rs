@@ -190,6 +190,21 @@ impl LiveView {
         self.build(topic, "protobuf", schema, None)
     }
 
+    /// A protobuf channel as [`LiveView::channel_protobuf`], thinned as
+    /// [`LiveView::channel`] is: for per-period streams in protobuf.
+    ///
+    /// # Errors
+    /// [`LiveError::DuplicateTopic`] if this view has `topic` already.
+    pub fn channel_protobuf_thinned(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        descriptor: &[u8],
+    ) -> Result<LiveChannel, LiveError> {
+        let schema = Schema::new(schema_name, "protobuf", descriptor.to_vec());
+        self.build(topic, "protobuf", schema, Some(self.period_ns))
+    }
+
     fn make_channel(
         &self,
         topic: &str,

@@ -40,6 +40,28 @@ pub enum Channel {
     SceneTipPath,
 }
 
+/// How the per-period channels (state, torque, latency) are written; the
+/// others are JSON, the 3D scene protobuf, either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Encoding {
+    /// Protobuf, the schemas in the file ([`crate::proto`]): the default.
+    #[default]
+    Protobuf,
+    /// JSON with JSON Schemas, as recordings were before issue 22.
+    Json,
+}
+
+impl std::str::FromStr for Encoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "protobuf" => Ok(Self::Protobuf),
+            "json" => Ok(Self::Json),
+            _ => Err(format!("`{s}` is not an encoding: protobuf or json")),
+        }
+    }
+}
+
 /// Every channel, in the order they are declared in a file.
 pub const ALL: [Channel; 10] = [
     Channel::State,
@@ -119,6 +141,33 @@ impl Channel {
         } else {
             "protobuf"
         }
+    }
+
+    /// Whether its messages are protobuf when the per-period channels are
+    /// written in `encoding`.
+    pub fn is_protobuf_in(self, encoding: Encoding) -> bool {
+        self.is_scene() || (encoding == Encoding::Protobuf && crate::proto::Protobuf::carries(self))
+    }
+
+    /// How a file declares it when the per-period channels are written in
+    /// `encoding`: its messages' encoding, its schema's encoding and the
+    /// schema's bytes.
+    ///
+    /// # Errors
+    /// The protobuf schemas cannot be made (a bug a test guards).
+    pub fn declaration(
+        self,
+        encoding: Encoding,
+    ) -> anyhow::Result<(&'static str, &'static str, Vec<u8>)> {
+        if self.is_scene() || !self.is_protobuf_in(encoding) {
+            return Ok((
+                self.message_encoding(),
+                self.schema_encoding(),
+                self.schema_data(),
+            ));
+        }
+        let schema = crate::proto::Protobuf::shared()?.schema().to_vec();
+        Ok(("protobuf", "protobuf", schema))
     }
 
     /// The schema's bytes: the JSON Schema of a data channel, or the

@@ -21,6 +21,7 @@
 //!     scene_rate_hz: 50.0,
 //!     split: flexloop_recorder::Split::default(),
 //!     keep: flexloop_recorder::Keep::default(),
+//!     encoding: flexloop_recorder::Encoding::default(),
 //! };
 //! // Runs until SIGINT or SIGTERM.
 //! let outcome = flexloop_recorder::record(&opts, || println!("ready"), None, None)?;
@@ -39,6 +40,7 @@ pub mod layout;
 mod live;
 mod mcap_file;
 mod pieces;
+pub mod proto;
 mod read;
 mod recorder;
 mod run;
@@ -47,7 +49,7 @@ mod sink;
 mod stream;
 pub mod windows;
 
-pub use channels::Channel;
+pub use channels::{Channel, Encoding};
 pub use follow::{Follow, Raw};
 pub use live::LiveSink;
 pub use mcap_file::McapFile;

@@ -8,7 +8,7 @@ use std::net::SocketAddr;
 use anyhow::Result;
 use flexloop_live::{LiveChannel, LiveOptions, LiveView};
 
-use crate::channels::{ALL, Channel};
+use crate::channels::{ALL, Channel, Encoding};
 use crate::sink::{OutMessage, Sink};
 
 /// Serves the recording's channels live. The per-period streams (state,
@@ -17,7 +17,8 @@ use crate::sink::{OutMessage, Sink};
 /// recorder makes at its own scene rate) pass whole.
 ///
 /// ```no_run
-/// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, 50.0)?;
+/// let encoding = flexloop_recorder::Encoding::default();
+/// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, 50.0, encoding)?;
 /// println!("Foxglove: ws://{}", live.local_addr());
 /// let opts = flexloop_recorder::Options {
 ///     instance: "lab1".into(),
@@ -27,6 +28,7 @@ use crate::sink::{OutMessage, Sink};
 ///     scene_rate_hz: 50.0,
 ///     split: flexloop_recorder::Split::default(),
 ///     keep: flexloop_recorder::Keep::default(),
+///     encoding,
 /// };
 /// flexloop_recorder::record(&opts, || {}, Some(Box::new(live)), None)?;
 /// # Ok::<(), anyhow::Error>(())
@@ -50,7 +52,7 @@ impl LiveSink {
     ///
     /// # Errors
     /// The address cannot be bound, or the rate is not positive.
-    pub fn start(addr: SocketAddr, max_rate_hz: f64) -> Result<Self> {
+    pub fn start(addr: SocketAddr, max_rate_hz: f64, encoding: Encoding) -> Result<Self> {
         let view = LiveView::start(
             addr,
             LiveOptions {
@@ -61,6 +63,12 @@ impl LiveSink {
         let mut channels = BTreeMap::new();
         for c in ALL {
             let live = match c {
+                Channel::State | Channel::Torque | Channel::Latency
+                    if c.is_protobuf_in(encoding) =>
+                {
+                    let (_, _, descriptor) = c.declaration(encoding)?;
+                    view.channel_protobuf_thinned(c.topic(), c.schema_name(), &descriptor)?
+                }
                 Channel::State | Channel::Torque | Channel::Latency => {
                     view.channel(c.topic(), c.schema_name(), &c.json_schema())?
                 }

@@ -1,6 +1,6 @@
 //! [`McapFile`]: the recording as an MCAP file, written as the run goes.
 
-use crate::channels::{ALL, Channel};
+use crate::channels::{ALL, Channel, Encoding};
 use crate::sink::{OutMessage, Sink};
 use anyhow::{Context, Result, anyhow};
 use std::collections::BTreeMap;
@@ -83,6 +83,17 @@ impl McapFile {
         metadata: &BTreeMap<String, String>,
         max_bytes: Option<u64>,
     ) -> Result<Self> {
+        Self::create_in(path, metadata, max_bytes, Encoding::Json)
+    }
+
+    /// [`Self::create`] with the per-period channels in `encoding`
+    /// ([`Self::create`]: JSON).
+    pub fn create_in(
+        path: &Path,
+        metadata: &BTreeMap<String, String>,
+        max_bytes: Option<u64>,
+        encoding: Encoding,
+    ) -> Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let written = Arc::new(AtomicU64::new(0));
@@ -106,8 +117,9 @@ impl McapFile {
             .with_context(|| path.display().to_string())?;
         let mut ids = BTreeMap::new();
         for c in ALL {
-            let schema = w.add_schema(c.schema_name(), c.schema_encoding(), &c.schema_data())?;
-            let id = w.add_channel(schema, c.topic(), c.message_encoding(), &BTreeMap::new())?;
+            let (message_encoding, schema_encoding, schema_data) = c.declaration(encoding)?;
+            let schema = w.add_schema(c.schema_name(), schema_encoding, &schema_data)?;
+            let id = w.add_channel(schema, c.topic(), message_encoding, &BTreeMap::new())?;
             ids.insert(c, id);
         }
         w.write_metadata(&mcap::records::Metadata {

@@ -10,7 +10,7 @@
 //! which is how a reader of several pieces knows them as repeats.
 //! Pieces are closed at a chunk boundary and never opened again.
 
-use crate::channels::Channel;
+use crate::channels::{Channel, Encoding};
 use crate::layout;
 use crate::mcap_file::McapFile;
 use crate::sink::{OutMessage, Sink};
@@ -84,6 +84,8 @@ pub struct Pieces {
     split: Split,
     keep: Keep,
     meta: BTreeMap<String, String>,
+    /// How the per-period channels are written.
+    encoding: Encoding,
     /// A limit on the bytes of all pieces together, for trying a full disk.
     max_bytes: Option<u64>,
     /// Bytes of the pieces closed so far (deleted ones included).
@@ -125,12 +127,29 @@ impl Pieces {
         keep: Keep,
         max_bytes: Option<u64>,
     ) -> Result<Self> {
+        Self::create_in(out, meta, split, keep, max_bytes, Encoding::Json)
+    }
+
+    /// [`Self::create`] with the per-period channels in `encoding`
+    /// ([`Self::create`]: JSON).
+    ///
+    /// # Errors
+    /// As [`Self::create`].
+    pub fn create_in(
+        out: &Path,
+        meta: &BTreeMap<String, String>,
+        split: Split,
+        keep: Keep,
+        max_bytes: Option<u64>,
+        encoding: Encoding,
+    ) -> Result<Self> {
         layout::remove_earlier(out)?;
         let mut p = Self {
             out: out.to_owned(),
             split,
             keep,
             meta: meta.clone(),
+            encoding,
             max_bytes,
             used: 0,
             number: 0,
@@ -166,7 +185,7 @@ impl Pieces {
             meta.insert("piece".into(), self.number.to_string());
         }
         let left = self.max_bytes.map(|m| m.saturating_sub(self.used));
-        let mut file = McapFile::create(&self.path(), &meta, left)?;
+        let mut file = McapFile::create_in(&self.path(), &meta, left, self.encoding)?;
         for c in &self.carried {
             file.message(&OutMessage {
                 channel: Channel::Config,

@@ -1,7 +1,9 @@
 //! [`Recorder`]: turns what the loops published into channel messages for
 //! a [`Sink`], and counts what it lost.
 
+use crate::channels::Encoding;
 use crate::channels::{self, Channel};
+use crate::proto::Protobuf;
 use crate::scene::{GeometryFactory, Scene};
 use crate::sink::{OutMessage, Sink};
 use crate::windows::{LatencyWindows, WINDOW_S};
@@ -75,6 +77,8 @@ pub struct Recorder<S: Sink> {
     scene: Option<Scene>,
     /// The run's minutes, from the records received.
     windows: LatencyWindows,
+    /// The per-period channels' protobuf schemas, if they are written so.
+    proto: Option<&'static Protobuf>,
 }
 
 impl<S: Sink> Recorder<S> {
@@ -98,7 +102,20 @@ impl<S: Sink> Recorder<S> {
             first_error: None,
             scene: None,
             windows: LatencyWindows::new(WINDOW_S),
+            proto: None,
         }
+    }
+
+    /// Writes the per-period channels in `encoding` (JSON unless told).
+    ///
+    /// # Errors
+    /// The protobuf schemas cannot be made (a bug a test guards).
+    pub fn with_encoding(mut self, encoding: Encoding) -> Result<Self> {
+        self.proto = match encoding {
+            Encoding::Protobuf => Some(Protobuf::shared()?),
+            Encoding::Json => None,
+        };
+        Ok(self)
     }
 
     /// Draws the arm for Foxglove's 3D panel as well, at most `rate_hz`
@@ -204,8 +221,14 @@ impl<S: Sink> Recorder<S> {
                 }
             }
         }
-        let a = self.emit(Channel::State, r.state_publish_ns, &channels::state_json(r));
-        let lat = channels::latency_json(r, torque.as_ref());
+        let (state, lat) = match self.proto {
+            Some(p) => (p.state(r), p.latency(r, torque.as_ref())),
+            None => (
+                channels::state_json(r),
+                channels::latency_json(r, torque.as_ref()),
+            ),
+        };
+        let a = self.emit(Channel::State, r.state_publish_ns, &state);
         let b = self.emit(Channel::Latency, r.state_publish_ns, &lat);
         let wall = self.wall(r.state_publish_ns);
         let scene = self.scene.as_mut().map(|s| s.record(r, wall));
@@ -250,7 +273,11 @@ impl<S: Sink> Recorder<S> {
         }
         self.torques[t.seq as usize % TORQUE_RING] = Some(*t);
         self.read.mark(t.plant_epoch, t.seq);
-        self.emit(Channel::Torque, t.publish_ns, &channels::torque_json(t))
+        let msg = match self.proto {
+            Some(p) => p.torque(t),
+            None => channels::torque_json(t),
+        };
+        self.emit(Channel::Torque, t.publish_ns, &msg)
     }
 
     fn event(&mut self, e: &RunEvent) -> bool {

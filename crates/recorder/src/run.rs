@@ -32,6 +32,8 @@ pub struct Options {
     pub split: Split,
     /// Which pieces to keep (default: all).
     pub keep: Keep,
+    /// How the per-period channels are written (default: protobuf).
+    pub encoding: crate::channels::Encoding,
 }
 
 /// What a recording came to.
@@ -68,12 +70,19 @@ pub fn record(
         ("instance".to_owned(), opts.instance.clone()),
         ("recorder".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
     ]);
-    let file = Pieces::create(&opts.path, &meta, opts.split, opts.keep, opts.max_bytes)?;
+    let file = Pieces::create_in(
+        &opts.path,
+        &meta,
+        opts.split,
+        opts.keep,
+        opts.max_bytes,
+        opts.encoding,
+    )?;
     let sink: Box<dyn Sink> = match extra {
         Some(live) => Box::new(crate::sink::Tee(file, live)),
         None => Box::new(file),
     };
-    let mut rec = Recorder::new(sink);
+    let mut rec = Recorder::new(sink).with_encoding(opts.encoding)?;
     if let Some(g) = geometry {
         rec = rec.with_scene(g, opts.scene_rate_hz)?;
     }

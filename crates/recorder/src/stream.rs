@@ -6,10 +6,12 @@
 //! [`crate::Follow`] (one being written).
 
 use crate::channels::Channel;
+use crate::proto::Protobuf;
 use anyhow::{Result, anyhow};
 use mcap::McapError;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use prost_reflect::MessageDescriptor;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Read as _;
@@ -61,8 +63,12 @@ pub(crate) struct Stream {
     path: PathBuf,
     file: File,
     reader: LinearReader,
-    /// Channel ids to channels, as their records come.
-    channels: BTreeMap<u16, Option<Channel>>,
+    /// Channel ids to channels, as their records come, with the protobuf
+    /// message type of a per-period channel written in protobuf (its
+    /// messages are handed on in their JSON form).
+    channels: BTreeMap<u16, (Option<Channel>, Option<MessageDescriptor>)>,
+    /// Schema ids to protobuf schemas (name, descriptor set bytes).
+    schemas: BTreeMap<u16, (String, Vec<u8>)>,
     past_data_end: bool,
     growing: bool,
     done: bool,
@@ -83,6 +89,7 @@ impl Stream {
             file,
             reader: LinearReader::new_with_options(options),
             channels: BTreeMap::new(),
+            schemas: BTreeMap::new(),
             past_data_end: false,
             growing,
             done: false,
@@ -143,22 +150,54 @@ impl Stream {
                     }
                     let record = mcap::parse_record(opcode, data).map_err(|e| stop(&name, e))?;
                     match record {
+                        Record::Schema { header, data } if header.encoding == "protobuf" => {
+                            self.schemas
+                                .insert(header.id, (header.name, data.into_owned()));
+                        }
                         Record::Channel(c) => {
                             let channel = Channel::of_topic(&c.topic);
-                            self.channels.insert(c.id, channel);
+                            let proto = match channel {
+                                Some(ch)
+                                    if Protobuf::carries(ch)
+                                        && c.message_encoding == "protobuf" =>
+                                {
+                                    let (schema, bytes) = self.schemas.get(&c.schema_id).ok_or_else(|| {
+                                        Stop::Fatal(anyhow!(
+                                            "{name}: channel {} is protobuf with no protobuf schema",
+                                            c.topic
+                                        ))
+                                    })?;
+                                    let desc = crate::proto::descriptor_of(bytes, schema)
+                                        .map_err(|e| Stop::Fatal(anyhow!("{name}: {e:#}")))?;
+                                    Some(desc)
+                                }
+                                _ => None,
+                            };
+                            self.channels.insert(c.id, (channel, proto));
                         }
                         Record::Message { header, data } => {
-                            let Some(channel) = self.channels.get(&header.channel_id) else {
+                            let Some((channel, proto)) = self.channels.get(&header.channel_id)
+                            else {
                                 return Err(Stop::Cut(format!(
                                     "a message on channel {} before its channel record",
                                     header.channel_id
                                 )));
                             };
+                            let data = match proto {
+                                Some(desc) => crate::proto::json_of(desc, &data).map_err(|e| {
+                                    Stop::Fatal(anyhow!(
+                                        "{name}: message {} on channel {}: {e:#}",
+                                        header.sequence,
+                                        header.channel_id
+                                    ))
+                                })?,
+                                None => data.into_owned(),
+                            };
                             return Ok(Event::Message(Written {
                                 channel: *channel,
                                 sequence: header.sequence,
                                 log_time: header.log_time,
-                                data: data.into_owned(),
+                                data,
                             }));
                         }
                         Record::Metadata(m) => return Ok(Event::Metadata(m.name, m.metadata)),

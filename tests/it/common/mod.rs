@@ -107,3 +107,18 @@ pub fn column(head: &[String], name: &str) -> usize {
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("no column {name}"))
 }
+
+/// A recording's data message as JSON, decoded by its channel's encoding:
+/// JSON as it is, a per-period channel's protobuf with the file's own
+/// descriptor (flexloop_recorder::proto).
+pub fn message_json(m: &mcap::Message<'_>) -> serde_json::Value {
+    let schema = m.channel.schema.as_ref().expect("a schema");
+    let json = match m.channel.message_encoding.as_str() {
+        "protobuf" => {
+            let desc = flexloop_recorder::proto::descriptor_of(&schema.data, &schema.name).unwrap();
+            flexloop_recorder::proto::json_of(&desc, &m.data).unwrap()
+        }
+        _ => m.data.to_vec(),
+    };
+    serde_json::from_slice(&json).unwrap()
+}
