@@ -68,6 +68,23 @@ fn json(path: impl AsRef<Path>) -> Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
 
+/// `flexloop report` of `dir`/run/run.mcap into `dir`/rep: its
+/// trajectory.csv is the run's, byte for byte.
+fn report_of_run_equals_its_trajectory(dir: &TempDir) {
+    let rep = dir.path("rep");
+    let r = flexloop(&[
+        "report",
+        &dir.path("run/run.mcap"),
+        "--out",
+        &rep,
+        "--no-plots",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
+    let b = std::fs::read(dir.0.join("rep/trajectory.csv")).unwrap();
+    assert!(a == b, "the report's trajectory differs from the run's");
+}
+
 #[test]
 fn a_run_records_one_state_and_one_torque_per_period_and_report_remakes_its_tables() {
     let dir = TempDir::new("rec-normal");
@@ -99,18 +116,7 @@ fn a_run_records_one_state_and_one_torque_per_period_and_report_remakes_its_tabl
         );
     }
     // From the recording alone: the same trajectory, bit for bit.
-    let rep = dir.path("rep");
-    let r = flexloop(&[
-        "report",
-        &dir.path("run/run.mcap"),
-        "--out",
-        &rep,
-        "--no-plots",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
-    let b = std::fs::read(dir.0.join("rep/trajectory.csv")).unwrap();
-    assert!(a == b, "the report's trajectory differs from the run's");
+    report_of_run_equals_its_trajectory(&dir);
     let rs = json(dir.0.join("rep/summary.json"));
     assert_eq!(rs["cycles"], 500);
     assert_eq!(rs["errors"], s["errors"]);
@@ -149,18 +155,7 @@ fn a_run_recorded_in_json_as_recordings_were_before_reports_the_same() {
         .find(|m| m.channel.topic == "/flexloop/state")
         .unwrap();
     assert_eq!(state.channel.message_encoding, "json");
-    let rep = dir.path("rep");
-    let r = flexloop(&[
-        "report",
-        &dir.path("run/run.mcap"),
-        "--out",
-        &rep,
-        "--no-plots",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let a = std::fs::read(dir.0.join("run/trajectory.csv")).unwrap();
-    let b = std::fs::read(dir.0.join("rep/trajectory.csv")).unwrap();
-    assert!(a == b, "the report's trajectory differs from the run's");
+    report_of_run_equals_its_trajectory(&dir);
     let bad = flexloop(&["run", "--encoding", "xml", "--lockstep"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("protobuf or json"));

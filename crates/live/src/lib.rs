@@ -186,8 +186,7 @@ impl LiveView {
         schema_name: &str,
         descriptor: &[u8],
     ) -> Result<LiveChannel, LiveError> {
-        let schema = Schema::new(schema_name, "protobuf", descriptor.to_vec());
-        self.build(topic, "protobuf", schema, None)
+        self.protobuf(topic, schema_name, descriptor, None)
     }
 
     /// A protobuf channel as [`LiveView::channel_protobuf`], thinned as
@@ -201,8 +200,18 @@ impl LiveView {
         schema_name: &str,
         descriptor: &[u8],
     ) -> Result<LiveChannel, LiveError> {
+        self.protobuf(topic, schema_name, descriptor, Some(self.period_ns))
+    }
+
+    fn protobuf(
+        &self,
+        topic: &str,
+        schema_name: &str,
+        descriptor: &[u8],
+        period_ns: Option<u64>,
+    ) -> Result<LiveChannel, LiveError> {
         let schema = Schema::new(schema_name, "protobuf", descriptor.to_vec());
-        self.build(topic, "protobuf", schema, Some(self.period_ns))
+        self.build(topic, "protobuf", schema, period_ns)
     }
 
     fn make_channel(
