@@ -229,6 +229,13 @@ impl Pieces {
         self.used += size;
         self.closed.push_back((path, size));
         closed?;
+        // What the closed writer freed (its chunk indexes, about 300 bytes
+        // a chunk, 6,000 chunks in 10 minutes) goes back to the system:
+        // glibc would keep it, and the recorder's resident memory grew by
+        // an index at each of the first pieces (16.0 MB at 1 minute, 23.6
+        // MB from 21 minutes on, measured).
+        drop(file);
+        flexloop_rt::release_free_heap();
         self.number += 1;
         self.first_log_time = None;
         self.pending = 0;

@@ -57,7 +57,7 @@ pub use pm_qos::{
 };
 pub use setup::{
     DEFAULT_FIFO_PRIORITY, DEFAULT_PREFAULT_STACK, Outcome, RtReport, RtRequest, RtSetup, apply,
-    apply_scoped, default_loop_cpus, one_malloc_arena,
+    apply_scoped, default_loop_cpus, one_malloc_arena, release_free_heap,
 };
 pub use timer::{PeriodicTimer, Wakeup};
 

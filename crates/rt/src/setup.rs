@@ -338,6 +338,20 @@ pub fn one_malloc_arena() {
     }
 }
 
+/// Gives the heap pages malloc holds free back to the system
+/// (`malloc_trim`): for a long-lived process that frees a large structure
+/// now and then (the recorder, each piece's writer index), whose resident
+/// memory would otherwise stay at its largest. Not for a loop: it takes
+/// malloc's lock. A no-op outside glibc.
+pub fn release_free_heap() {
+    // SAFETY: malloc_trim takes an integer and releases free pages only.
+    #[cfg(target_env = "gnu")]
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
