@@ -26,7 +26,9 @@ pub struct RunArgs {
     pub inject_controller: Option<String>,
     /// Do not start the recorder (no run.mcap; tables and figures come
     /// from the processes' own records, as long as the plant finishes).
-    #[arg(long, conflicts_with = "live")]
+    #[arg(long, conflicts_with_all = [
+        "live", "encoding", "split_bytes", "split_seconds", "keep_pieces", "keep_bytes",
+    ])]
     pub no_record: bool,
     /// The recorder's file may grow to this many bytes; writes beyond fail
     /// as on a full disk (to try that failure).

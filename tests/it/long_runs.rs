@@ -187,6 +187,17 @@ fn lengths_and_rates_that_cannot_work_are_refused_before_anything_starts() {
         assert!(stderr.contains(needle), "{flags:?}: {stderr}");
         assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
     }
+    // A recording's settings with no recording are refused, not ignored.
+    for flag in ["--split-seconds=60", "--keep-pieces=2", "--encoding=json"] {
+        let out = run(
+            &instance("bad-length"),
+            &dir.path("run"),
+            &["--no-record", flag],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag}: {stderr}");
+        assert!(stderr.contains("cannot be used with"), "{flag}: {stderr}");
+    }
     // An offline run needs an end.
     std::fs::write(dir.0.join("inf.toml"), "name = \"inf\"\nduration_s = inf\n").unwrap();
     let out = flexloop(&[
