@@ -314,16 +314,10 @@ pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
 /// does not say. What a report writes when its loop ends, so that runs of
 /// different lengths can be compared (their memory must not differ).
 pub fn memory_json() -> serde_json::Value {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let kb = |key: &str| {
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix(key)?.strip_prefix(':'))
-            .and_then(|v| v.trim().strip_suffix("kB")?.trim().parse::<u64>().ok())
-    };
+    let m = flexloop_rt::process_memory();
     serde_json::json!({
-        "rss_kb": kb("VmRSS"),
-        "peak_rss_kb": kb("VmHWM"),
-        "locked_kb": kb("VmLck"),
+        "rss_kb": m.rss_kb,
+        "peak_rss_kb": m.peak_rss_kb,
+        "locked_kb": m.locked_kb,
     })
 }

@@ -321,7 +321,17 @@ fn finish(
     plant_status: ExitStatus,
     controller_status: ExitStatus,
 ) -> Result<()> {
-    let summary = summary.clone();
+    let mut summary = summary.clone();
+    // The recorder's memory at its end, as it wrote it in its file.
+    let rec = &summary["recording"]["recorder"];
+    if rec.is_object() {
+        let kb = |k: &str| rec[k].as_u64().map_or(Value::Null, Value::from);
+        summary["memory"]["recorder"] = serde_json::json!({
+            "rss_kb": kb("rss_kb"),
+            "peak_rss_kb": kb("peak_rss_kb"),
+            "anon_rss_kb": kb("anon_rss_kb"),
+        });
+    }
     crate::results::write_json(&dir.join("summary.json"), &summary)?;
     if !args.no_plots {
         let title = format!("{}, {} Hz", scenario.name, scenario.rate_hz);

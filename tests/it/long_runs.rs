@@ -126,6 +126,32 @@ fn the_loops_memory_does_not_grow_with_the_run_length() {
             "{side}: peak RSS {short} kB for 1 s, {long} kB for 10 s"
         );
     }
+    // The recorder too (its figures in summary.json, from its file). In
+    // real time, so that its chunks (one every 100 ms) hold as many
+    // records in both runs: in lockstep they hold what the loops made
+    // meanwhile, more the faster the machine (up to 1 MB a chunk), and a
+    // recorder behind the loops has touched more of the shared segments'
+    // 4,096 slots.
+    let mut recorder = Vec::new();
+    for (tag, duration) in [("short-rec", "1"), ("long-rec", "10")] {
+        let out_dir = dir.path(tag);
+        let flags = ["--case", "paper-case1", "--duration", duration];
+        let out = run(&instance(&format!("memory-{tag}")), &out_dir, &flags);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let s = json(std::path::Path::new(&out_dir).join("summary.json"));
+        let peak = s["memory"]["recorder"]["peak_rss_kb"].as_u64();
+        recorder.push(peak.unwrap_or_else(|| panic!("no recorder memory: {}", s["memory"])));
+    }
+    assert!(
+        recorder[1] <= recorder[0] + 1024,
+        "recorder: peak RSS {} kB for 1 s, {} kB for 10 s",
+        recorder[0],
+        recorder[1]
+    );
 }
 
 #[test]

@@ -346,6 +346,8 @@ impl<S: Sink> Recorder<S> {
         }
         self.status();
         let c = self.counts.clone();
+        let memory = flexloop_rt::process_memory();
+        let kb = |v: Option<u64>| v.map_or_else(String::new, |v| v.to_string());
         let notes = [
             ("records", c.records.to_string()),
             ("records_lost", c.records_lost.to_string()),
@@ -356,6 +358,11 @@ impl<S: Sink> Recorder<S> {
             ("events_lost", c.events_lost.to_string()),
             ("messages_not_written", c.messages_not_written.to_string()),
             ("wall_offset_ns", self.wall(0).to_string()),
+            // The recorder's own memory at its end (a long run's check
+            // that it did not grow; summary.json's memory.recorder).
+            ("rss_kb", kb(memory.rss_kb)),
+            ("peak_rss_kb", kb(memory.peak_rss_kb)),
+            ("anon_rss_kb", kb(memory.anon_rss_kb)),
         ];
         let r = self.sink.close(&notes);
         (c, r)

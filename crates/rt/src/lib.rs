@@ -45,12 +45,14 @@
 
 mod clock;
 mod hist;
+mod memory;
 mod pm_qos;
 mod setup;
 mod timer;
 
 pub use clock::{Clock, MockClock, MonotonicClock, monotonic_ns};
 pub use hist::{LatencyHistogram, MAX_NS, Percentiles};
+pub use memory::{ProcessMemory, process_memory};
 pub use pm_qos::{
     CPU_DMA_LATENCY, CpuLatencyRequest, DEFAULT_CPU_LATENCY_US, read_cpu_latency_at,
     read_cpu_latency_us, release_cpu_latency,
