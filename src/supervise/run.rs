@@ -34,8 +34,9 @@ pub struct RunOptions {
     pub no_record: bool,
     /// The recorder's file may grow to this many bytes.
     pub record_max_bytes: Option<u64>,
-    /// When the recording starts a new piece (default: one file; a run
-    /// with no end should ask for [`flexloop_recorder::Split::UNBOUNDED_RUN`]).
+    /// When the recording starts a new piece (default: one file, or
+    /// [`flexloop_recorder::Split::UNBOUNDED_RUN`] for a run with no end or
+    /// longer than a piece: [`recording_split`]).
     pub record_split: flexloop_recorder::Split,
     /// Which pieces the recording keeps.
     pub record_keep: flexloop_recorder::Keep,
@@ -121,14 +122,7 @@ pub fn run(args: &RunOptions) -> Result<()> {
     // write what they recorded and this prints the summary of that.
     flexloop_rt::install_stop_handler();
     let mcap = dir.join("run.mcap");
-    // A run with no end records in pieces unless told otherwise: one file
-    // would grow, and its writer's index with it, for ever.
-    let split = match (scenario.duration_s.is_finite(), args.record_split) {
-        (false, s) if s == flexloop_recorder::Split::default() => {
-            flexloop_recorder::Split::UNBOUNDED_RUN
-        }
-        (_, s) => s,
-    };
+    let split = recording_split(scenario.duration_s, args.record_split);
     let mut recorder = match args.no_record {
         true => None,
         false => Some(start_recorder(&RecorderCommand {
@@ -308,6 +302,22 @@ pub fn run(args: &RunOptions) -> Result<()> {
     )
 }
 
+/// The split a run of `duration_s` records with when `asked` for
+/// `split`: a run with no end, or longer than a piece, records in pieces
+/// unless told otherwise, since one file would grow, and its writer's
+/// index (about 2 MB every 10 minutes) with it, for as long as the run.
+pub fn recording_split(
+    duration_s: f64,
+    asked: flexloop_recorder::Split,
+) -> flexloop_recorder::Split {
+    let piece = flexloop_recorder::Split::UNBOUNDED_RUN;
+    let long = !(duration_s <= piece.seconds.unwrap_or(f64::INFINITY));
+    match asked {
+        s if long && s == flexloop_recorder::Split::default() => piece,
+        s => s,
+    }
+}
+
 /// What an earlier run may have left that this one writes.
 const STALE: [&str; 4] = ["plant.json", "controller.json", "summary.json", "run.mcap"];
 
@@ -349,5 +359,26 @@ fn finish(
     match args.max_misses {
         Some(allowed) if misses > allowed => Err(TooManyMisses { misses, allowed }.into()),
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flexloop_recorder::Split;
+
+    #[test]
+    fn runs_longer_than_a_piece_or_with_no_end_record_in_pieces_unless_told() {
+        let piece = Split::UNBOUNDED_RUN;
+        assert_eq!(recording_split(3.0, Split::default()), Split::default());
+        assert_eq!(recording_split(600.0, Split::default()), Split::default());
+        assert_eq!(recording_split(600.5, Split::default()), piece);
+        assert_eq!(recording_split(f64::INFINITY, Split::default()), piece);
+        let asked = Split {
+            bytes: Some(1 << 20),
+            seconds: None,
+        };
+        assert_eq!(recording_split(f64::INFINITY, asked), asked);
+        assert_eq!(recording_split(3.0, asked), asked);
     }
 }

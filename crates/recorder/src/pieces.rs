@@ -32,9 +32,10 @@ pub struct Split {
 }
 
 impl Split {
-    /// What a run with no end should record with: a piece every 10
-    /// minutes (about 1 GB at 1 kHz), so that no file, and no writer's
-    /// index, grows without bound.
+    /// What a run with no end, or one longer than 10 minutes, should
+    /// record with: a piece every 10 minutes (about 0.85 GB at 1 kHz at
+    /// NE = 8), so that no file, and no writer's index, grows with the
+    /// run.
     pub const UNBOUNDED_RUN: Split = Split {
         bytes: None,
         seconds: Some(600.0),
