@@ -239,11 +239,12 @@ fn lengths_and_rates_that_cannot_work_are_refused_before_anything_starts() {
     assert!(!dir.0.join("sim").exists());
 }
 
-/// The largest |rate| of the plant's coordinates (joints and links) over
-/// periods `from..to` of the default case stopped at period `stop` for
-/// 30 periods (the watchdog's 20 ms pass: safe mode, then the
-/// controller's takeover, which holds the arm from then on).
-fn rates_after_a_takeover(stop: u64, windows: &[(u64, u64)]) -> Vec<f64> {
+/// The default case stopped at each of periods `stops` for 30 periods
+/// (the watchdog's 20 ms pass: safe mode, then the controller's takeover,
+/// which holds the arm from then on): the largest |rate| of the plant's
+/// coordinates (joints and links) over each of `windows`, and the joints
+/// at the end of each window.
+fn after_takeovers(stops: &[u64], windows: &[(u64, u64)]) -> (Vec<f64>, Vec<[f64; 3]>) {
     use flexloop_msgs::PlantState;
     use flexloop_node::PeriodRecord;
     use flexloop_node::task::{Law, Start, answer_of, controller_task, plant_task};
@@ -257,28 +258,30 @@ fn rates_after_a_takeover(stop: u64, windows: &[(u64, u64)]) -> Vec<f64> {
     let mut ctrl = controller_task(&cfg, Law::F64).unwrap();
     let (mut st, mut rec) = (PlantState::default(), PeriodRecord::default());
     let mut peaks = vec![0.0f64; windows.len()];
-    let mut resumes = 0;
+    let mut joints = vec![[0.0; 3]; windows.len()];
+    let mut transitions = 0;
     for k in 0..end {
         plant.state(k, &mut st);
         let answer = ctrl.step(&st).map(|c| answer_of(&st, &c));
-        let missed = (stop..stop + 30).contains(&k);
+        let missed = stops.iter().any(|s| (*s..s + 30).contains(&k));
         let settled = plant.settle(k, if missed { None } else { answer.as_ref() }, &mut rec);
-        resumes += settled.transitions.iter().flatten().count();
+        transitions += settled.transitions.iter().flatten().count();
         let rate = st.qd[..st.n_coords as usize]
             .iter()
             .fold(0.0f64, |a, v| a.max(v.abs()));
-        for (peak, w) in peaks.iter_mut().zip(windows) {
+        for (i, w) in windows.iter().enumerate() {
             if (w.0..w.1).contains(&k) {
-                *peak = peak.max(rate);
+                peaks[i] = peaks[i].max(rate);
+                joints[i] = [st.q[0], st.q[1], st.q[2]];
             }
         }
         plant
             .advance()
-            .unwrap_or_else(|e| panic!("period {k}, {} s after the stop: {e}", k - stop));
+            .unwrap_or_else(|e| panic!("period {k}: {e}"));
     }
-    assert_eq!(resumes, 3, "safe mode, resume, resumed");
+    assert_eq!(transitions, 3 * stops.len(), "safe mode, resume, resumed");
     assert!(st.flags & flexloop_msgs::PLANT_STOPPED != 0);
-    peaks
+    (peaks, joints)
 }
 
 #[test]
@@ -288,11 +291,20 @@ fn the_takeover_of_a_stopped_default_case_holds_the_arm_with_its_vibration_decay
     // stationary reference, the hold before, made the link rates grow
     // tenfold in some 80 s (measured: from 1e-3 to 1e-2 between 30 and
     // 130 s after the takeover, diverging after 530 s). Stopped at rest
-    // 20 s into the run, the hold must make them decay instead.
-    let peaks = rates_after_a_takeover(20_000, &[(40_000, 60_000), (100_000, 120_000)]);
+    // 20 s into the run, the hold must make them decay instead. Stopped
+    // again at 62 s, the second takeover must hold the arm where the
+    // first did: re-holding where the arm had settled let it sink by the
+    // hold's static offset at every takeover (0.0072 rad of joint 2 each;
+    // 30 takeovers in an hour ended 11 degrees low).
+    let windows = [(40_000, 60_000), (100_000, 120_000)];
+    let (peaks, joints) = after_takeovers(&[20_000, 62_000], &windows);
     assert!(peaks[0] > 0.0, "{peaks:?}");
     assert!(
         peaks[1] < 0.5 * peaks[0],
         "the vibration does not decay: {peaks:?}"
     );
+    for i in 0..3 {
+        let moved = (joints[1][i] - joints[0][i]).abs();
+        assert!(moved < 1e-4, "joint {i} moved {moved} rad: {joints:?}");
+    }
 }

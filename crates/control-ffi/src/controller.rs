@@ -216,10 +216,11 @@ pub unsafe extern "C" fn flexloop_controller_step(
 }
 
 /// One step that holds the arm at the joints `q_hold` (rad) instead of
-/// following the trajectory: stage II's law about the end point the rigid
-/// arm has there, what a drive runs after it stopped the arm (a fault, a
-/// safe mode) and wants to keep it there (the joints settle off `q_hold`
-/// by what the links deflect; `Controller::hold` says why this law). The same guarantees as `flexloop_controller_step`; a
+/// following the trajectory: stage II's law on the rigid arm's end point
+/// at the measured joints, what a drive runs after it stopped the arm (a
+/// fault, a safe mode) and wants to keep it there (the joints settle off
+/// `q_hold` by the model error's static offset; `Controller::hold` says
+/// why this law). The same guarantees as `flexloop_controller_step`; a
 /// non-finite `q_hold` is flagged like a non-finite measurement.
 ///
 /// # Safety

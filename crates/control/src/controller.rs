@@ -471,25 +471,25 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
     /// instead of following the trajectory: what a controller runs when it
     /// takes over an arm that was stopped (the plant's safe mode in
     /// flexloop; docs/reliability.md). The same guarantees as
-    /// [`Self::step`].
+    /// [`Self::step`]; the command reports stage II.
     ///
-    /// It is stage II's law (eq. 5) about the hold point: the sensed end
-    /// point pulled to where the rigid arm puts it at `q_hold`, damped with
-    /// the rigid Jacobian's estimate of its velocity (or the measured one,
-    /// as [`ControllerConfig::tip_velocity`] says), plus the model's static
-    /// torque at the hold joints and the sensed deflections:
-    /// J_r^T(q_hold) (-G^_p (z - z_r(q_hold)) - G^_v z') + c_r(q_hold, q_f).
-    /// The command reports stage II. The joints settle where the end point
-    /// is held, which differs from `q_hold` by what the links deflect.
+    /// It is stage II's law (eq. 5) with the end point the rigid arm has
+    /// at the measured joints: J_r^T(q_hold) (-G^_p (z_r(q) - z_r(q_hold))
+    /// - G^_v J_r(q_hold) q_r') + c_r(q_hold, q_f), the static torque taken
+    /// with the sensed deflections, no compensator. So the feedback is the
+    /// joints' own (collocated, through the rigid kinematics), and the arm
+    /// stays where it was stopped, up to the model error's static offset.
     ///
-    /// Why not stage I on a stationary reference, as before: that law
-    /// (joint inversion, with or without the compensator) is unstable at
-    /// rest on a plant finer than its model. Measured offline on the
-    /// default case (plant NE = 8, model NE = 2, 25 % light and stiff),
-    /// stopped 84 s into the run: the link rates grew tenfold every 80 s
-    /// or so and the plant's integration diverged 530 s after the
-    /// takeover, as four real-time runs had after a safe mode. Stage II at
-    /// the same point decays (docs/long-runs.md).
+    /// Why neither joint inversion nor the sensed end point:
+    /// - stage I on a stationary reference (the hold before) is unstable at
+    ///   rest on a plant finer than its model: in the default case (plant
+    ///   NE = 8, model NE = 2, 25 % light and stiff), stopped 84 s into
+    ///   the run, the link rates grew tenfold every 80 s or so and the
+    ///   plant's integration diverged 530 s after the takeover, as four
+    ///   real-time runs had after a safe mode (docs/long-runs.md);
+    /// - the sensed end point pulled to z_r(q_hold) makes the arm sink by
+    ///   its links' deflection at every takeover (0.0072 rad of joint 2
+    ///   each, measured: a run of 30 takeovers ended 11 degrees low).
     pub fn hold(&mut self, q_hold: &[f64; 3], m: &Measurement<D>) -> Command {
         let mut cmd = Command {
             torque: self.last_torque,
@@ -504,14 +504,21 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
         }
         let of = T::of;
         let arm = self.helix.arm();
+        let g = &self.cfg.gains;
         let qh = Vector3::from(q_hold.map(of));
+        let qr = Vector3::new(of(m.q[0]), of(m.q[1]), of(m.q[2]));
         let jt = arm.jacobian(&qh).transpose();
-        let tip_hold = arm.tip_position(&qh);
+        let dz = arm.tip_position(&qr) - arm.tip_position(&qh);
+        let vel = jt.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]));
+        let mut f = Vector3::zeros();
+        for i in 0..3 {
+            f[i] = -of(g.gp_tip[i]) * dz[i] - of(g.gv_tip[i]) * vel[i];
+        }
         // c_r at the hold joints and the deflections the links have.
         let mut q = SVector::<T, D>::from(m.q.map(of));
         q.fixed_rows_mut::<3>(0).copy_from(&qh);
         let gravity = self.model.gravity_vector(&q);
-        let torque = self.end_point_law(&jt, &tip_hold, m) + gravity.fixed_rows::<3>(0);
+        let torque = jt * f + gravity.fixed_rows::<3>(0);
         self.finish(Some(torque), cmd)
     }
 
@@ -569,25 +576,19 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
 
     /// Stage II (eq. 5): J_r^T(q_r^d) (-G^_p dz - G^_v z') + c_r(q_r^d, q_f^d).
     fn impedance(&self, m: &Measurement<D>) -> Vector3<T> {
-        self.end_point_law(&self.jt_final, &self.tip_final, m) + self.gravity_final
-    }
-
-    /// Stage II's end-point feedback about `tip_d`, through `jt` = J_r^T:
-    /// J_r^T (-G^_p (z - tip_d) - G^_v z'), z' measured or J_r q_r'.
-    fn end_point_law(&self, jt: &Matrix3<T>, tip_d: &Vector3<T>, m: &Measurement<D>) -> Vector3<T> {
         let g = &self.cfg.gains;
         let of = T::of;
         let vel = match self.cfg.tip_velocity {
             TipVelocity::Measured => Vector3::from(m.tip_vel.map(of)),
             TipVelocity::RigidJacobian => {
-                jt.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]))
+                self.jt_final.transpose() * Vector3::new(of(m.qd[0]), of(m.qd[1]), of(m.qd[2]))
             }
         };
         let mut f = Vector3::zeros();
         for i in 0..3 {
-            f[i] = -of(g.gp_tip[i]) * (of(m.tip[i]) - tip_d[i]) - of(g.gv_tip[i]) * vel[i];
+            f[i] = -of(g.gp_tip[i]) * (of(m.tip[i]) - self.tip_final[i]) - of(g.gv_tip[i]) * vel[i];
         }
-        jt * f
+        self.jt_final * f + self.gravity_final
     }
 }
 

@@ -314,6 +314,12 @@ pub struct PlantGuard {
     applied: [f64; 3],
     /// Where the arm was stopped; from then on the controller holds it.
     stopped: Option<[f64; 3]>,
+    /// Where a controller first took over: later safe modes offer the
+    /// same point again, so that every takeover holds the arm where the
+    /// first stopped it (each hold law has a static offset from the model
+    /// error; re-offering where the arm had sunk to would let it sink by
+    /// that offset at every takeover).
+    taken_over_at: Option<[f64; 3]>,
     /// What it counted.
     pub counts: GuardCounts,
 }
@@ -328,6 +334,7 @@ impl PlantGuard {
             commanded: [0.0; 3],
             applied: [0.0; 3],
             stopped: None,
+            taken_over_at: None,
             counts: GuardCounts::default(),
         }
     }
@@ -347,11 +354,12 @@ impl PlantGuard {
     }
 
     /// The hold point for the next state: in safe mode where the arm is
-    /// (`q`), which a controller taking over is to hold; once one has,
-    /// that point, latched.
+    /// (`q`), which a controller taking over is to hold, or, after a
+    /// first takeover, where that one held it; once one has, that point,
+    /// latched.
     pub fn hold_q(&self, q: &[f64]) -> [f64; 3] {
         match self.mode {
-            Mode::Safe(_) => [q[0], q[1], q[2]],
+            Mode::Safe(_) => self.taken_over_at.unwrap_or([q[0], q[1], q[2]]),
             _ => self.stopped.unwrap_or([0.0; 3]),
         }
     }
@@ -404,6 +412,7 @@ impl PlantGuard {
                     // The controller answered a state that said where the
                     // arm is: it holds it there from now on; slew it in.
                     self.stopped = Some(hold_q);
+                    self.taken_over_at.get_or_insert(hold_q);
                     self.mode = Mode::Resuming;
                     self.counts.resumes += 1;
                     out.transitions[0] = Some(Transition::Resume);

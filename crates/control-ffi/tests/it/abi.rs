@@ -380,10 +380,8 @@ fn hold_keeps_a_stopped_arm_where_it_is_without_allocating() {
         });
         assert_eq!(n, 0, "allocations in hold");
         // Four seconds later the arm stands at the hold point (it coasted
-        // some way first): the law holds the end point where the rigid arm
-        // puts it at `q_hold`, so the joints stand off by what the links
-        // deflect (here 0.01-0.02 rad), and the links vibrate no more than
-        // the stop left them (with the compensator in a joint-space hold
+        // some way first), off by the model error's static offset at most,
+        // and the links vibrate no more than the stop left them (with the compensator in a joint-space hold
         // law they grew past 30 within 2 s and the plant failed within 5 s).
         for i in 0..3 {
             assert!(
