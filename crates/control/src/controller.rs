@@ -474,9 +474,10 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
     /// [`Self::step`]; the command reports stage II.
     ///
     /// It is stage II's law (eq. 5) with the end point the rigid arm has
-    /// at the measured joints: J_r^T(q_hold) (-G^_p (z_r(q) - z_r(q_hold))
-    /// - G^_v J_r(q_hold) q_r') + c_r(q_hold, q_f), the static torque taken
-    /// with the sensed deflections, no compensator. So the feedback is the
+    /// at the measured joints,
+    /// `J_r^T(q_hold) (-G^_p (z_r(q) - z_r(q_hold)) - G^_v J_r(q_hold) q_r') + c_r(q_hold, q_f)`,
+    /// the static torque taken with the sensed deflections, no
+    /// compensator. So the feedback is the
     /// joints' own (collocated, through the rigid kinematics), and the arm
     /// stays where it was stopped, up to the model error's static offset.
     ///
