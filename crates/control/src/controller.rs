@@ -481,16 +481,10 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> Controller<NE, D,
     /// joints' own (collocated, through the rigid kinematics), and the arm
     /// stays where it was stopped, up to the model error's static offset.
     ///
-    /// Why neither joint inversion nor the sensed end point:
-    /// - stage I on a stationary reference (the hold before) is unstable at
-    ///   rest on a plant finer than its model: in the default case (plant
-    ///   NE = 8, model NE = 2, 25 % light and stiff), stopped 84 s into
-    ///   the run, the link rates grew tenfold every 80 s or so and the
-    ///   plant's integration diverged 530 s after the takeover, as four
-    ///   real-time runs had after a safe mode (docs/long-runs.md);
-    /// - the sensed end point pulled to z_r(q_hold) makes the arm sink by
-    ///   its links' deflection at every takeover (0.0072 rad of joint 2
-    ///   each, measured: a run of 30 takeovers ended 11 degrees low).
+    /// Why neither stage I on a stationary reference (unstable at rest on
+    /// a plant finer than its model) nor the sensed end point (the arm
+    /// sinks by its links' deflection at every takeover): docs/control.md,
+    /// "Hold", with what was measured.
     pub fn hold(&mut self, q_hold: &[f64; 3], m: &Measurement<D>) -> Command {
         let mut cmd = Command {
             torque: self.last_torque,
