@@ -367,9 +367,11 @@ fn stretches(seqs: &[u64]) -> Vec<(u64, u64)> {
 /// The deterministic run the recorder-fault tests compare with the same
 /// run without the recorder: lockstep (the plant waits for every torque;
 /// no deadlines), 1000 periods, fewer than the recorder's buffers hold.
-/// Every torque is published 1 ms late (an injected delay: the plant waits
-/// for it, so the trajectory is lockstep's), so the run takes over a second
-/// and the recorder is signalled while the loops still run.
+/// Every torque is published 2 ms late (an injected delay: the plant waits
+/// for it, so the trajectory is lockstep's), so the run takes over two
+/// seconds and the recorder, signalled after its first chunk with states
+/// (at most [`flexloop_recorder::FLUSH_EVERY_MS`] after them), is signalled
+/// while the loops still run.
 const PACED_LOCKSTEP: [&str; 7] = [
     "--lockstep",
     "--case",
@@ -377,7 +379,7 @@ const PACED_LOCKSTEP: [&str; 7] = [
     "--duration",
     "1",
     "--inject-controller",
-    "delay=1:1ms",
+    "delay=1:2ms",
 ];
 
 #[test]
@@ -406,7 +408,10 @@ fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
 fn a_recorder_killed_in_a_real_time_run_leaves_every_period_run_and_a_readable_file() {
     let dir = TempDir::new("rec-kill-rt");
     let inst = instance("rec-kill-rt");
-    let flags = ["--case", "paper-case1", "--duration", "1"];
+    // 2 s: the recorder's first chunk with states closes up to
+    // FLUSH_EVERY_MS after the loops start, and the kill must come before
+    // they end.
+    let flags = ["--case", "paper-case1", "--duration", "2"];
     let o = run_and_at_recording(&dir, &inst, &flags, |pid| signal(pid, libc::SIGKILL));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
@@ -415,10 +420,10 @@ fn a_recorder_killed_in_a_real_time_run_leaves_every_period_run_and_a_readable_f
     // are not asserted: a busy machine makes them with or without it; the
     // lockstep test above compares the loops with a run without it).
     let s = json(dir.0.join("run/summary.json"));
-    assert_eq!(s["cycles"], 1000);
+    assert_eq!(s["cycles"], 2000);
     assert_eq!(s["stopped_early"], false);
     let (_, rows) = common::csv(dir.0.join("run/trajectory.csv"));
-    assert_eq!(rows.len(), 1000, "the plant's own record, whole");
+    assert_eq!(rows.len(), 2000, "the plant's own record, whole");
     for who in ["plant", "controller"] {
         assert_eq!(
             s["allocations_in_loop"][who], 0,
@@ -431,7 +436,7 @@ fn a_recorder_killed_in_a_real_time_run_leaves_every_period_run_and_a_readable_f
     let mcap = dir.0.join("run/run.mcap");
     let (_, seqs, finished) = read_mcap(&mcap);
     assert!(!finished);
-    assert!(seqs.len() >= 50 && seqs.len() < 1000, "{}", seqs.len());
+    assert!(seqs.len() >= 50 && seqs.len() < 2000, "{}", seqs.len());
     assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<u64>>());
     let rep = dir.path("rep");
     let r = flexloop(&[
@@ -456,7 +461,7 @@ fn a_stopped_recorder_changes_nothing_in_the_loops_and_once_continued_loses_noth
     let o = run_and_at_recording(&dir, &inst, &PACED_LOCKSTEP, |pid| {
         signal(pid, libc::SIGSTOP);
         wait_until_stopped(pid);
-        // The loops go on meanwhile, some 200 periods. However long this
+        // The loops go on meanwhile, some 100 periods. However long this
         // pause, the run's 1000 periods fit in the recorder's buffers.
         std::thread::sleep(Duration::from_millis(200));
         signal(pid, libc::SIGCONT);
@@ -490,7 +495,7 @@ fn a_recorder_stopped_for_longer_than_its_buffer_counts_exactly_what_it_lost() {
     let dir = TempDir::new("rec-behind");
     let inst = instance("rec-behind");
     // 8000 periods, paced at 200 µs or more each (as PACED_LOCKSTEP): the
-    // recorder, stopped within the first 150 ms or so, misses more than
+    // recorder, stopped within the first 600 ms or so, misses more than
     // its 4096-deep buffers hold.
     let flags = [
         "--lockstep",

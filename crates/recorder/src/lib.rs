@@ -63,5 +63,8 @@ pub use stream::RECORD_LIMIT;
 
 /// The longest time between two closed chunks, ms: a recorder killed with
 /// SIGKILL loses at most what arrived in this time (plus what was still
-/// in its subscriber buffers).
-pub const FLUSH_EVERY_MS: u64 = 100;
+/// in its subscriber buffers). Each chunk costs the writer a chunk-index
+/// entry (about 300 B) until its piece closes: 500 ms keeps a 10-minute
+/// piece's index near 400 kB, where 100 ms made it grow by 2 MB
+/// (docs/performance.md, "Memory over a long run").
+pub const FLUSH_EVERY_MS: u64 = 500;

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A chunk is closed when it holds this many bytes, or at the next tick
-/// (at most 100 ms later), whichever comes first.
+/// (at most [`crate::FLUSH_EVERY_MS`] later), whichever comes first.
 const CHUNK_BYTES: u64 = 1 << 20;
 
 /// The file under the MCAP writer: refuses to grow past `limit` bytes

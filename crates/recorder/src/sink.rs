@@ -30,7 +30,7 @@ pub trait Sink {
     /// sink; the recorder counts it and goes on.
     fn message(&mut self, m: &OutMessage<'_>) -> anyhow::Result<()>;
     /// Makes what was taken so far durable (a closed MCAP chunk) or
-    /// visible; called at least every 100 ms.
+    /// visible; called about every [`crate::FLUSH_EVERY_MS`] ms.
     fn tick(&mut self) -> anyhow::Result<()> {
         Ok(())
     }
