@@ -233,7 +233,41 @@ impl RunEvent {
     }
 }
 
-// The wire layout: any change must bump the type names' version.
+// The wire layout: any change must bump the type names' version. The
+// sizes, and every shared field's offset (so that a reorder that keeps the
+// size fails to compile too).
+macro_rules! pin_offsets {
+    ($t:ty { $($field:ident @ $offset:expr),* $(,)? }) => {
+        $(const _: () = assert!(
+            core::mem::offset_of!($t, $field) == $offset,
+            concat!("the layout of ", stringify!($t), "::", stringify!($field),
+                " changed: bump LAYOUT_VERSION and the type names, then these offsets")
+        );)*
+    };
+}
+pin_offsets!(PlantState {
+    seq @ 0, epoch @ 8, release_ns @ 16, publish_ns @ 24, t @ 32,
+    n_coords @ 40, flags @ 44, hold_q @ 48, q @ 72, qd @ 608, tip @ 1144,
+    tip_vel @ 1168,
+});
+pin_offsets!(TorqueCommand {
+    seq @ 0, plant_epoch @ 8, state_publish_ns @ 16, receive_ns @ 24,
+    computed_ns @ 32, publish_ns @ 40, torque @ 48, stage @ 72, flags @ 76,
+});
+pin_offsets!(RunEvent {
+    seq @ 0, cycle @ 8, time_ns @ 16, t @ 24, value @ 32, source @ 40,
+    kind @ 44, text_len @ 48, reserved @ 52, text @ 56,
+});
+pin_offsets!(PeriodRecord {
+    t @ 0, q @ 8, qd @ 32, qf @ 56, qfd @ 568, tip @ 1080, tip_vel @ 1104,
+    tip_des @ 1128, tip_vel_des @ 1152, q_des @ 1176, qd_des @ 1200,
+    torque @ 1224, stage @ 1248, plant_mode @ 1252, link2_tip_v @ 1256,
+    link2_tip_v_rate @ 1264, link3_tip_slope @ 1272,
+    link3_tip_slope_rate @ 1280, seq @ 1288, epoch @ 1296,
+    release_ns @ 1304, state_publish_ns @ 1312, wakeup_ns @ 1320,
+    round_trip_ns @ 1328, integration_ns @ 1336, missed @ 1344,
+    n_flex @ 1348,
+});
 const _: () =
     assert!(core::mem::size_of::<PlantState>() == 8 * 5 + 4 * 2 + 8 * (2 * MAX_COORDS + 9));
 const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);

@@ -1,21 +1,25 @@
-//! The controller's loop: wait for the plant's state, check it, compute
-//! the torque, publish it. It checks every state, counts gaps, repeats
-//! and out-of-order samples, picks up a restarted plant (a new epoch),
-//! and declares the plant gone after the liveness time. The work on a
-//! state (mesh map, plausibility, law, the hold after a safe-mode stop)
-//! is the controller's task ([`crate::task::ControllerTask`]), the
-//! offline simulation's.
+//! The controller's loop: wait for the plant's state, judge it, compute
+//! the torque, publish it. Every state is judged before it counts
+//! ([`crate::judge::StateJudge`]): a refused one is counted and moves
+//! nothing, so a corrupt or foreign sample cannot end the run, switch it
+//! to another plant or make the genuine states after it look stale. It
+//! counts gaps, repeats and out-of-order samples, picks up a restarted
+//! plant (a new epoch at its handshake), and declares the plant gone
+//! after the liveness time. The work on a state (mesh map, law, the hold
+//! after a safe-mode stop) is the controller's task
+//! ([`crate::task::ControllerTask`]), the offline simulation's.
 
 use crate::announce;
 use crate::config::{LoopSettings, RunConfig};
 use crate::inject::Injector;
+use crate::judge::{Refusal, StateJudge, Verdict};
 use crate::outputs::{ControllerCounters, ControllerEnd, ControllerOutput, LoopAllocations};
 use crate::sleep_ns;
 use crate::task::{ControllerTask, Law, answer_of, controller_task};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use flexloop_control::Stage;
 use flexloop_ipc::{ControllerPorts, monotonic_ns};
-use flexloop_msgs::{PLANT_DONE, PlantState, SOURCE_CONTROLLER, event_kind};
+use flexloop_msgs::{PlantState, SOURCE_CONTROLLER, event_kind};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
 /// Sections of the controller's loop body, for [`LoopAllocations`].
@@ -33,14 +37,24 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
     ControllerLoop::new(cfg, set)?.run()
 }
 
-/// What a wait, or a received state, came to.
+/// What a wait came to.
 // The state is moved by value, once a period; boxing it would allocate.
 #[allow(clippy::large_enum_variant)]
 enum Received {
-    /// A state to answer.
+    /// A state to judge.
     Answer(PlantState),
     /// The loop is over.
     End(ControllerEnd),
+}
+
+/// What a judged state came to.
+enum Accepted {
+    /// Answer it.
+    Serve,
+    /// Refused: counted, nothing else moved.
+    Refused,
+    /// The plant run served is over.
+    Done,
 }
 
 /// Everything the controller's loop owns, allocated before its first
@@ -49,15 +63,14 @@ struct ControllerLoop<'a> {
     set: &'a LoopSettings,
     /// The work on a state: mesh map, plausibility, law, hold.
     task: Box<dyn ControllerTask>,
-    /// Coordinates in the plant's state (its mesh, from the run).
-    plant_coords: usize,
     ports: ControllerPorts,
     /// State latency, control law, total.
     hist: [LatencyHistogram; 3],
     inj: Injector,
     n: ControllerCounters,
-    /// The last state's (epoch, seq).
-    last: Option<(u64, u64)>,
+    /// The plant run served and its last accepted state.
+    judge: StateJudge,
+    /// When the last accepted state was received, ns.
     last_seen: u64,
     /// No state for the liveness time, waiting for a new plant.
     gone: bool,
@@ -87,12 +100,11 @@ impl<'a> ControllerLoop<'a> {
         Ok(Self {
             set,
             task,
-            plant_coords: cfg.plant_coords(),
             ports,
             hist,
             inj,
             n: ControllerCounters::default(),
-            last: None,
+            judge: StateJudge::new(cfg.period, cfg.plant_coords()),
             last_seen: monotonic_ns(),
             gone: false,
             probe: AllocProbe::new(SECTIONS),
@@ -110,10 +122,11 @@ impl<'a> ControllerLoop<'a> {
             };
             let received = monotonic_ns();
             self.probe.mark(st.seq, WAIT);
-            let st = match self.accept(st, received)? {
-                Received::Answer(st) => st,
-                Received::End(end) => break end,
-            };
+            match self.accept(&st, received) {
+                Accepted::Serve => {}
+                Accepted::Refused => continue,
+                Accepted::Done => break ControllerEnd::Finished,
+            }
             // A rejected last state is not the end: the goodbye is.
             if self.answer(&st, received)? && st.seq >= self.last_seq {
                 break ControllerEnd::Finished;
@@ -139,7 +152,7 @@ impl<'a> ControllerLoop<'a> {
             };
             let w = self
                 .ports
-                .wait_state(self.last, Some(slice), self.set.wake)?;
+                .wait_state(self.judge.last(), Some(slice), self.set.wake)?;
             self.n.repeated_samples += u64::from(w.repeated);
             self.n.out_of_order_samples += u64::from(w.out_of_order);
             if let Some(st) = w.state {
@@ -159,25 +172,26 @@ impl<'a> ControllerLoop<'a> {
         }
     }
 
-    /// Books a received state: the goodbye, a new plant run, gaps; then
-    /// checks it.
-    fn accept(&mut self, st: PlantState, received: u64) -> Result<Received> {
-        self.last_seen = received;
-        self.gone = false;
-        if st.flags & PLANT_DONE != 0 && self.last.is_none_or(|(e, _)| e == st.epoch) {
-            return Ok(Received::End(ControllerEnd::Finished));
-        }
-        match self.last {
-            Some((epoch, seq)) if epoch == st.epoch => {
-                let gap = st.seq.saturating_sub(seq + 1);
-                self.n.gaps += gap;
+    /// Judges a received state and, if it counts, books it: the goodbye,
+    /// a new plant run, gaps. A refused state is counted and announced,
+    /// and moves nothing else (not even the plant's liveness).
+    fn accept(&mut self, st: &PlantState, received: u64) -> Accepted {
+        let verdict = self.judge.judge(st, received, self.gone);
+        match verdict {
+            Verdict::Refused(why) => {
+                self.refuse(st, why);
+                return Accepted::Refused;
+            }
+            Verdict::Done => return Accepted::Done,
+            Verdict::Same { gap } => {
+                self.n.gaps = self.n.gaps.saturating_add(gap);
                 if gap > 0 {
-                    self.event(event_kind::STATE_GAP, &st, gap as f64);
+                    self.event(event_kind::STATE_GAP, st, gap as f64);
                 }
             }
-            _ => {
+            Verdict::NewPlant => {
                 self.n.plants_seen += 1;
-                self.event(event_kind::NEW_PLANT, &st, st.epoch as f64);
+                self.event(event_kind::NEW_PLANT, st, st.epoch as f64);
                 if self.n.plants_seen > 1 {
                     eprintln!(
                         "flexloop-controller: a new plant run (epoch {}) on instance `{}`; serving it",
@@ -186,25 +200,28 @@ impl<'a> ControllerLoop<'a> {
                 }
             }
         }
-        self.last = Some((st.epoch, st.seq));
+        self.judge.book(st, received);
+        self.last_seen = received;
+        self.gone = false;
         self.n.last_state = Some((st.epoch, st.seq, st.t));
-        if st.n_coords as usize != self.plant_coords {
-            bail!(
-                "the plant sends {} coordinates, this run's plant has {} (a different `plant.elements`)",
-                st.n_coords,
-                self.plant_coords
-            );
-        }
-        Ok(Received::Answer(st))
+        Accepted::Serve
+    }
+
+    /// Counts and announces a state not answered: the event's value is
+    /// the [`Refusal::code`].
+    fn refuse(&mut self, st: &PlantState, why: Refusal) {
+        self.n.rejected_states = self.n.rejected_states.saturating_add(1);
+        self.n.refused.count(why);
+        self.event(event_kind::STATE_REJECTED, st, f64::from(why.code()));
     }
 
     /// Computes and publishes the torque for `st`, unless the task
     /// rejects the state; true if it answered.
     fn answer(&mut self, st: &PlantState, received: u64) -> Result<bool> {
         let Some(cmd) = self.task.step(st) else {
-            // Not answered: the plant's watchdog takes over if it lasts.
-            self.n.rejected_states += 1;
-            self.event(event_kind::STATE_REJECTED, st, 0.0);
+            // Not answered (the judge checked the same already): the
+            // plant's watchdog takes over if it lasts.
+            self.refuse(st, Refusal::Implausible);
             return Ok(false);
         };
         // A stall delays the answer as a slow law would (it counts in the
@@ -254,7 +271,7 @@ impl<'a> ControllerLoop<'a> {
 
     fn finish(mut self, ended: ControllerEnd) -> ControllerOutput {
         self.probe
-            .mark(self.last.map_or(0, |(_, s)| s), SECTIONS.len() - 1);
+            .mark(self.judge.last().map_or(0, |(_, s)| s), SECTIONS.len() - 1);
         self.n.injected = self.inj.counts;
         let (cycle, t) = self.n.last_state.map_or((0, 0.0), |(_, k, t)| (k, t));
         let why = match ended {

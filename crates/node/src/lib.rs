@@ -4,6 +4,7 @@ mod announce;
 pub mod config;
 mod controller_loop;
 pub mod inject;
+pub mod judge;
 pub mod outputs;
 mod plant_loop;
 pub mod record;

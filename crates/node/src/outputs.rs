@@ -113,8 +113,10 @@ pub struct ControllerCounters {
     pub repeated_samples: u64,
     /// States older than the last one, discarded.
     pub out_of_order_samples: u64,
-    /// Non-finite or out-of-range states, not answered.
+    /// States refused, not answered (all kinds; by kind in `refused`).
     pub rejected_states: u64,
+    /// States refused by kind ([`crate::judge::Refusal`]).
+    pub refused: crate::judge::Refused,
     /// Plant runs (epochs) served; more than 1 after a plant restart.
     pub plants_seen: u64,
     /// The last state received: (plant epoch, period, simulated time s).

@@ -387,11 +387,14 @@ impl<'a> PlantLoop<'a> {
         // Goodbye: the controller ends now instead of waiting for its
         // liveness time (also when the last states were dropped or a
         // signal ended the run). Best effort: the run is over either way.
+        // Its time is its period's, as every state's: the controller
+        // refuses a state whose time is not.
+        let t = done as f64 * self.cfg.period;
         self.state.seq = done as u64;
+        self.state.t = t;
         self.state.flags |= PLANT_DONE;
         self.state.publish_ns = monotonic_ns();
         let _ = self.ports.publish_state(&self.state);
-        let t = done as f64 * self.cfg.period;
         let kind = event_kind::ENDED;
         announce::event(
             self.ports.events(),

@@ -28,6 +28,10 @@ const TORQUE_WINDOW: u64 = 4 * flexloop_ipc::RECORDER_BUFFER as u64;
 /// buffer's depth and then some.
 const AWAITED: usize = 8192;
 
+/// The longest run configuration taken from the event pieces, bytes (a
+/// run's is a few kB).
+const CONFIG_LIMIT: usize = 1 << 20;
+
 /// What the recorder counted.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Counts {
@@ -195,9 +199,9 @@ impl<S: Sink> Recorder<S> {
             && epoch == r.epoch
             && r.seq > next
         {
-            self.counts.records_lost += r.seq - next;
+            self.counts.records_lost = self.counts.records_lost.saturating_add(r.seq - next);
         }
-        self.next_record = Some((r.epoch, r.seq + 1));
+        self.next_record = Some((r.epoch, r.seq.saturating_add(1)));
         self.counts.records += 1;
         let slot = &self.torques[r.seq as usize % TORQUE_RING];
         let torque = slot.filter(|t| t.seq == r.seq && t.plant_epoch == r.epoch);
@@ -210,7 +214,7 @@ impl<S: Sink> Recorder<S> {
             } else if self
                 .next_torque
                 // Torques come in order: one newer than this was read already.
-                .is_some_and(|next| next > (r.epoch, r.seq + 1))
+                .is_some_and(|next| next > (r.epoch, r.seq.saturating_add(1)))
             {
                 self.counts.torques_lost += 1;
             } else {
@@ -258,9 +262,9 @@ impl<S: Sink> Recorder<S> {
             && epoch == t.plant_epoch
             && t.seq > next
         {
-            self.counts.torque_gaps += t.seq - next;
+            self.counts.torque_gaps = self.counts.torque_gaps.saturating_add(t.seq - next);
         }
-        self.next_torque = Some((t.plant_epoch, t.seq + 1));
+        self.next_torque = Some((t.plant_epoch, t.seq.saturating_add(1)));
         self.counts.torques += 1;
         // Torques come in order: an awaited one older than this never will.
         let key = (t.plant_epoch, t.seq);
@@ -285,12 +289,19 @@ impl<S: Sink> Recorder<S> {
         if let Some(next) = self.next_event[src]
             && e.seq > next
         {
-            self.counts.events_lost += e.seq - next;
+            self.counts.events_lost = self.counts.events_lost.saturating_add(e.seq - next);
         }
-        self.next_event[src] = Some(e.seq + 1);
+        self.next_event[src] = Some(e.seq.saturating_add(1));
         self.counts.events += 1;
         if e.kind == event_kind::CONFIG {
-            // Pieces of one JSON document; complete once it parses.
+            // Pieces of one JSON document; complete once it parses. One
+            // that never does is dropped at CONFIG_LIMIT (counted as an
+            // event lost), so that a sender cannot grow it without end.
+            if self.config[src].len() + e.text().len() > CONFIG_LIMIT {
+                self.config[src].clear();
+                self.counts.events_lost = self.counts.events_lost.saturating_add(1);
+                return false;
+            }
             self.config[src].push_str(e.text());
             if let Ok(config) = serde_json::from_str::<serde_json::Value>(&self.config[src]) {
                 self.config[src].clear();
@@ -410,7 +421,7 @@ impl ReadWindow {
                     self.bits[w] &= !b;
                 }
             }
-            self.next = seq + 1;
+            self.next = seq.saturating_add(1);
         } else if self.next - seq > TORQUE_WINDOW {
             return;
         }
