@@ -156,8 +156,13 @@ impl LoopArgs {
                 self.deadline_us
             );
         }
-        if !(self.liveness_s.is_finite() && self.liveness_s > 0.0) {
-            bail!("--liveness-s must be positive, got {}", self.liveness_s);
+        // An hour at most: a peer silent for longer is gone, and the
+        // time stays far from overflowing a clock reading.
+        if !(self.liveness_s.is_finite() && self.liveness_s > 0.0 && self.liveness_s <= 3600.0) {
+            bail!(
+                "--liveness-s must be in (0, 3600] s, got {}",
+                self.liveness_s
+            );
         }
         if let Some(c) = &self.cpus
             && c.len() != 2

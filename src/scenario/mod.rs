@@ -381,6 +381,14 @@ impl PlantSection {
                         );
                     }
                 }
+                if let Some(n) = self.substeps
+                    && !(1..=flexloop_plant::MAX_SUBSTEPS).contains(&n)
+                {
+                    bail!(
+                        "`plant.substeps` must be 1 to {}, got {n}",
+                        flexloop_plant::MAX_SUBSTEPS
+                    );
+                }
                 Ok(Integrator::Rk4)
             }
             IntegratorChoice::GeneralizedAlpha => {
@@ -414,6 +422,32 @@ impl PlantSection {
     }
 }
 
+/// The longest scenario name, characters.
+pub const NAME_LIMIT: usize = 64;
+
+/// A scenario's name becomes a directory name (`flexloop sim`'s default
+/// `results/<name>`) and a file name's part: 1 to [`NAME_LIMIT`] ASCII
+/// letters, digits, `-`, `_` and `.`, not starting with `.`, so that it
+/// can name nothing but one entry of the directory it is put in.
+pub fn check_name(name: &str) -> Result<()> {
+    if name.is_empty() || name.len() > NAME_LIMIT {
+        bail!(
+            "must be 1 to {NAME_LIMIT} characters, got {}",
+            name.chars().count()
+        );
+    }
+    if name.starts_with('.') {
+        bail!("must not start with `.`, got {name:?}");
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')))
+    {
+        bail!("may hold letters, digits, `-`, `_` and `.`, not {c:?} (in {name:?})");
+    }
+    Ok(())
+}
+
 impl Scenario {
     /// Elements per link of the plant and of the controller's model.
     pub fn meshes(&self) -> (usize, usize) {
@@ -442,8 +476,16 @@ impl Scenario {
         }
     }
 
-    /// Parses TOML; `origin` names the source in errors.
+    /// Parses TOML; `origin` names the source in errors. The name is
+    /// checked here, before anything makes a path of it
+    /// ([`check_name`]).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self> {
+        let s: Self = Self::parse_toml(text, origin)?;
+        check_name(&s.name).map_err(|e| anyhow!("{origin}: `name`: {e}"))?;
+        Ok(s)
+    }
+
+    fn parse_toml(text: &str, origin: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| {
             let at = e.span().map(|s| s.start.min(text.len()));
             let message = e.message().trim();

@@ -115,6 +115,12 @@ fn meshes_and_integrator_keys() {
     );
     assert!(err("[plant]\nintegrator = \"rk4\"\nrho_inf = 0.5\n").contains("plant.rho_inf"));
     assert!(err("[plant]\nsubsteps = 20\n").contains("plant.substeps"));
+    for substeps in [0, flexloop_plant::MAX_SUBSTEPS + 1, 1 << 60] {
+        let e = err(&format!(
+            "[plant]\nintegrator = \"rk4\"\nsubsteps = {substeps}\n"
+        ));
+        assert!(e.contains("`plant.substeps` must be 1 to"), "{e}");
+    }
     assert!(err("[plant]\nrho_inf = 1.5\n").contains("plant.rho_inf"));
     assert!(err("[plant]\nintegrator = \"euler\"\n").contains("plant.integrator"));
     let e = err("[plant]\nhub3 = \"coupled\"\n");
@@ -277,4 +283,31 @@ fn a_run_with_no_end_survives_json_and_toml_and_has_unbounded_periods() {
         Scenario::from_toml("name = \"x\"\nduration_s = \"long\"\n", "t").unwrap_err()
     );
     assert!(e.contains("expected seconds or \"inf\""), "{e}");
+}
+
+#[test]
+fn a_name_that_could_be_more_than_one_directory_entry_is_refused() {
+    for good in ["paper-case3", "x", "run_2.b", &"n".repeat(NAME_LIMIT)] {
+        let text = format!("name = {}\n", toml::Value::String(good.to_owned()));
+        assert!(Scenario::from_toml(&text, "t").is_ok(), "{good}");
+    }
+    for bad in [
+        "",
+        "..",
+        ".hidden",
+        "../up",
+        "/etc/x",
+        "a/b",
+        "a\\b",
+        "a b",
+        "\u{1b}[2J",
+        "é",
+        &"n".repeat(NAME_LIMIT + 1),
+    ] {
+        let text = format!("name = {}\n", toml::Value::String(bad.to_owned()));
+        let e = format!("{:#}", Scenario::from_toml(&text, "t.toml").unwrap_err());
+        assert!(e.starts_with("t.toml: `name`: "), "{bad:?}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(!e.contains('\u{1b}'), "the name is shown escaped: {e}");
+    }
 }

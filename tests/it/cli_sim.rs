@@ -106,6 +106,9 @@ fn bad_scenarios_are_one_line_errors_naming_the_key() {
             "workspace",
         ),
         ("name = \"x\"\nrate_hz = 0.0\n", "rate_hz"),
+        // The name becomes results/<name>: one entry, never a path.
+        ("name = \"../../tmp/x\"\n", "`name`"),
+        ("name = \"/tmp/x\"\n", "`name`"),
         ("name = [\n", "line"),
         (
             "name = \"x\"\n[plant]\nelements = 4\n[controller]\nelements = 8\n",

@@ -199,13 +199,22 @@ fn a_soak_over_its_miss_budget_exits_3_with_its_summary() {
 }
 
 #[test]
-fn lengths_and_rates_that_cannot_work_are_refused_before_anything_starts() {
+fn lengths_rates_and_times_that_cannot_work_are_refused_before_anything_starts() {
     let dir = TempDir::new("bad-length");
     for (flags, needle) in [
         (&["--duration", "0.0004"][..], "is not one period"),
         (&["--duration", "1e300"][..], "too long to count"),
         (&["--duration", "nan"][..], "`duration_s` must be positive"),
         (&["--duration", "-1"][..], "`duration_s` must be positive"),
+        // 1e20 s once overflowed a clock reading plus it, and panicked.
+        (
+            &["--liveness-s", "1e20"][..],
+            "--liveness-s must be in (0, 3600]",
+        ),
+        (
+            &["--liveness-s", "0"][..],
+            "--liveness-s must be in (0, 3600]",
+        ),
     ] {
         let out = run(&instance("bad-length"), &dir.path("run"), flags);
         let stderr = String::from_utf8_lossy(&out.stderr);

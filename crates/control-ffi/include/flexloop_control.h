@@ -233,7 +233,8 @@ typedef struct FlexloopReference {
 #define FLEXLOOP_ERR_OUT_OF_MEMORY 5
 
 /**
- * The period is not finite and positive.
+ * The period is not finite and positive, or not one the plant can step
+ * (`flexloop_plant_create`: 1 µs to 1 s).
  */
 #define FLEXLOOP_ERR_PERIOD 6
 

@@ -110,7 +110,8 @@ pub const FLEXLOOP_ERR_BUFFER_TOO_SMALL: FlexloopStatus = 3;
 pub const FLEXLOOP_ERR_MISALIGNED: FlexloopStatus = 4;
 /// The allocation in a `*_create` failed.
 pub const FLEXLOOP_ERR_OUT_OF_MEMORY: FlexloopStatus = 5;
-/// The period is not finite and positive.
+/// The period is not finite and positive, or not one the plant can step
+/// (`flexloop_plant_create`: 1 µs to 1 s).
 pub const FLEXLOOP_ERR_PERIOD: FlexloopStatus = 6;
 /// A torque limit is not positive (or is NaN).
 pub const FLEXLOOP_ERR_TORQUE_LIMIT: FlexloopStatus = 7;

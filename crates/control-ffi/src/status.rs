@@ -13,7 +13,7 @@ pub extern "C" fn flexloop_error_message(status: FlexloopStatus) -> *const c_cha
         FLEXLOOP_ERR_BUFFER_TOO_SMALL => c"the memory is smaller than flexloop_controller_size()",
         FLEXLOOP_ERR_MISALIGNED => c"the memory is not aligned to flexloop_controller_align()",
         FLEXLOOP_ERR_OUT_OF_MEMORY => c"out of memory",
-        FLEXLOOP_ERR_PERIOD => c"the period must be finite and positive",
+        FLEXLOOP_ERR_PERIOD => c"the period must be finite and positive (a plant: 1 us to 1 s)",
         FLEXLOOP_ERR_TORQUE_LIMIT => c"every torque limit must be positive (INFINITY: none)",
         FLEXLOOP_ERR_SWITCH_TIME => c"the switch time must not be negative",
         FLEXLOOP_ERR_MODEL => c"invalid arm or model parameters",

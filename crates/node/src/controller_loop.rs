@@ -144,7 +144,7 @@ impl<'a> ControllerLoop<'a> {
                 return Ok(Received::End(ControllerEnd::Stopped));
             }
             let now = monotonic_ns();
-            let give_up = self.last_seen + self.set.liveness_ns;
+            let give_up = self.last_seen.saturating_add(self.set.liveness_ns);
             let slice = if self.gone {
                 now + WAIT_SLICE_NS
             } else {

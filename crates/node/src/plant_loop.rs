@@ -236,9 +236,9 @@ impl<'a> PlantLoop<'a> {
             let deadline = if handshake {
                 self.state.publish_ns + HANDSHAKE_RETRY_NS
             } else if set.lockstep {
-                self.state.publish_ns + set.liveness_ns
+                self.state.publish_ns.saturating_add(set.liveness_ns)
             } else {
-                release + set.deadline_ns
+                release.saturating_add(set.deadline_ns)
             };
             let w = self.ports.wait_torque(want, Some(deadline), set.wake)?;
             self.probe.mark(k as u64, WAIT);
@@ -251,7 +251,7 @@ impl<'a> PlantLoop<'a> {
             if flexloop_rt::stop_requested() {
                 bail!("stopped by a signal before the controller answered");
             }
-            if monotonic_ns() > release + set.liveness_ns {
+            if monotonic_ns() > release.saturating_add(set.liveness_ns) {
                 bail!(
                     "no controller answered on instance `{}` within {:.1} s",
                     set.instance,

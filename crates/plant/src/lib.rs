@@ -54,6 +54,17 @@ pub enum Integrator {
 /// Upper bound of `Integrator::GeneralizedAlpha::newton_iterations`.
 pub const MAX_NEWTON_ITERATIONS: usize = 16;
 
+/// The longest period a plant steps, s (1 Hz, the slowest rate a run
+/// takes).
+pub const MAX_PERIOD_S: f64 = 1.0;
+/// The shortest, s (1 MHz).
+pub const MIN_PERIOD_S: f64 = 1e-6;
+/// The most integration steps in one period (RK4 substeps or
+/// generalized-alpha steps): more could not be stepped within any period
+/// this plant takes, and a period no caller can wait for is refused
+/// rather than run.
+pub const MAX_SUBSTEPS: usize = 100_000;
+
 impl Integrator {
     /// Generalized-α with the settings docs/control.md chose from
     /// measurement.
@@ -99,8 +110,9 @@ impl Default for PlantConfig {
 pub enum PlantError {
     /// The arm's parameters.
     Param(ParamError),
-    /// The period is not finite and positive, substeps is 0, or a
-    /// setting of the integrator is out of range (named).
+    /// The period is outside [`MIN_PERIOD_S`, `MAX_PERIOD_S`], the
+    /// steps per period outside 1 to [`MAX_SUBSTEPS`], or another setting
+    /// of the integrator out of range (named).
     Timing(&'static str),
     /// A torque was NaN or infinite: the plant did not advance.
     NonFiniteTorque,
@@ -167,7 +179,7 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         integrator: Integrator,
     ) -> Result<Self, PlantError> {
         let arm = FlexArm::<NE, D, N>::new(params).map_err(PlantError::Param)?;
-        if !(cfg.period.is_finite() && cfg.period > 0.0) {
+        if !(MIN_PERIOD_S..=MAX_PERIOD_S).contains(&cfg.period) {
             return Err(PlantError::Timing("period"));
         }
         let mut omega_max: f64 = 0.0;
@@ -182,9 +194,17 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
         }
         omega_max *= 1.1;
         let substeps = match cfg.substeps {
-            Some(0) => return Err(PlantError::Timing("substeps")),
+            Some(n) if !(1..=MAX_SUBSTEPS).contains(&n) => {
+                return Err(PlantError::Timing("substeps"));
+            }
             Some(n) => n,
-            None => ((cfg.period * omega_max / STEP_OMEGA).ceil() as usize).max(1),
+            None => {
+                let n = (cfg.period * omega_max / STEP_OMEGA).ceil().max(1.0);
+                if !(n <= MAX_SUBSTEPS as f64) {
+                    return Err(PlantError::Timing("substeps"));
+                }
+                n as usize
+            }
         };
         let (substeps, coeffs, newton_iterations) = match integrator {
             Integrator::Rk4 => (substeps, alpha::Coeffs::new(1.0, cfg.period, 0.0), 0),
@@ -196,7 +216,7 @@ impl<const NE: usize, const D: usize, const N: usize> Plant<NE, D, N> {
                 if !(0.0..=1.0).contains(&rho_inf) {
                     return Err(PlantError::Timing("rho_inf"));
                 }
-                if steps_per_period == 0 {
+                if !(1..=MAX_SUBSTEPS).contains(&steps_per_period) {
                     return Err(PlantError::Timing("steps_per_period"));
                 }
                 if !(1..=MAX_NEWTON_ITERATIONS).contains(&newton_iterations) {

@@ -315,8 +315,16 @@ fn the_plant_refuses_bad_input_and_keeps_its_state() {
     let mut plant = ptr::null_mut();
     // SAFETY (all calls): valid or null pointers; live plant handle.
     unsafe {
-        assert_eq!(flexloop_plant_create(-1.0, &mut plant), FLEXLOOP_ERR_PERIOD);
-        assert!(plant.is_null());
+        // Negative, not a number, too short or too long to step (1e300
+        // once made a step that never returned).
+        for period in [-1.0, 0.0, f64::NAN, 1e-9, 2.0, 1e300, f64::INFINITY] {
+            assert_eq!(
+                flexloop_plant_create(period, &mut plant),
+                FLEXLOOP_ERR_PERIOD,
+                "{period}"
+            );
+            assert!(plant.is_null());
+        }
         assert_eq!(flexloop_plant_create(1e-3, &mut plant), FLEXLOOP_OK);
         assert_eq!(
             flexloop_plant_rest_at(plant, [f64::NAN, 0.0, 0.0].as_ptr()),

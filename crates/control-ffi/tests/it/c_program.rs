@@ -252,6 +252,6 @@ fn c_sees_the_rust_layout_and_the_error_codes() {
     assert_eq!(refused[0], FLEXLOOP_ERR_PERIOD.to_string());
     assert_eq!(
         refused[1..].join(" "),
-        "the period must be finite and positive"
+        "the period must be finite and positive (a plant: 1 us to 1 s)"
     );
 }
