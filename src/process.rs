@@ -20,6 +20,8 @@ pub fn clean_stale(who: &str) {
         Ok(n) => eprintln!(
             "{who}: cleaned up the resources of {n} dead process(es) left by an earlier run"
         ),
+        // The ports' creation says it, as the one error of the process.
+        Err(flexloop_ipc::IpcError::RuntimeDir { .. }) => {}
         Err(e) => eprintln!("{who}: warning: {e}"),
     }
 }

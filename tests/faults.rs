@@ -636,7 +636,7 @@ fn a_peer_with_another_layout_version_is_refused_naming_both() {
     let dir = TempDir::new("layout");
     // The "old plant" holds the state service with its own type.
     let node = iceoryx2::prelude::NodeBuilder::new()
-        .config(flexloop_ipc::iceoryx2_config())
+        .config(flexloop_ipc::iceoryx2_config().unwrap())
         .create::<flexloop_ipc::PooledIpc>()
         .unwrap();
     let name = format!("flexloop/{inst}/state");

@@ -394,7 +394,7 @@ fn iox_node(name: &str) -> Result<iceoryx2::node::Node<Svc>> {
     let name = NodeName::new(name).map_err(|e| iox_err("node name", e))?;
     NodeBuilder::new()
         .name(&name)
-        .config(flexloop_ipc::iceoryx2_config())
+        .config(flexloop_ipc::iceoryx2_config()?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
         .map_err(|e| iox_err("node", e))

@@ -100,6 +100,9 @@ pub fn run(args: &RunOptions) -> Result<()> {
     let dir = &args.run.out;
     crate::results::ensure_writable_dir(dir).map_err(crate::BadInput::wrap)?;
     flexloop_ipc::quiet_iceoryx2_logs();
+    // The runtime directory must be this user's alone: said once, here,
+    // before any process starts.
+    flexloop_ipc::iceoryx2_config().map_err(|e| crate::BadInput::wrap(e.into()))?;
     // Leftovers of a killed run.
     crate::process::clean_stale("flexloop");
     // A report left by an earlier run must not pass for this run's.

@@ -79,6 +79,12 @@ pub enum IpcError {
         /// The mismatch, as iceoryx2 names it.
         reason: &'static str,
     },
+    /// The runtime directory (iceoryx2's root) cannot be made, or is not
+    /// this user's alone ([`crate::runtime_dir`]).
+    RuntimeDir {
+        /// What is wrong, naming the directory.
+        reason: String,
+    },
     /// Creating the iceoryx2 node failed.
     Node {
         /// The iceoryx2 error.
@@ -147,6 +153,7 @@ impl fmt::Display for IpcError {
                 f,
                 "incompatible peer on `{service}`: the existing service does not match our settings ({reason}); build both processes from the same flexloop"
             ),
+            IpcError::RuntimeDir { reason } => f.write_str(reason),
             IpcError::Node { reason } => write!(f, "cannot create the iceoryx2 node: {reason}"),
             IpcError::Create {
                 service,

@@ -9,6 +9,7 @@ mod node;
 mod plant;
 mod pooled;
 mod recorder;
+pub mod runtime_dir;
 mod service;
 mod sys;
 mod wake;

@@ -13,13 +13,43 @@ use iceoryx2::prelude::{
 use crate::error::{IpcError, Role};
 use crate::pooled::Svc;
 
-/// The iceoryx2 configuration both processes use: iceoryx2's built-in
-/// defaults, built in code. No `iceoryx2.toml` is looked up, so iceoryx2
+/// The iceoryx2 configuration every flexloop process uses: iceoryx2's
+/// built-in defaults, built in code, with its root in this user's private
+/// runtime directory and the user's id in its files' prefix
+/// ([`crate::runtime_dir`]). No `iceoryx2.toml` is looked up, so iceoryx2
 /// prints no "no config file" warning and a stray config file cannot make
-/// the two processes disagree.
-pub fn iceoryx2_config() -> &'static Config {
-    static CONFIG: OnceLock<Config> = OnceLock::new();
-    CONFIG.get_or_init(Config::default)
+/// the processes disagree.
+///
+/// # Errors
+/// [`IpcError::RuntimeDir`]: the runtime directory cannot be made, or is
+/// not this user's alone (the same answer on every call).
+pub fn iceoryx2_config() -> Result<&'static Config, IpcError> {
+    static CONFIG: OnceLock<Result<Config, String>> = OnceLock::new();
+    CONFIG
+        .get_or_init(build_config)
+        .as_ref()
+        .map_err(|reason| IpcError::RuntimeDir {
+            reason: reason.clone(),
+        })
+}
+
+fn build_config() -> Result<Config, String> {
+    let base = crate::runtime_dir::runtime_dir()?;
+    let mut root = base.join("iceoryx2").into_os_string().into_encoded_bytes();
+    root.push(b'/');
+    let root = iceoryx2::prelude::Path::new(&root).map_err(|e| {
+        format!(
+            "the runtime directory {} is too long a path for iceoryx2 ({e:?})",
+            base.display()
+        )
+    })?;
+    let prefix = crate::runtime_dir::file_prefix();
+    let prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes())
+        .map_err(|e| format!("cannot name iceoryx2's files {prefix}...: {e:?}"))?;
+    let mut config = Config::default();
+    config.global.set_root_path(&root);
+    config.global.prefix = prefix;
+    Ok(config)
 }
 
 /// Sets iceoryx2 up for a quiet start, once per process; `create` and
@@ -78,7 +108,7 @@ pub fn cleanup_stale_nodes_report() -> Result<CleanupReport, IpcError> {
     quiet_iceoryx2_logs();
     let mut report = CleanupReport::default();
     let mut interrupted = false;
-    Node::<Svc>::list(iceoryx2_config(), |state| {
+    Node::<Svc>::list(iceoryx2_config()?, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => report.cleaned += 1,
@@ -130,7 +160,7 @@ pub(crate) fn create_node(role: Role) -> Result<Node<Svc>, IpcError> {
     })?;
     NodeBuilder::new()
         .name(&name)
-        .config(iceoryx2_config())
+        .config(iceoryx2_config()?)
         // We never call `Node::wait`; leave SIGINT/SIGTERM to the program.
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()

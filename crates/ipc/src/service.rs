@@ -143,8 +143,12 @@ fn our_type<T: ZeroCopySend>() -> (String, usize) {
 /// The payload type name and size of the existing publish-subscribe service
 /// `name`, if it can be read.
 fn existing_payload(name: &ServiceName) -> Option<(String, usize)> {
-    let details =
-        Svc::details(name, iceoryx2_config(), MessagingPattern::PublishSubscribe).ok()??;
+    let details = Svc::details(
+        name,
+        iceoryx2_config().ok()?,
+        MessagingPattern::PublishSubscribe,
+    )
+    .ok()??;
     let payload = &details
         .static_details
         .publish_subscribe()

@@ -25,6 +25,12 @@ pub(crate) fn monotonic_ns() -> u64 {
         .wrapping_add(ts.tv_nsec as u64)
 }
 
+/// This process's effective user id.
+pub(crate) fn effective_uid() -> u32 {
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    unsafe { libc::geteuid() }
+}
+
 /// The raw descriptor of an iceoryx2 listener (its unix datagram socket).
 /// It stays valid as long as the listener lives.
 pub(crate) fn raw_fd<T: FileDescriptorBased>(port: &T) -> i32 {

@@ -404,7 +404,7 @@ fn a_peer_with_another_sample_type_is_named_in_the_error() {
     let service = format!("flexloop/{instance}/state");
     // The "old peer" creates the state service with its type.
     let node = NodeBuilder::new()
-        .config(flexloop_ipc::iceoryx2_config())
+        .config(flexloop_ipc::iceoryx2_config().unwrap())
         .create::<ipc::Service>()
         .unwrap();
     let _old = node
