@@ -117,6 +117,11 @@ pub struct LiveArgs {
     /// latency), Hz; events pass whole.
     #[arg(long, default_value_t = 50.0, value_parser = positive_hz, requires = "live")]
     pub live_rate_hz: f64,
+    /// Let --live serve an address that is not loopback (0.0.0.0, a
+    /// network interface): the run's telemetry to every host that can
+    /// reach this one, with no authentication (docs/recording.md).
+    #[arg(long, requires = "live")]
+    pub live_allow_remote: bool,
 }
 
 /// The 3D scene for Foxglove's 3D panel, and how the per-period channels
@@ -169,9 +174,18 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
     };
     let live = match a.live.live {
         Some(addr) => {
-            let sink =
-                flexloop_recorder::LiveSink::start(addr, a.live.live_rate_hz, a.scene.encoding)
-                    .map_err(crate::BadInput::wrap)?;
+            let options = flexloop_recorder::LiveOptions {
+                max_rate_hz: a.live.live_rate_hz,
+                allow_remote: a.live.live_allow_remote,
+                ..flexloop_recorder::LiveOptions::default()
+            };
+            let sink = flexloop_recorder::LiveSink::start(addr, options, a.scene.encoding)
+                .map_err(crate::BadInput::wrap)?;
+            if !addr.ip().is_loopback() {
+                eprintln!(
+                    "flexloop-recorder: warning: the live view on {addr} serves the run's telemetry, unauthenticated, to every host that can reach this one"
+                );
+            }
             eprintln!(
                 "flexloop-recorder: live view on ws://{} (Foxglove: Open connection, Foxglove WebSocket)",
                 sink.local_addr()
@@ -196,6 +210,9 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         cpu_seconds(),
         split.recording_path(&a.out).display()
     );
+    if let Some(e) = o.receive_error {
+        bail!("stopped recording: {e}; the file is closed with what it had");
+    }
     if let Some(e) = o.write_error {
         bail!("the recording is incomplete: {e}");
     }

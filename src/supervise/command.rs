@@ -108,6 +108,9 @@ impl ChildCommand for RecorderCommand {
                 format!("--live={addr}"),
                 format!("--live-rate-hz={}", self.live.live_rate_hz),
             ]);
+            if self.live.live_allow_remote {
+                a.push("--live-allow-remote".into());
+            }
         }
         match self.scene.no_scene {
             true => a.push("--no-scene".into()),
@@ -330,6 +333,7 @@ mod tests {
             live: LiveArgs {
                 live: Some("127.0.0.1:8765".parse().unwrap()),
                 live_rate_hz: 50.0,
+                live_allow_remote: true,
             },
             scene: SceneArgs {
                 scene_rate_hz: 25.0,
@@ -349,7 +353,7 @@ mod tests {
         assert_eq!(
             rec.args().join(" "),
             "recorder --instance lab1 --out r/run.mcap --live=127.0.0.1:8765 \
-             --live-rate-hz=50 --scene-rate-hz=25 --encoding=json --max-bytes=4096 \
+             --live-rate-hz=50 --live-allow-remote --scene-rate-hz=25 --encoding=json --max-bytes=4096 \
              --split-bytes=1000000 --split-seconds=600 --keep-pieces=3"
         );
         rec.live.live = None;

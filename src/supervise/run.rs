@@ -95,6 +95,14 @@ pub fn run(args: &RunOptions) -> Result<()> {
             "`flexloop run` takes --inject-plant or --inject-controller, not --inject"
         )));
     }
+    if let Some(addr) = args.live.live
+        && !addr.ip().is_loopback()
+        && !args.live.live_allow_remote
+    {
+        return Err(crate::BadInput::wrap(anyhow::anyhow!(
+            "--live {addr} is not a loopback address: it would serve the run to the network, unauthenticated; add --live-allow-remote to mean it, or use 127.0.0.1"
+        )));
+    }
     check_inject("--inject-plant", &args.inject_plant)?;
     check_inject("--inject-controller", &args.inject_controller)?;
     let dir = &args.run.out;

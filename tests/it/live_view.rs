@@ -104,11 +104,14 @@ fn a_client_subscribes_to_a_running_loop_and_its_states_arrive() {
 }
 
 #[test]
-fn live_needs_the_recorder_and_a_positive_rate() {
+fn live_needs_the_recorder_a_positive_rate_and_loopback_unless_allowed() {
     for args in [
         &["run", "--no-record", "--live"][..],
         &["run", "--live", "--live-rate-hz", "0"][..],
         &["run", "--live", "not-an-address"][..],
+        // The whole network only when asked for, and never without --live.
+        &["run", "--live", "0.0.0.0:8765"][..],
+        &["run", "--live-allow-remote"][..],
     ] {
         let o = common::flexloop(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}");

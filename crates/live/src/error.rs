@@ -12,14 +12,22 @@ pub enum LiveError {
     BadRate(f64),
     /// The live view's tokio runtime could not be made (threads, epoll).
     Runtime(std::io::Error),
-    /// The WebSocket server could not listen on the address (in use, not
-    /// ours, no permission).
+    /// The view could not listen on the address (in use, not ours, no
+    /// permission).
     Bind {
         /// The address asked for.
         addr: SocketAddr,
-        /// What the SDK reported.
-        source: foxglove::FoxgloveError,
+        /// What the system reported.
+        source: std::io::Error,
     },
+    /// The SDK's WebSocket server (behind the view's own listener, on
+    /// loopback) could not start.
+    Server(foxglove::FoxgloveError),
+    /// An address that is not loopback, without
+    /// [`LiveOptions::allow_remote`](crate::LiveOptions::allow_remote).
+    NotLoopback(SocketAddr),
+    /// `max_clients` was 0.
+    NoClients,
     /// A channel with this topic already exists on this view.
     DuplicateTopic(String),
     /// The channel's JSON Schema is not JSON.
@@ -42,6 +50,12 @@ impl fmt::Display for LiveError {
             Self::Bind { addr, source } => {
                 write!(f, "live view: cannot serve on {addr}: {source}")
             }
+            Self::Server(e) => write!(f, "live view: cannot start the server: {e}"),
+            Self::NotLoopback(addr) => write!(
+                f,
+                "live view: {addr} is not a loopback address: it would serve the run to the network, unauthenticated; allow it explicitly (--live-allow-remote) or use 127.0.0.1"
+            ),
+            Self::NoClients => write!(f, "live view: it must serve at least 1 client"),
             Self::DuplicateTopic(topic) => {
                 write!(f, "live view: a channel {topic} already exists")
             }

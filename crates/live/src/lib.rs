@@ -2,10 +2,12 @@
 #![deny(missing_docs)]
 
 mod error;
+mod gate;
 mod thin;
 
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
@@ -29,14 +31,26 @@ pub struct LiveOptions {
     pub max_rate_hz: f64,
     /// The server's name, shown by the Foxglove app.
     pub name: String,
+    /// Most clients served at a time; one more is answered `503` and
+    /// closed. At least 1.
+    pub max_clients: usize,
+    /// Serve on an address that is not loopback (the whole network, with
+    /// no authentication): refused unless set.
+    pub allow_remote: bool,
 }
 
+/// [`LiveOptions::max_clients`] unless told otherwise: a few viewers.
+pub const MAX_CLIENTS: usize = 4;
+
 impl Default for LiveOptions {
-    /// 50 Hz (smooth in a plot, 1/20 of a 1 kHz loop), named "flexloop".
+    /// 50 Hz (smooth in a plot, 1/20 of a 1 kHz loop), named "flexloop",
+    /// [`MAX_CLIENTS`] clients, loopback only.
     fn default() -> Self {
         Self {
             max_rate_hz: 50.0,
             name: "flexloop".into(),
+            max_clients: MAX_CLIENTS,
+            allow_remote: false,
         }
     }
 }
@@ -54,6 +68,7 @@ pub struct LiveView {
     runtime: Option<tokio::runtime::Runtime>,
     local_addr: SocketAddr,
     period_ns: u64,
+    gate: Arc<gate::Counts>,
 }
 
 /// One topic of a [`LiveView`], made by [`LiveView::channel`] or
@@ -84,11 +99,20 @@ impl LiveView {
     ///
     /// # Errors
     /// [`LiveError::BadRate`] for a `max_rate_hz` that is not finite and
-    /// in (0, 1e9]; [`LiveError::Runtime`] if the runtime's thread cannot
-    /// start; [`LiveError::Bind`] if `addr` cannot be listened on.
+    /// in (0, 1e9]; [`LiveError::NoClients`] for `max_clients` 0;
+    /// [`LiveError::NotLoopback`] for an address that is not loopback
+    /// without `allow_remote`; [`LiveError::Runtime`] if the runtime's
+    /// thread cannot start; [`LiveError::Bind`] if `addr` cannot be
+    /// listened on; [`LiveError::Server`] if the SDK's server cannot start.
     pub fn start(addr: SocketAddr, options: LiveOptions) -> Result<Self, LiveError> {
         let period_ns =
             thin::period_ns(options.max_rate_hz).ok_or(LiveError::BadRate(options.max_rate_hz))?;
+        if options.max_clients == 0 {
+            return Err(LiveError::NoClients);
+        }
+        if !addr.ip().is_loopback() && !options.allow_remote {
+            return Err(LiveError::NotLoopback(addr));
+        }
         // One worker: a few clients at display rates need no more, and the
         // loops' machine may have two cores.
         let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -100,30 +124,42 @@ impl LiveView {
         // A context of its own, so that two views in one process (tests run
         // in parallel) never see each other's channels.
         let context = Context::new();
-        // The SDK joins host and port as text, so an IPv6 host needs its
-        // brackets.
-        let host = match addr {
-            SocketAddr::V4(v4) => v4.ip().to_string(),
-            SocketAddr::V6(v6) => format!("[{}]", v6.ip()),
-        };
+        // The front door on the address asked for (gate.rs), first: an
+        // address in use fails before anything else starts.
+        let listener = runtime
+            .block_on(tokio::net::TcpListener::bind(addr))
+            .map_err(|source| LiveError::Bind { addr, source })?;
+        let local_addr = listener
+            .local_addr()
+            .map_err(|source| LiveError::Bind { addr, source })?;
         // Started inside our runtime, the server spawns its tasks there
-        // rather than on the SDK's own runtime (one thread per core).
+        // rather than on the SDK's own runtime (one thread per core). It
+        // listens on loopback only, behind the gate; the address the
+        // SDK is given joins host and port as text.
         let server = runtime
             .block_on(
                 context
                     .websocket_server()
                     .name(options.name)
-                    .bind(host, addr.port())
+                    .bind(Ipv4Addr::LOCALHOST.to_string(), 0)
                     .start(),
             )
-            .map_err(|source| LiveError::Bind { addr, source })?;
-        let local_addr = SocketAddr::new(addr.ip(), server.port());
+            .map_err(LiveError::Server)?;
+        let inner = SocketAddr::from((Ipv4Addr::LOCALHOST, server.port()));
+        let counts = Arc::new(gate::Counts::default());
+        runtime.spawn(gate::serve(
+            listener,
+            inner,
+            options.max_clients,
+            Arc::clone(&counts),
+        ));
         Ok(Self {
             context,
             server: Some(server),
             runtime: Some(runtime),
             local_addr,
             period_ns,
+            gate: counts,
         })
     }
 
@@ -136,6 +172,12 @@ impl LiveView {
     /// How many clients are connected now.
     pub fn client_count(&self) -> usize {
         self.server.as_ref().map_or(0, |s| s.client_count())
+    }
+
+    /// How many clients were turned away, [`LiveOptions::max_clients`]
+    /// being served.
+    pub fn refused_clients(&self) -> u64 {
+        self.gate.refused.load(Ordering::Relaxed)
     }
 
     /// A channel on `topic` whose messages are shown at most

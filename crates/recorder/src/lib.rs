@@ -50,6 +50,7 @@ mod stream;
 pub mod windows;
 
 pub use channels::{Channel, Encoding};
+pub use flexloop_live::LiveOptions;
 pub use follow::{Follow, Raw};
 pub use live::LiveSink;
 pub use mcap_file::McapFile;

@@ -18,7 +18,8 @@ use crate::sink::{OutMessage, Sink};
 ///
 /// ```no_run
 /// let encoding = flexloop_recorder::Encoding::default();
-/// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, 50.0, encoding)?;
+/// let options = flexloop_recorder::LiveOptions::default(); // 50 Hz, loopback
+/// let live = flexloop_recorder::LiveSink::start("127.0.0.1:8765".parse()?, options, encoding)?;
 /// println!("Foxglove: ws://{}", live.local_addr());
 /// let opts = flexloop_recorder::Options {
 ///     instance: "lab1".into(),
@@ -50,16 +51,14 @@ impl LiveSink {
     /// Starts the server on `addr` (port 0: any free port) and advertises
     /// every channel of the recording.
     ///
+    /// `options`: the view's rate, clients and whether it may serve
+    /// beyond loopback ([`LiveOptions`]).
+    ///
     /// # Errors
-    /// The address cannot be bound, or the rate is not positive.
-    pub fn start(addr: SocketAddr, max_rate_hz: f64, encoding: Encoding) -> Result<Self> {
-        let view = LiveView::start(
-            addr,
-            LiveOptions {
-                max_rate_hz,
-                ..LiveOptions::default()
-            },
-        )?;
+    /// The address cannot be bound, is not loopback without
+    /// `allow_remote`, or the rate is not positive.
+    pub fn start(addr: SocketAddr, options: LiveOptions, encoding: Encoding) -> Result<Self> {
+        let view = LiveView::start(addr, options)?;
         let mut channels = BTreeMap::new();
         for c in ALL {
             let live = match c {

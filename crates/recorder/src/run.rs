@@ -44,6 +44,9 @@ pub struct Outcome {
     /// The first write error, if writing failed (the counts say what it
     /// cost).
     pub write_error: Option<String>,
+    /// Why it stopped before a stop request, if receiving failed (the
+    /// file was closed all the same).
+    pub receive_error: Option<String>,
 }
 
 /// Records the instance to `opts.path` (or its pieces) until SIGINT or SIGTERM; calls
@@ -100,11 +103,21 @@ pub fn record(
             );
         }
     };
+    let mut receive_error = None;
     loop {
         let stopping = flexloop_rt::stop_requested();
-        let n = ports.drain(|r| {
+        // A receive error ends the recording, closed as at a stop: the
+        // file keeps its summary and counts (a panic's unwinding still
+        // finishes it, by the MCAP writer's drop).
+        let n = match ports.drain(|r| {
             rec.handle(r);
-        })?;
+        }) {
+            Ok(n) => n,
+            Err(e) => {
+                receive_error = Some(e.to_string());
+                break;
+            }
+        };
         if rec.first_error().is_some() {
             warn(&rec, &mut warned);
         }
@@ -137,5 +150,6 @@ pub fn record(
     Ok(Outcome {
         counts,
         write_error,
+        receive_error,
     })
 }

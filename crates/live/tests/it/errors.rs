@@ -71,3 +71,23 @@ fn a_duplicate_topic_and_a_schema_that_is_not_json_are_refused() {
     live.channel("/torque", "flexloop.Torque", r#"{"type":"object"}"#)
         .unwrap();
 }
+
+#[test]
+fn an_address_beyond_loopback_is_refused_unless_allowed_and_so_are_no_clients() {
+    // Refused before anything binds: no socket is opened beyond loopback.
+    for addr in ["0.0.0.0:0", "[::]:0", "192.0.2.1:8765"] {
+        let e = LiveView::start(addr.parse().unwrap(), LiveOptions::default()).unwrap_err();
+        assert!(matches!(e, LiveError::NotLoopback(_)), "{e:?}");
+        assert!(one_line(&e).contains("--live-allow-remote"));
+    }
+    // All of 127.0.0.0/8 is loopback.
+    let view = LiveView::start("127.0.0.2:0".parse().unwrap(), LiveOptions::default()).unwrap();
+    view.stop();
+    let none = LiveOptions {
+        max_clients: 0,
+        ..LiveOptions::default()
+    };
+    let e = LiveView::start("127.0.0.1:0".parse().unwrap(), none).unwrap_err();
+    assert!(matches!(e, LiveError::NoClients), "{e:?}");
+    one_line(&e);
+}

@@ -2,6 +2,7 @@
 //! is a module, so the package's tests link once.
 
 mod client;
+mod clients;
 mod errors;
 mod slow_client;
 mod websocket;

@@ -21,6 +21,7 @@ fn start(max_rate_hz: f64) -> LiveView {
     let options = LiveOptions {
         max_rate_hz,
         name: "flexloop-test".into(),
+        ..LiveOptions::default()
     };
     LiveView::start("127.0.0.1:0".parse().unwrap(), options).expect("start the live view")
 }

@@ -46,6 +46,21 @@ pub struct Client {
 }
 
 impl Client {
+    /// [`Client::connect`], or `None` if the server turns the handshake
+    /// down.
+    pub fn connect_or_none(addr: SocketAddr) -> Option<Self> {
+        let stream = TcpStream::connect_timeout(&addr, TIMEOUT).expect("connect");
+        stream.set_read_timeout(Some(TIMEOUT)).unwrap();
+        stream.set_write_timeout(Some(TIMEOUT)).unwrap();
+        let mut request = format!("ws://{addr}/").into_client_request().unwrap();
+        request.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            HeaderValue::from_static(SUBPROTOCOL),
+        );
+        let (ws, _) = tungstenite::client(request, stream).ok()?;
+        Some(Self { ws })
+    }
+
     /// Connects to `addr`, offering the SDK's subprotocol, and checks the
     /// server chose it.
     pub fn connect(addr: SocketAddr) -> Self {
