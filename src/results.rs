@@ -187,10 +187,11 @@ pub struct TrajectoryCsv {
 }
 
 impl TrajectoryCsv {
-    /// Creates (truncates) `path`.
+    /// Creates `path` anew: what was there is removed first (never
+    /// truncated in place, never written through a symlink), then the
+    /// file is created exclusively.
     pub fn create(path: &Path) -> Result<Self> {
-        let file = std::fs::File::create(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let file = create_replacing(path)?;
         Ok(Self {
             w: std::io::BufWriter::new(file),
             path: path.to_path_buf(),
@@ -225,10 +226,19 @@ pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()>
     csv.finish()
 }
 
+/// [`flexloop_files::create_replacing`] with the path in its error: a
+/// file written as a run goes keeps its final name (a killed writer
+/// leaves it readable up to its last row).
+pub fn create_replacing(path: &Path) -> Result<std::fs::File> {
+    flexloop_files::create_replacing(path)
+        .with_context(|| format!("cannot create {}", path.display()))
+}
+
 /// Writes any serialisable value as pretty JSON.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+    flexloop_files::write(path, (text + "\n").as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Percentiles of a histogram as JSON (µs).
@@ -251,7 +261,7 @@ pub fn latency_map(
 pub fn write_hgrms(dir: &std::path::Path, hs: &[flexloop_rt::LatencyHistogram]) -> Result<()> {
     for h in hs {
         let path = dir.join(format!("{}.hgrm", h.name()));
-        std::fs::write(&path, h.to_hgrm())
+        flexloop_files::write(&path, h.to_hgrm().as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
         write_counts(&dir.join(format!("{}.counts.json", h.name())), h)?;
     }
@@ -264,7 +274,7 @@ pub fn write_hgrms(dir: &std::path::Path, hs: &[flexloop_rt::LatencyHistogram]) 
 /// counts ([`read_counts`], `LatencyHistogram::add_counts`).
 pub fn write_counts(path: &Path, h: &flexloop_rt::LatencyHistogram) -> Result<()> {
     let v = serde_json::json!({"unit": "ns", "significant_figures": 3, "counts": h.counts()});
-    std::fs::write(path, serde_json::to_string(&v)? + "\n")
+    flexloop_files::write(path, (serde_json::to_string(&v)? + "\n").as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
@@ -301,12 +311,10 @@ pub fn rt_json(r: &flexloop_rt::RtReport) -> serde_json::Value {
 /// (a probe file, removed again): an output path that cannot be written is
 /// refused before anything runs.
 pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
-    let probe = dir.join(format!(".flexloop-write-test-{}", std::process::id()));
+    // An unnamed temporary file: no guessable name to plant a link at.
     std::fs::create_dir_all(dir)
-        .and_then(|()| std::fs::File::create(&probe).map(drop))
-        .with_context(|| format!("cannot write to the output directory {}", dir.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
+        .and_then(|()| flexloop_files::probe_dir(dir))
+        .with_context(|| format!("cannot write to the output directory {}", dir.display()))
 }
 
 /// This process's memory from /proc/self/status, kB: resident now

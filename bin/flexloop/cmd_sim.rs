@@ -132,7 +132,7 @@ pub fn run_table2(args: &Table2Args) -> Result<()> {
         )?;
         write_json(&dir.join(format!("{file}.json")), &table)?;
         let md = dir.join(format!("{file}.md"));
-        std::fs::write(&md, table.to_markdown())
+        flexloop_files::write(&md, table.to_markdown().as_bytes())
             .with_context(|| format!("cannot write {}", md.display()))?;
         print_table(&table);
         // The shape checks are the Table 1 presets'; the fit is reported.

@@ -61,7 +61,7 @@ pub fn merge(root: &Path, slices: &[Section], sub: &str) -> Result<Section> {
             }
             latency_us.insert(name.clone(), pct(h.percentiles()));
             let hgrm = dir.join(format!("{name}.hgrm"));
-            std::fs::write(&hgrm, h.to_hgrm())
+            flexloop_files::write(&hgrm, h.to_hgrm().as_bytes())
                 .with_context(|| format!("cannot write {}", hgrm.display()))?;
             write_counts(&dir.join(format!("{name}.counts.json")), &h)?;
         }

@@ -99,7 +99,10 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
                 .root
                 .join(format!("scaling/{integrator}-ne{ne}-{key}.toml"));
             std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))?;
-            std::fs::write(&path, toml::to_string(&s).context("scenario to TOML")?)?;
+            flexloop_files::write(
+                &path,
+                toml::to_string(&s).context("scenario to TOML")?.as_bytes(),
+            )?;
             let sub = format!("scaling/{integrator}-ne{ne}-{key}");
             let mut result = runner.flexloop(&p, wake, false, Some(&path), &sub);
             // A failure is confirmed by a second run: one stall of the VM

@@ -37,7 +37,6 @@
 // The figures' shared prelude: each submodule takes all of it with
 // `use super::*`.
 use std::fs;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

@@ -225,8 +225,8 @@ pub(super) fn write_png(fig: &impl Drawing, fonts: &'static Fonts, path: &Path) 
             .and_then(|()| root.present())
             .with_context(|| format!("drawing {}", path.display()))?;
     }
-    let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut encoder = png::Encoder::new(BufWriter::new(file), w, h);
+    let mut png_bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png_bytes, w, h);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder
@@ -235,6 +235,8 @@ pub(super) fn write_png(fig: &impl Drawing, fonts: &'static Fonts, path: &Path) 
     writer
         .write_image_data(&rgb)
         .and_then(|()| writer.finish())
+        .with_context(|| format!("writing {}", path.display()))?;
+    flexloop_files::write(path, &png_bytes)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(path.to_path_buf())
 }
@@ -247,7 +249,8 @@ pub(super) fn write_svg(fig: &impl Drawing, path: &Path) -> Result<PathBuf> {
             .and_then(|()| root.present())
             .with_context(|| format!("drawing {}", path.display()))?;
     }
-    fs::write(path, svg).with_context(|| format!("writing {}", path.display()))?;
+    flexloop_files::write(path, svg.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(path.to_path_buf())
 }
 

@@ -2,7 +2,7 @@
 //! cycles.csv as each cycle ends; the worst cycle kept.
 
 use crate::results::{Tracking, TrackingErrors};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use flexloop_msgs::PeriodRecord;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -53,8 +53,7 @@ impl Cycles {
         let csv = match path {
             None => None,
             Some(p) => {
-                let f = std::fs::File::create(&p)
-                    .with_context(|| format!("cannot create {}", p.display()))?;
+                let f = crate::results::create_replacing(&p)?;
                 let mut w = std::io::BufWriter::new(f);
                 let mut head = vec!["cycle".to_string(), "t_start".into(), "records".into()];
                 for m in [

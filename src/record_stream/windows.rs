@@ -7,7 +7,7 @@
 //! report's too.
 
 use super::Decimated;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use flexloop_msgs::PeriodRecord;
 use flexloop_recorder::windows::LatencyWindows;
 pub use flexloop_recorder::windows::WindowRow;
@@ -56,8 +56,7 @@ impl Windows {
         let csv = match path {
             None => None,
             Some(p) => {
-                let f = std::fs::File::create(&p)
-                    .with_context(|| format!("cannot create {}", p.display()))?;
+                let f = crate::results::create_replacing(&p)?;
                 let mut w = std::io::BufWriter::new(f);
                 writeln!(w, "{HEADER}")?;
                 Some((w, p))

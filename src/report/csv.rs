@@ -27,8 +27,7 @@ impl TrajectoryCsv {
         part.push(name);
         part.push(".part");
         let part = path.with_file_name(part);
-        let file =
-            File::create(&part).with_context(|| format!("cannot create {}", part.display()))?;
+        let file = crate::results::create_replacing(&part)?;
         Ok(Self {
             path: path.to_owned(),
             part,

@@ -32,8 +32,7 @@ pub fn spawn(cmd: &dyn ChildCommand, stdout: Stdio, stderr: Stdio) -> Result<Chi
 /// and safe-mode messages) into `log`, so that the bench's output stays
 /// its tables.
 pub fn spawn_logged(cmd: &dyn ChildCommand, log: &Path) -> Result<Child> {
-    let file =
-        std::fs::File::create(log).with_context(|| format!("cannot create {}", log.display()))?;
+    let file = crate::results::create_replacing(log)?;
     spawn(cmd, Stdio::null(), Stdio::from(file))
 }
 

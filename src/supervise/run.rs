@@ -113,13 +113,9 @@ pub fn run(args: &RunOptions) -> Result<()> {
     flexloop_ipc::iceoryx2_config().map_err(|e| crate::BadInput::wrap(e.into()))?;
     // Leftovers of a killed run.
     crate::process::clean_stale("flexloop");
-    // A report left by an earlier run must not pass for this run's.
-    for name in STALE {
-        let _ = std::fs::remove_file(dir.join(name));
-    }
-    for h in crate::report::HISTOGRAMS {
-        let _ = std::fs::remove_file(dir.join(format!("{h}.hgrm")));
-    }
+    // This run replaces an earlier one in `dir` as a whole: nothing it
+    // left may pass for this run's, or mix with it.
+    remove_earlier_run(dir).map_err(crate::BadInput::wrap)?;
     let start = |role, inject: &Option<String>| {
         let cmd = LoopCommand {
             role,
@@ -329,8 +325,60 @@ pub fn recording_split(
     }
 }
 
-/// What an earlier run may have left that this one writes.
-const STALE: [&str; 4] = ["plant.json", "controller.json", "summary.json", "run.mcap"];
+/// The files a run writes into its directory (besides its histograms,
+/// [`crate::report::HISTOGRAMS`], and its recording).
+const RUN_FILES: [&str; 6] = [
+    "plant.json",
+    "controller.json",
+    "summary.json",
+    "trajectory.csv",
+    "cycles.csv",
+    "latency_windows.csv",
+];
+
+/// The figures a run makes, each as `.png` and `.svg`.
+const RUN_FIGURES: [&str; 6] = [
+    "fig2_trajectory",
+    "fig3_errors",
+    "fig4_flexible",
+    "torques",
+    crate::plots::LATENCY_FIGURE_NAME,
+    "latency_over_time",
+];
+
+/// Removes everything an earlier run wrote into `dir` (its files, its
+/// figures, its recording whole or in pieces, finished or `.partial`),
+/// and nothing else. Removing, not truncating: a reader still holding
+/// the earlier recording open keeps reading it whole.
+fn remove_earlier_run(dir: &Path) -> Result<()> {
+    let mut names: Vec<String> = RUN_FILES.iter().map(|s| (*s).to_owned()).collect();
+    for h in crate::report::HISTOGRAMS {
+        names.push(format!("{h}.hgrm"));
+        names.push(format!("{h}.counts.json"));
+    }
+    for f in RUN_FIGURES {
+        names.push(format!("{f}.png"));
+        names.push(format!("{f}.svg"));
+    }
+    for name in names {
+        for p in [
+            dir.join(&name),
+            flexloop_files::partial_path(&dir.join(&name)),
+        ] {
+            match std::fs::remove_file(&p) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(anyhow::anyhow!(
+                        "cannot replace the earlier run in {}: {}: {e}",
+                        dir.display(),
+                        p.display()
+                    ));
+                }
+                _ => {}
+            }
+        }
+    }
+    flexloop_recorder::layout::remove_earlier(&dir.join("run.mcap"))
+}
 
 /// Writes summary.json and the latency chart, prints the summary; an
 /// error if either loop failed.

@@ -132,7 +132,7 @@ pub fn write_report(
         )?);
     }
     let md = dir.join("disagreements.md");
-    std::fs::write(&md, disagree::markdown(results, &grid_line))
+    flexloop_files::write(&md, disagree::markdown(results, &grid_line).as_bytes())
         .with_context(|| format!("cannot write {}", md.display()))?;
     written.push(md);
     let csv_path = dir.join("disagreements.csv");

@@ -215,7 +215,7 @@ impl ResultsFile {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let m = dir.join(MANIFEST_FILE);
         if !m.exists() {
-            std::fs::write(&m, manifest.text()?)
+            flexloop_files::write(&m, manifest.text()?.as_bytes())
                 .with_context(|| format!("cannot write {}", m.display()))?;
         }
         let path = dir.join(POINTS_FILE);

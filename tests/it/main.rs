@@ -22,6 +22,7 @@ mod long_runs;
 mod recording;
 mod recording_scene;
 mod recording_split;
+mod rerun;
 mod runtime_dir;
 mod sim_offline;
 mod table2;

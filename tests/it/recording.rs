@@ -14,6 +14,15 @@ use std::path::Path;
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// The recording told to write `path`: `path` once closed whole, else
+/// `path.partial` (being written, or left by a killed or broken recorder).
+fn written(path: &Path) -> std::path::PathBuf {
+    match path.exists() {
+        true => path.to_owned(),
+        false => flexloop_files::partial_path(path),
+    }
+}
+
 /// Messages per topic, and the `seq` of each state, of an MCAP file read
 /// with the `mcap` crate's own reader: a finished file through
 /// `MessageStream`, an unfinished one as far as it goes. The per-period
@@ -21,7 +30,7 @@ use std::time::{Duration, Instant};
 /// them), the 3D scene's (`/flexloop/scene/...`) protobuf, every other
 /// channel JSON with a JSON Schema.
 fn read_mcap(path: &Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
-    let buf = std::fs::read(path).unwrap();
+    let buf = std::fs::read(written(path)).unwrap();
     let finished = matches!(mcap::Summary::read(&buf), Ok(Some(_)));
     let mut topics = BTreeMap::new();
     let mut seqs = Vec::new();
@@ -51,7 +60,7 @@ fn read_mcap(path: &Path) -> (BTreeMap<String, usize>, Vec<u64>, bool) {
 /// State messages in closed chunks of a file being written (0 while it
 /// does not exist or has no chunk yet).
 fn states_so_far(path: &Path) -> usize {
-    let Ok(buf) = std::fs::read(path) else {
+    let Ok(buf) = std::fs::read(written(path)) else {
         return 0;
     };
     let opts = mcap::read::Options::IgnoreEndMagic.into();
@@ -398,7 +407,12 @@ fn a_killed_recorder_changes_nothing_in_the_loops_and_leaves_a_readable_file() {
     assert_eq!(s["recording"]["finished"], false);
     // The file: unfinished, readable front to back, the states in order
     // from period 0 up to the last closed chunk before the kill.
-    let (_, seqs, finished) = read_mcap(&dir.0.join("run/run.mcap"));
+    let mcap = dir.0.join("run/run.mcap");
+    assert!(
+        !mcap.exists(),
+        "a file not closed whole keeps its .partial name"
+    );
+    let (_, seqs, finished) = read_mcap(&mcap);
     assert!(!finished);
     assert!(seqs.len() >= 50 && seqs.len() < 1000, "{}", seqs.len());
     assert_eq!(stretches(&seqs), [(0, seqs.len() as u64)]);

@@ -3,7 +3,10 @@
 //! it (`run.mcap.d/`) holding the pieces `run-000000.mcap`,
 //! `run-000001.mcap`, ... numbered from 0 in the order written (more than
 //! six digits once past 999,999: readers order pieces by their number,
-//! not by their name).
+//! not by their name). A file still being written has `.partial` after
+//! its name (`run.mcap.partial`, `run-000003.mcap.partial`,
+//! [`flexloop_files::Partial`]) and gets its name when closed; readers take
+//! either, so a recording whose recorder was killed reads as it is.
 
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -25,8 +28,13 @@ pub fn piece_path(out: &Path, k: u64) -> PathBuf {
     pieces_dir(out).join(format!("{stem}-{k:06}.mcap"))
 }
 
-/// A piece's number, from a name `<stem>-<digits>.mcap`.
+/// A piece's number, from a name `<stem>-<digits>.mcap` (or the same
+/// with `.partial`: the piece being written, or left by a killed
+/// recorder).
 fn piece_number(name: &str) -> Option<u64> {
+    let name = name
+        .strip_suffix(flexloop_files::PARTIAL_SUFFIX)
+        .unwrap_or(name);
     let (_, digits) = name.strip_suffix(".mcap")?.rsplit_once('-')?;
     (digits.len() >= 6 && digits.bytes().all(|b| b.is_ascii_digit()))
         .then(|| digits.parse().ok())
@@ -66,15 +74,22 @@ pub enum Source {
     Pieces(PathBuf),
 }
 
-/// What `path` names: an MCAP file; a directory of pieces; or a run's
+/// What `path` names: an MCAP file (or, if there is none, the same
+/// name being written, `.partial`); a directory of pieces; or a run's
 /// output directory, meaning its `run.mcap.d` of pieces, else its
-/// `run.mcap`. `None` if it names none of these (yet).
+/// `run.mcap` (or `run.mcap.partial`). `None` if it names none of these
+/// (yet).
 pub fn locate(path: &Path) -> Option<Source> {
-    if path.is_file() {
-        return Some(Source::File(path.to_owned()));
-    }
+    let file = |p: &Path| {
+        let partial = flexloop_files::partial_path(p);
+        if p.is_file() {
+            Some(Source::File(p.to_owned()))
+        } else {
+            partial.is_file().then_some(Source::File(partial))
+        }
+    };
     if !path.is_dir() {
-        return None;
+        return file(path);
     }
     if pieces(path).is_ok_and(|p| !p.is_empty()) {
         return Some(Source::Pieces(path.to_owned()));
@@ -84,7 +99,7 @@ pub fn locate(path: &Path) -> Option<Source> {
     if pieces(&dir).is_ok_and(|p| !p.is_empty()) {
         return Some(Source::Pieces(dir));
     }
-    run.is_file().then_some(Source::File(run))
+    file(&run)
 }
 
 /// Removes what an earlier recording told to write `out` left, in the
@@ -98,7 +113,9 @@ pub fn remove_earlier(out: &Path) -> Result<()> {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
         _ => Ok(()),
     };
-    gone(std::fs::remove_file(out)).with_context(|| format!("cannot remove {}", out.display()))?;
+    for f in [out.to_owned(), flexloop_files::partial_path(out)] {
+        gone(std::fs::remove_file(&f)).with_context(|| format!("cannot remove {}", f.display()))?;
+    }
     let dir = pieces_dir(out);
     for (_, p) in pieces(&dir)? {
         gone(std::fs::remove_file(&p)).with_context(|| format!("cannot remove {}", p.display()))?;
@@ -126,6 +143,7 @@ mod tests {
         );
         assert_eq!(piece_number("run-000003.mcap"), Some(3));
         assert_eq!(piece_number("run-1234567.mcap"), Some(1_234_567));
+        assert_eq!(piece_number("run-000004.mcap.partial"), Some(4));
         for name in [
             "run.mcap",
             "run-12.mcap",

@@ -4,7 +4,6 @@ use crate::channels::{ALL, Channel, Encoding};
 use crate::sink::{OutMessage, Sink};
 use anyhow::{Context, Result, anyhow};
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -18,7 +17,8 @@ const CHUNK_BYTES: u64 = 1 << 20;
 /// with the error a full disk gives (ENOSPC), so that a full disk can be
 /// tried without one (`flexloop-recorder --max-bytes`).
 struct Limited {
-    file: File,
+    /// `path.partial` until the file is closed whole.
+    file: flexloop_files::Partial,
     /// Shared with the [`McapFile`], which splits by it.
     written: Arc<AtomicU64>,
     limit: Option<u64>,
@@ -74,10 +74,11 @@ impl std::fmt::Debug for McapFile {
 }
 
 impl McapFile {
-    /// Creates (or truncates) `path`, declares every channel and writes
-    /// `metadata` as the file's `flexloop` metadata record. With
-    /// `max_bytes`, writes that would make the file larger fail as on a
-    /// full disk.
+    /// Creates `path` as `path.partial` (exclusively, never through a
+    /// symlink: [`flexloop_files::Partial`]; renamed to `path` when it is
+    /// closed whole), declares every channel and writes `metadata` as the
+    /// file's `flexloop` metadata record. With `max_bytes`, writes that
+    /// would make the file larger fail as on a full disk.
     pub fn create(
         path: &Path,
         metadata: &BTreeMap<String, String>,
@@ -94,8 +95,12 @@ impl McapFile {
         max_bytes: Option<u64>,
         encoding: Encoding,
     ) -> Result<Self> {
-        let file =
-            File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let file = flexloop_files::Partial::create(path).with_context(|| {
+            format!(
+                "cannot create {}",
+                flexloop_files::partial_path(path).display()
+            )
+        })?;
         let written = Arc::new(AtomicU64::new(0));
         let file = Limited {
             file,
@@ -180,8 +185,15 @@ impl McapFile {
             std::mem::forget(w);
             return Err(e);
         }
-        let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).with_context(|| format!("cannot write {path}"))?;
+        let inner = w.into_inner();
+        let limited = inner
+            .into_inner()
+            .map_err(|e| anyhow!("cannot write {path}: {}", e.error()))?;
+        // Whole: it gets its name.
+        limited
+            .file
+            .finish()
+            .with_context(|| format!("cannot rename {path}.partial to {path}"))?;
         Ok(())
     }
 
