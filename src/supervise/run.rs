@@ -115,7 +115,9 @@ pub fn run(args: &RunOptions) -> Result<()> {
     crate::process::clean_stale("flexloop");
     // This run replaces an earlier one in `dir` as a whole: nothing it
     // left may pass for this run's, or mix with it.
-    remove_earlier_run(dir).map_err(crate::BadInput::wrap)?;
+    if remove_earlier_run(dir).map_err(crate::BadInput::wrap)? {
+        eprintln!("flexloop: replacing the earlier run in {}", dir.display());
+    }
     let start = |role, inject: &Option<String>| {
         let cmd = LoopCommand {
             role,
@@ -348,9 +350,18 @@ const RUN_FIGURES: [&str; 6] = [
 
 /// Removes everything an earlier run wrote into `dir` (its files, its
 /// figures, its recording whole or in pieces, finished or `.partial`),
-/// and nothing else. Removing, not truncating: a reader still holding
-/// the earlier recording open keeps reading it whole.
-fn remove_earlier_run(dir: &Path) -> Result<()> {
+/// and nothing else; whether there was any. Removing, not truncating: a
+/// reader still holding the earlier recording open keeps reading it
+/// whole.
+fn remove_earlier_run(dir: &Path) -> Result<bool> {
+    let recording = dir.join("run.mcap");
+    let mut found = [
+        recording.clone(),
+        flexloop_files::partial_path(&recording),
+        flexloop_recorder::layout::pieces_dir(&recording),
+    ]
+    .iter()
+    .any(|p| p.exists());
     let mut names: Vec<String> = RUN_FILES.iter().map(|s| (*s).to_owned()).collect();
     for h in crate::report::HISTOGRAMS {
         names.push(format!("{h}.hgrm"));
@@ -366,6 +377,7 @@ fn remove_earlier_run(dir: &Path) -> Result<()> {
             flexloop_files::partial_path(&dir.join(&name)),
         ] {
             match std::fs::remove_file(&p) {
+                Ok(()) => found = true,
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                     return Err(anyhow::anyhow!(
                         "cannot replace the earlier run in {}: {}: {e}",
@@ -377,7 +389,8 @@ fn remove_earlier_run(dir: &Path) -> Result<()> {
             }
         }
     }
-    flexloop_recorder::layout::remove_earlier(&dir.join("run.mcap"))
+    flexloop_recorder::layout::remove_earlier(&recording)?;
+    Ok(found)
 }
 
 /// Writes summary.json and the latency chart, prints the summary; an

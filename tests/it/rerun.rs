@@ -43,7 +43,9 @@ fn a_rerun_replaces_the_earlier_run_as_a_whole_and_writes_through_no_link() {
     let mut reader = std::fs::File::open(&first).unwrap();
 
     let o = run(&inst, &out, &FLAGS);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("replacing the earlier run in"), "{err}");
     let mut names: Vec<String> = std::fs::read_dir(&run_dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
