@@ -7,7 +7,9 @@
 //! the next state goes out, so that none overwrites another in the
 //! controller's buffer.
 
-use flexloop_control::PaperCase;
+mod common;
+use common::case3;
+
 use flexloop_ipc::{
     AwaitedTorque, PlantPorts, Recorded, RecorderPorts, WakeStrategy, monotonic_ns,
 };
@@ -15,31 +17,14 @@ use flexloop_msgs::{
     PLANT_DONE, PlantState, RunEvent, SOURCE_CONTROLLER, TorqueCommand, event_kind,
 };
 use flexloop_node::inject::FaultSpec;
-use flexloop_node::safety::SafetyConfig;
 use flexloop_node::task::{Start, plant_task};
-use flexloop_node::{ControllerEnd, LoopSettings, RunConfig, run_controller};
-use flexloop_plant::Integrator;
+use flexloop_node::{ControllerEnd, LoopSettings, run_controller};
 use flexloop_rt::RtRequest;
 use std::time::{Duration, Instant};
 
 const PERIOD: f64 = 1e-3;
 /// States sent, fewer than the run's periods: the goodbye ends it.
 const CYCLES: usize = 40;
-
-fn case3() -> RunConfig {
-    RunConfig {
-        plant_elements: 2,
-        controller_elements: 2,
-        period: PERIOD,
-        cycles: 1000,
-        plant: PaperCase::arm(),
-        substeps: None,
-        integrator: Integrator::Rk4,
-        controller: PaperCase::MassLowStiffHighRobust.config(),
-        continuous: false,
-        safety: SafetyConfig::default(),
-    }
-}
 
 fn settings(instance: &str) -> LoopSettings {
     LoopSettings {
@@ -137,7 +122,7 @@ fn like(st: &PlantState, seq: u64, now: u64) -> PlantState {
 #[test]
 fn corrupt_and_foreign_states_leave_the_controller_serving_the_real_plant() {
     let instance = format!("node-judged-{}", std::process::id());
-    let cfg = case3();
+    let cfg = case3(1000);
     let set = settings(&instance);
     let mut task = plant_task(&cfg, Start::StaticDeflection).unwrap();
     let mut plant = FakePlant {

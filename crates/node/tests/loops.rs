@@ -4,11 +4,10 @@
 //! turn with no transport, and the PM QoS request is held while the loops
 //! run and released when they end. No test asserts a latency.
 
-use flexloop_control::{Command, PaperCase};
+use flexloop_control::Command;
 use flexloop_ipc::WakeStrategy;
 use flexloop_model::Measurement;
 use flexloop_node::inject::FaultSpec;
-use flexloop_node::safety::SafetyConfig;
 use flexloop_node::task::{Law, Lockstep, Start};
 use flexloop_node::{
     ControllerEnd, ControllerOutput, LoopSettings, PeriodRecord, PlantOutput, RunConfig,
@@ -18,27 +17,14 @@ use flexloop_plant::Integrator;
 use flexloop_rt::{CountingAllocator, RtRequest};
 use std::sync::Mutex;
 
+mod common;
+use common::case3;
+
 #[global_allocator]
 static A: CountingAllocator = CountingAllocator;
 
 /// One test at a time: each holds the system-wide CPU latency request.
 static SERIAL: Mutex<()> = Mutex::new(());
-
-/// Paper case 3 at NE = 2 (RK4 plant), 1 kHz, for `cycles` periods.
-fn case3(cycles: usize) -> RunConfig {
-    RunConfig {
-        plant_elements: 2,
-        controller_elements: 2,
-        period: 1e-3,
-        cycles,
-        plant: PaperCase::arm(),
-        substeps: None,
-        integrator: Integrator::Rk4,
-        controller: PaperCase::MassLowStiffHighRobust.config(),
-        continuous: false,
-        safety: SafetyConfig::default(),
-    }
-}
 
 fn settings(tag: &str, lockstep: bool) -> LoopSettings {
     LoopSettings {

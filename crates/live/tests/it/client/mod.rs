@@ -45,39 +45,45 @@ pub struct Client {
     ws: WebSocket<TcpStream>,
 }
 
+/// A WebSocket handshake with `addr` offering the SDK's subprotocol.
+fn handshake(
+    addr: SocketAddr,
+) -> Result<
+    (
+        WebSocket<TcpStream>,
+        tungstenite::handshake::client::Response,
+    ),
+    tungstenite::handshake::HandshakeError<
+        tungstenite::handshake::client::ClientHandshake<TcpStream>,
+    >,
+> {
+    let stream = TcpStream::connect_timeout(&addr, TIMEOUT).expect("connect");
+    stream.set_read_timeout(Some(TIMEOUT)).unwrap();
+    stream.set_write_timeout(Some(TIMEOUT)).unwrap();
+    let mut request = format!("ws://{addr}/").into_client_request().unwrap();
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        HeaderValue::from_static(SUBPROTOCOL),
+    );
+    tungstenite::client(request, stream)
+}
+
 impl Client {
     /// [`Client::connect`], or `None` if the server turns the handshake
     /// down.
     pub fn connect_or_none(addr: SocketAddr) -> Option<Self> {
-        let stream = TcpStream::connect_timeout(&addr, TIMEOUT).expect("connect");
-        stream.set_read_timeout(Some(TIMEOUT)).unwrap();
-        stream.set_write_timeout(Some(TIMEOUT)).unwrap();
-        let mut request = format!("ws://{addr}/").into_client_request().unwrap();
-        request.headers_mut().insert(
-            "Sec-WebSocket-Protocol",
-            HeaderValue::from_static(SUBPROTOCOL),
+        let (ws, response) = handshake(addr).ok()?;
+        assert_eq!(
+            response.headers().get("Sec-WebSocket-Protocol").unwrap(),
+            SUBPROTOCOL
         );
-        let (ws, _) = tungstenite::client(request, stream).ok()?;
         Some(Self { ws })
     }
 
     /// Connects to `addr`, offering the SDK's subprotocol, and checks the
     /// server chose it.
     pub fn connect(addr: SocketAddr) -> Self {
-        let stream = TcpStream::connect_timeout(&addr, TIMEOUT).expect("connect");
-        stream.set_read_timeout(Some(TIMEOUT)).unwrap();
-        stream.set_write_timeout(Some(TIMEOUT)).unwrap();
-        let mut request = format!("ws://{addr}/").into_client_request().unwrap();
-        request.headers_mut().insert(
-            "Sec-WebSocket-Protocol",
-            HeaderValue::from_static(SUBPROTOCOL),
-        );
-        let (ws, response) = tungstenite::client(request, stream).expect("WebSocket handshake");
-        assert_eq!(
-            response.headers().get("Sec-WebSocket-Protocol").unwrap(),
-            SUBPROTOCOL
-        );
-        Self { ws }
+        Self::connect_or_none(addr).expect("WebSocket handshake")
     }
 
     /// The next text or binary frame (pings are answered by tungstenite).
