@@ -45,18 +45,14 @@ pub struct Client {
     ws: WebSocket<TcpStream>,
 }
 
-/// A WebSocket handshake with `addr` offering the SDK's subprotocol.
+/// A WebSocket handshake with `addr` offering the SDK's subprotocol;
+/// `None` if the server turns it down.
 fn handshake(
     addr: SocketAddr,
-) -> Result<
-    (
-        WebSocket<TcpStream>,
-        tungstenite::handshake::client::Response,
-    ),
-    tungstenite::handshake::HandshakeError<
-        tungstenite::handshake::client::ClientHandshake<TcpStream>,
-    >,
-> {
+) -> Option<(
+    WebSocket<TcpStream>,
+    tungstenite::handshake::client::Response,
+)> {
     let stream = TcpStream::connect_timeout(&addr, TIMEOUT).expect("connect");
     stream.set_read_timeout(Some(TIMEOUT)).unwrap();
     stream.set_write_timeout(Some(TIMEOUT)).unwrap();
@@ -65,14 +61,14 @@ fn handshake(
         "Sec-WebSocket-Protocol",
         HeaderValue::from_static(SUBPROTOCOL),
     );
-    tungstenite::client(request, stream)
+    tungstenite::client(request, stream).ok()
 }
 
 impl Client {
     /// [`Client::connect`], or `None` if the server turns the handshake
     /// down.
     pub fn connect_or_none(addr: SocketAddr) -> Option<Self> {
-        let (ws, response) = handshake(addr).ok()?;
+        let (ws, response) = handshake(addr)?;
         assert_eq!(
             response.headers().get("Sec-WebSocket-Protocol").unwrap(),
             SUBPROTOCOL
