@@ -133,6 +133,7 @@ impl Follow {
                     _ => self.ended = true,
                 },
                 Err(Stop::Cut(e)) => bail!("{}: {e}", self.stream.path().display()),
+                Err(Stop::Damaged(d)) => bail!("{d}"),
                 Err(Stop::Fatal(e)) => return Err(e),
             }
         }

@@ -35,6 +35,8 @@
 #![deny(missing_docs)]
 
 pub mod channels;
+mod damage;
+mod fields;
 mod follow;
 pub mod layout;
 mod live;
@@ -50,6 +52,7 @@ mod stream;
 pub mod windows;
 
 pub use channels::{Channel, Encoding};
+pub use damage::{Damage, printable};
 pub use follow::{Follow, Raw};
 pub use live::LiveSink;
 pub use mcap_file::McapFile;
@@ -59,7 +62,7 @@ pub use recorder::{Counts, Recorder};
 pub use run::{Options, Outcome, record};
 pub use scene::{ArmGeometry, ArmShape, GeometryFactory};
 pub use sink::{OutMessage, Sink, Tee};
-pub use stream::RECORD_LIMIT;
+pub use stream::{RECORD_FLOOR, RECORD_LIMIT, record_limit};
 
 /// The longest time between two closed chunks, ms: a recorder killed with
 /// SIGKILL loses at most what arrived in this time (plus what was still

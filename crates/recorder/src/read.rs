@@ -28,6 +28,9 @@ pub struct Info {
     /// Why reading a file stopped before its end (a chunk cut off by a
     /// kill, a disk that filled), the last such.
     pub cut_off: Option<String>,
+    /// Where a damaged file stopped the reading (nothing after it was
+    /// read, of that file or the pieces after it).
+    pub damaged: Option<crate::Damage>,
     /// The recorder's final counts (`flexloop.recorder` metadata), if it
     /// closed the recording.
     pub recorder: Option<Value>,
@@ -54,7 +57,7 @@ impl Sequences {
         if ahead < 0 {
             return false;
         }
-        *gaps += ahead as u64;
+        *gaps = gaps.saturating_add(ahead as u64);
         *next = sequence.wrapping_add(1);
         true
     }
@@ -165,8 +168,13 @@ impl Reader {
                 }
                 Ok(Event::Pending) => unreachable!("a finished file is not followed"),
                 Err(Stop::Cut(why)) => {
-                    self.info.cut_off = Some(why);
+                    self.info.cut_off = Some(crate::printable(&why));
                     self.stream = None;
+                }
+                Err(Stop::Damaged(d)) => {
+                    self.info.damaged = Some(d);
+                    self.stream = None;
+                    self.files.clear();
                 }
                 Err(Stop::Fatal(e)) => return Err(e),
             }

@@ -213,20 +213,42 @@ fn sequence_numbers_wrap_at_2_32_without_a_gap_across_pieces() {
 }
 
 #[test]
-fn a_hostile_file_is_one_error_not_an_allocation_or_a_panic() {
+fn a_hostile_file_is_a_cut_or_damage_not_an_allocation_or_a_panic() {
     let d = Dir::new("hostile");
-    // The magic, then a record claiming 1 TiB.
-    let mut bytes = mcap::MAGIC.to_vec();
-    bytes.push(0x01);
-    bytes.extend_from_slice(&(1u64 << 40).to_le_bytes());
-    bytes.extend_from_slice(&[0; 64]);
     let path = d.0.join("big.mcap");
-    std::fs::write(&path, &bytes).unwrap();
-    let mut r = Reader::open(&path).unwrap();
-    let e = r.next().unwrap().unwrap_err().to_string();
-    assert!(e.contains("longer than 64 MiB"), "{e}");
-    assert_eq!(e.lines().count(), 1);
-    assert!(r.next().is_none());
+    // The magic, then a record of `len` bytes in a file of 82, closed
+    // (the end magic after it) or not: (cut off, damaged).
+    let read = |len: u64, closed: bool| {
+        let mut bytes = mcap::MAGIC.to_vec();
+        bytes.push(0x01);
+        bytes.extend_from_slice(&len.to_le_bytes());
+        bytes.extend_from_slice(&[0; 65]);
+        if closed {
+            bytes[74..].copy_from_slice(mcap::MAGIC);
+        }
+        std::fs::write(&path, &bytes).unwrap();
+        let mut r = Reader::open(&path).unwrap();
+        assert!(r.next().is_none());
+        let info = r.info().clone();
+        assert!(!info.finished);
+        (info.cut_off, info.damaged)
+    };
+    // Past the end of an unclosed file: a cut, as a kill leaves, known
+    // without reading to its end.
+    let (cut, damage) = read(1000, false);
+    assert!(cut.unwrap().contains("past the file's end") && damage.is_none());
+    // Past the end of a closed one, or longer than any record of a file
+    // this size: damage, and where.
+    for (len, closed) in [(1000, true), (1 << 40, false), (u64::MAX, true)] {
+        let (cut, damage) = read(len, closed);
+        let damage = damage.unwrap();
+        assert!(cut.is_none());
+        assert_eq!(damage.file_bytes, 82);
+        assert!(damage.at_byte <= 17, "{damage}");
+        let e = damage.to_string();
+        assert!(e.contains("damaged at byte"), "{e}");
+        assert_eq!(e.lines().count(), 1);
+    }
     // Not MCAP at all; nothing there.
     std::fs::write(&path, b"not a recording").unwrap();
     let e = Reader::open(&path).unwrap_err().to_string();
