@@ -46,6 +46,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     };
     let r = flexloop::report::analyse(reader, &args.recording, &out)?;
     flexloop::results::write_json(&dir.join("summary.json"), &r.summary)?;
+    if let Some(e) = r.damage() {
+        // Exit 1: the outputs are those of the part before the damage.
+        return Err(e);
+    }
     if !r.info.finished {
         eprintln!(
             "flexloop report: {} is unfinished (the recorder did not close it{}); reported what it holds: {} periods",

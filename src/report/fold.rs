@@ -4,7 +4,7 @@
 //! the figures' series thinned to [`SERIES_CAP`] periods).
 
 use super::csv::TrajectoryCsv;
-use super::{HISTOGRAMS, f, sample_of};
+use super::{HISTOGRAMS, sample_of};
 use crate::record_stream::{Decimated, WINDOW_S, WindowRow, Windows};
 use crate::results::TrackingErrors;
 use anyhow::Result;
@@ -25,6 +25,11 @@ pub const EVENTS_CAP: usize = 10_000;
 pub struct Fold {
     /// The first plant configuration, `null` until one comes.
     pub config: Value,
+    /// Its period, ns, checked ([`period_ns`]); `None` before it, or if
+    /// it has none (wake-ups are then recorded uncorrected).
+    period_ns: Option<u64>,
+    /// The `seq` of the newest state taken.
+    pub last_seq: Option<u64>,
     /// The recording starts mid-run: its first state need not be 0.
     pub mid_run: bool,
     epoch: Option<Option<u64>>,
@@ -55,6 +60,8 @@ impl Fold {
     pub fn new(csv: Option<TrajectoryCsv>, windows_csv: Option<std::path::PathBuf>) -> Self {
         Self {
             config: Value::Null,
+            period_ns: None,
+            last_seq: None,
             mid_run: false,
             epoch: None,
             expected: 0,
@@ -112,6 +119,7 @@ impl Fold {
                 }
             }
             Channel::Config if self.config.is_null() && v["source"] == "plant" => {
+                self.period_ns = period_ns(&v["config"])?;
                 self.config = v["config"].clone();
             }
             _ => {}
@@ -138,9 +146,11 @@ impl Fold {
                 csv.restart()?;
             }
         }
-        if seq != self.expected + self.cycles {
-            self.gaps += 1;
+        // Checked: a damaged `seq` near 2^64 is a gap, not an overflow.
+        if self.expected.checked_add(self.cycles) != Some(seq) {
+            self.gaps = self.gaps.saturating_add(1);
         }
+        self.last_seq = Some(seq);
         self.misses += u64::from(m["missed"] == true);
         if m["missed"] != true {
             self.last_accepted = Some(seq);
@@ -175,15 +185,16 @@ impl Fold {
 
     fn latency(&mut self, m: &Value) {
         let lockstep = self.config["lockstep"] == true;
-        let period_ns = (f(&self.config["period_s"]) * 1e9).round();
         let h = &mut self.histograms;
         let seq = m["seq"].as_u64().unwrap_or(0);
         if let Some(w) = m["plant_wakeup_ns"].as_u64()
+            && let Some(period_ns) = self.period_ns
             && seq > 0
             && !lockstep
-            && period_ns > 0.0
         {
-            h[0].record_corrected(w, period_ns as u64);
+            // At most MAX_NS / 10 µs values for one message, as the
+            // plant's own histogram: the period was checked.
+            h[0].record_corrected(w, period_ns);
         }
         if let Some(r) = m["round_trip_ns"].as_u64() {
             h[1].record(r);
@@ -196,5 +207,55 @@ impl Fold {
     /// The trajectory file, to finish or abandon.
     pub fn take_csv(&mut self) -> Option<TrajectoryCsv> {
         self.csv.take()
+    }
+}
+
+/// The period of a plant configuration, ns: `None` if it has none (a
+/// recording made before it was announced).
+///
+/// # Errors
+/// A `period_s` that no run can have (a damaged or crafted file): not a
+/// number, or outside the periods of [`crate::scenario::RATE_HZ`]. Such a
+/// period would make the coordinated-omission correction record a
+/// wake-up's lateness over and over, once per period in it.
+fn period_ns(config: &Value) -> Result<Option<u64>> {
+    let v = &config["period_s"];
+    if v.is_null() {
+        return Ok(None);
+    }
+    let rates = &crate::scenario::RATE_HZ;
+    let (shortest, longest) = (1.0 / rates.end(), 1.0 / rates.start());
+    match v.as_f64() {
+        Some(p) if (shortest..=longest).contains(&p) => Ok(Some((p * 1e9).round() as u64)),
+        _ => Err(anyhow::anyhow!(
+            "the plant's configuration is damaged: `period_s` = {} is not a period a run can have ({} µs to {} s)",
+            flexloop_recorder::printable(&v.to_string()),
+            shortest * 1e6,
+            longest
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_period_no_run_can_have_is_refused() {
+        let p = |v: Value| period_ns(&serde_json::json!({ "period_s": v }));
+        assert_eq!(p(0.001.into()).unwrap(), Some(1_000_000));
+        assert_eq!(p(1e-5.into()).unwrap(), Some(10_000));
+        assert_eq!(p(Value::Null).unwrap(), None);
+        for bad in [
+            Value::from(1e-9),
+            Value::from(0.0),
+            Value::from(-0.001),
+            Value::from(2.0),
+            Value::from(1e300),
+            Value::from("0.001"),
+        ] {
+            let e = p(bad.clone()).unwrap_err().to_string();
+            assert!(e.contains("period_s"), "{bad}: {e}");
+        }
     }
 }

@@ -17,7 +17,7 @@ use csv::TrajectoryCsv;
 use flexloop_msgs::record::Slot;
 use flexloop_msgs::{FIELDS, Kind};
 use flexloop_node::PeriodRecord;
-use flexloop_recorder::{Channel, Info, Reader};
+use flexloop_recorder::{Channel, Info, Reader, printable};
 use flexloop_rt::LatencyHistogram;
 use fold::Fold;
 use serde_json::{Value, json};
@@ -99,6 +99,8 @@ pub struct FromRecording {
     /// Periods of the plant's record (of the last plant run if there were
     /// several): rows of trajectory.csv.
     pub cycles: u64,
+    /// The `seq` of the last period read.
+    pub last_period: Option<u64>,
     /// The summary of what the recording holds.
     pub summary: Value,
     /// What the reader found besides the messages.
@@ -131,8 +133,14 @@ pub fn analyse(mut reader: Reader, path: &Path, out: &Output<'_>) -> Result<From
     let pass = pass();
     let csv = fold.take_csv().expect("given above");
     let checked = pass
-        .map_err(|e| anyhow!("{}: {e:#}", path.display()))
-        .and_then(|()| check(&fold, path));
+        // A message's error may quote the file's text (serde's do).
+        .map_err(|e| anyhow!("{}: {}", path.display(), printable(&format!("{e:#}"))))
+        .and_then(|()| check(&fold, path))
+        .map_err(|e| match &reader.info().damaged {
+            // What came before the damage is not a whole plant record.
+            Some(d) => anyhow!("{d}; no report from what came before it: {e:#}"),
+            None => e,
+        });
     if let Err(e) = checked {
         csv.abandon();
         return Err(e);
@@ -190,9 +198,25 @@ pub fn analyse(mut reader: Reader, path: &Path, out: &Output<'_>) -> Result<From
     }
     Ok(FromRecording {
         cycles: fold.cycles,
+        last_period: fold.last_seq,
         summary,
         info,
     })
+}
+
+impl FromRecording {
+    /// The error a report from a damaged recording ends with, once its
+    /// outputs are written from what came before the damage: where it
+    /// stopped, and up to which period it read.
+    pub fn damage(&self) -> Option<anyhow::Error> {
+        let d = self.info.damaged.as_ref()?;
+        let upto = self
+            .last_period
+            .map_or_else(|| "no period".into(), |k| format!("period {k}"));
+        Some(anyhow!(
+            "{d}; read up to {upto}, reported from what came before"
+        ))
+    }
 }
 
 /// The recording must hold a whole plant record.
@@ -217,6 +241,7 @@ pub fn recording_json(info: &Info, path: &Path, states: u64, torques: u64) -> Va
         "path": path.display().to_string(),
         "finished": info.finished,
         "cut_off": info.cut_off,
+        "damaged": info.damaged.as_ref().map(ToString::to_string),
         "states": states,
         "torques": torques,
         "recorder": info.recorder,

@@ -19,6 +19,11 @@ mod seconds_or_inf;
 pub(crate) use choices::choice;
 pub use choices::{BranchChoice, ControlChoice, IntegratorChoice, LayerChoice, TipVelocityChoice};
 
+/// The control rates a scenario may have, Hz (a period of 10 µs to 1 s):
+/// [`Scenario::to_config`] refuses others, and a recording that says its
+/// run had another is damaged (`flexloop report`).
+pub const RATE_HZ: std::ops::RangeInclusive<f64> = 1.0..=100_000.0;
+
 /// The paper's three cases, built in (the same text as `scenarios/*.toml`),
 /// on Table 1's arm and on the arm that fits the paper best
 /// (`paper-fit-case1|2|3`, docs/results.md).
@@ -532,7 +537,7 @@ impl Scenario {
         }
         let plant_elements = self.plant.elements.unwrap_or(self.elements);
         let controller_elements = self.controller.elements.unwrap_or(self.elements);
-        if !(self.rate_hz.is_finite() && (1.0..=100_000.0).contains(&self.rate_hz)) {
+        if !(self.rate_hz.is_finite() && RATE_HZ.contains(&self.rate_hz)) {
             bail!(
                 "`rate_hz` must be between 1 and 100000, got {}",
                 self.rate_hz
