@@ -2,7 +2,10 @@
 //! over its last minute and over the whole run, read from its recording
 //! as the recorder writes it
 //! ([`flexloop_recorder::Follow`]); never from the loops' own services,
-//! which a late subscriber would make allocate.
+//! which a late subscriber would make allocate. Text from the file (the
+//! case, events' sources and kinds) is shown
+//! [`flexloop_recorder::printable`]: no escape sequence in a damaged or
+//! crafted file reaches the terminal.
 //!
 //! ```
 //! let mut top = flexloop::top::Top::default();
@@ -15,7 +18,7 @@
 //! assert!(top.table().contains("round_trip"));
 //! ```
 
-use flexloop_recorder::{Channel, Raw};
+use flexloop_recorder::{Channel, Raw, printable};
 use flexloop_rt::LatencyHistogram;
 use serde::Deserialize;
 use std::collections::VecDeque;
@@ -155,14 +158,18 @@ impl Top {
                     if self.events.len() == EVENTS {
                         self.events.pop_front();
                     }
-                    self.events
-                        .push_back(format!("t = {:8.3} s  {} {}", e.t, e.source, e.kind));
+                    self.events.push_back(format!(
+                        "t = {:8.3} s  {} {}",
+                        e.t,
+                        printable(&e.source),
+                        printable(&e.kind)
+                    ));
                 }
             }
             Channel::Config => {
                 let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or_default();
                 if v["source"] == "plant" {
-                    self.case = v["config"]["case"].as_str().map(str::to_owned);
+                    self.case = v["config"]["case"].as_str().map(printable);
                 }
             }
             Channel::Recorder => {
@@ -333,6 +340,29 @@ mod tests {
         top.take(&raw(Channel::State, state));
         let latency = format!(r#"{{"round_trip_ns":{round_trip_ns}}}"#);
         top.take(&raw(Channel::Latency, latency));
+    }
+
+    /// A crafted file's escape sequences (clear the screen, set the
+    /// window title) are shown escaped, not sent to the terminal.
+    #[test]
+    fn text_from_the_file_reaches_the_view_escaped() {
+        let mut top = Top::default();
+        let config = r#"{"source":"plant","config":{"case":"c\u001b[2J"}}"#;
+        top.take(&raw(Channel::Config, config.into()));
+        let event = r#"{"source":"plant\u001b]0;x\u0007","kind":"safe_mode\r\u202e","t":1.5}"#;
+        top.take(&raw(Channel::Events, event.into()));
+        let table = top.table();
+        assert!(
+            !table
+                .chars()
+                .any(|c| c.is_control() && c != '\n' || c == '\u{202e}'),
+            "{table:?}"
+        );
+        assert!(table.contains(r"c\u{1b}[2J"), "{table}");
+        assert!(
+            table.contains(r"plant\u{1b}]0;x\u{7} safe_mode\r\u{202e}"),
+            "{table}"
+        );
     }
 
     #[test]
