@@ -298,6 +298,23 @@ pub fn json_of(desc: &MessageDescriptor, bytes: &[u8]) -> Result<Vec<u8>> {
 /// # Errors
 /// Bytes that are no descriptor set, or one without that message.
 pub fn descriptor_of(schema: &[u8], name: &str) -> Result<MessageDescriptor> {
+    // prost-reflect 0.16 panics (an index into the files it has not
+    // added yet, while labelling the error) on a file whose syntax is
+    // neither proto2 nor proto3: a one-bit flip of "proto3" in a damaged
+    // file. Such a schema is refused here first.
+    let set = prost_types::FileDescriptorSet::decode(schema)
+        .map_err(|e| anyhow!("schema {name}: {e}"))?;
+    if let Some(f) = set
+        .file
+        .iter()
+        .find(|f| !matches!(f.syntax.as_deref(), None | Some("proto2" | "proto3")))
+    {
+        return Err(anyhow!(
+            "schema {name}: syntax {:?} of {:?} is neither proto2 nor proto3",
+            f.syntax(),
+            f.name()
+        ));
+    }
     let pool = DescriptorPool::decode(schema).map_err(|e| anyhow!("schema {name}: {e}"))?;
     pool.get_message_by_name(name)
         .ok_or_else(|| anyhow!("schema {name}: no such message in it"))
@@ -379,6 +396,12 @@ mod tests {
         assert_eq!(back["t"], "NaN");
         assert!(descriptor_of(p.schema(), "flexloop.Nothing").is_err());
         assert!(descriptor_of(b"\xff\xff\xff", "flexloop.State").is_err());
+        // "proto2" one bit off ("proto6") (what made prost-reflect panic).
+        let mut bytes = p.schema().to_vec();
+        let at = bytes.windows(6).position(|w| w == b"proto2").unwrap();
+        bytes[at + 5] ^= 4;
+        let e = descriptor_of(&bytes, "flexloop.State").unwrap_err();
+        assert!(e.to_string().contains("neither proto2 nor proto3"), "{e}");
     }
 
     #[test]
