@@ -7,7 +7,6 @@ use flexloop_msgs::{FIELDS, Field, Kind};
 use flexloop_node::PeriodRecord;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::Path;
 
 /// Peak and final absolute error per axis.
@@ -179,19 +178,20 @@ impl CsvRows {
 }
 
 /// trajectory.csv, written a row at a time as records come
-/// ([`CsvRows`]); the header alone at [`Self::finish`] if no row came.
+/// ([`CsvRows`]), as `trajectory.csv.partial` until [`Self::finish`]
+/// renames it ([`flexloop_files::Partial`]); the header alone then if no
+/// row came.
 pub struct TrajectoryCsv {
-    w: std::io::BufWriter<std::fs::File>,
+    w: std::io::BufWriter<flexloop_files::Partial>,
     path: std::path::PathBuf,
     rows: CsvRows,
 }
 
 impl TrajectoryCsv {
-    /// Creates `path` anew: what was there is removed first (never
-    /// truncated in place, never written through a symlink), then the
-    /// file is created exclusively.
+    /// Starts `path` as `path.partial` (created exclusively, never
+    /// through a symlink; what is at `path` stays until the rename).
     pub fn create(path: &Path) -> Result<Self> {
-        let file = create_replacing(path)?;
+        let file = create_partial(path)?;
         Ok(Self {
             w: std::io::BufWriter::new(file),
             path: path.to_path_buf(),
@@ -206,14 +206,13 @@ impl TrajectoryCsv {
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 
-    /// Flushes the file (a header alone if no row came).
+    /// Flushes the file (a header alone if no row came) and gives it its
+    /// name.
     pub fn finish(mut self) -> Result<()> {
         if !self.rows.started() {
             self.rows.header(&mut self.w, 0)?;
         }
-        self.w
-            .flush()
-            .with_context(|| format!("cannot write {}", self.path.display()))
+        finish_partial(self.w, &self.path)
     }
 }
 
@@ -226,9 +225,28 @@ pub fn write_trajectory_csv(path: &Path, samples: &[PeriodRecord]) -> Result<()>
     csv.finish()
 }
 
-/// [`flexloop_files::create_replacing`] with the path in its error: a
-/// file written as a run goes keeps its final name (a killed writer
-/// leaves it readable up to its last row).
+/// [`flexloop_files::Partial::create`] with the path in its error.
+pub fn create_partial(path: &Path) -> Result<flexloop_files::Partial> {
+    flexloop_files::Partial::create(path).with_context(|| {
+        format!(
+            "cannot create {}",
+            flexloop_files::partial_path(path).display()
+        )
+    })
+}
+
+/// Flushes a file written as a run went and renames it to `path`, its
+/// name once whole.
+pub fn finish_partial(w: std::io::BufWriter<flexloop_files::Partial>, path: &Path) -> Result<()> {
+    let part = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), e.error()))?;
+    part.finish()
+        .with_context(|| format!("cannot name {} when whole", path.display()))
+}
+
+/// [`flexloop_files::create_replacing`] with the path in its error (a
+/// log: it keeps its name while written).
 pub fn create_replacing(path: &Path) -> Result<std::fs::File> {
     flexloop_files::create_replacing(path)
         .with_context(|| format!("cannot create {}", path.display()))

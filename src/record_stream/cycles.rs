@@ -26,7 +26,7 @@ pub struct CycleRow {
 /// The per-cycle measures, as a run of a repeated helix goes.
 pub(super) struct Cycles {
     length_s: f64,
-    csv: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
+    csv: Option<(std::io::BufWriter<flexloop_files::Partial>, PathBuf)>,
     current: Option<(u64, f64, u64, Tracking)>,
     done: u64,
     worst: Option<TrackingErrors>,
@@ -53,7 +53,7 @@ impl Cycles {
         let csv = match path {
             None => None,
             Some(p) => {
-                let f = crate::results::create_replacing(&p)?;
+                let f = crate::results::create_partial(&p)?;
                 let mut w = std::io::BufWriter::new(f);
                 let mut head = vec!["cycle".to_string(), "t_start".into(), "records".into()];
                 for m in [
@@ -137,11 +137,12 @@ impl Cycles {
     /// the rows are measured but no longer written).
     pub(super) fn finish(mut self) -> Result<(CycleSummary, Option<String>)> {
         let partial = self.close(false)?;
-        if let Some((w, p)) = &mut self.csv
-            && let Err(e) = w.flush()
+        // Named when whole; a file a write error stopped keeps .partial.
+        if let Some((w, p)) = self.csv.take()
+            && self.failed.is_none()
+            && let Err(e) = crate::results::finish_partial(w, &p)
         {
-            self.failed
-                .get_or_insert(format!("cannot write {}: {e}", p.display()));
+            self.failed.get_or_insert(format!("{e:#}"));
         }
         let summary = CycleSummary {
             length_s: self.length_s,

@@ -39,7 +39,7 @@ pub struct WindowSummary {
 /// ([`Self::add`]) or with the rows a recording holds ([`Self::row`]).
 pub(crate) struct Windows {
     windows_of: LatencyWindows,
-    csv: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
+    csv: Option<(std::io::BufWriter<flexloop_files::Partial>, PathBuf)>,
     series: Decimated<WindowRow>,
     windows: u64,
     most_misses: Option<WindowRow>,
@@ -56,7 +56,7 @@ impl Windows {
         let csv = match path {
             None => None,
             Some(p) => {
-                let f = crate::results::create_replacing(&p)?;
+                let f = crate::results::create_partial(&p)?;
                 let mut w = std::io::BufWriter::new(f);
                 writeln!(w, "{HEADER}")?;
                 Some((w, p))
@@ -126,11 +126,12 @@ impl Windows {
         if let Some(row) = self.windows_of.finish() {
             self.row(row);
         }
-        if let Some((w, p)) = &mut self.csv
-            && let Err(e) = w.flush()
+        // Named when whole; a file a write error stopped keeps .partial.
+        if let Some((w, p)) = self.csv.take()
+            && self.failed.is_none()
+            && let Err(e) = crate::results::finish_partial(w, &p)
         {
-            self.failed
-                .get_or_insert(format!("cannot write {}: {e}", p.display()));
+            self.failed.get_or_insert(format!("{e:#}"));
         }
         let summary = WindowSummary {
             length_s: self.windows_of.length_s(),

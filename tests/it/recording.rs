@@ -215,6 +215,9 @@ fn a_killed_plant_leaves_every_state_up_to_its_death_and_a_report() {
     assert!(s["errors"]["joint_pos_deg"]["peak"][0].as_f64().unwrap() > 0.0);
     let (head, rows) = common::csv(dir.0.join("run/trajectory.csv"));
     assert_eq!(rows.len(), 400, "{head:?}");
+    // The report's, from the recording; the dead plant's own file keeps
+    // the name that says it was cut short.
+    assert!(dir.0.join("run/trajectory.csv.partial").exists());
 }
 
 /// The recorder's pid, found through /proc by its command line (the

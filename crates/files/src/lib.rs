@@ -103,8 +103,9 @@ pub fn probe_dir(dir: &Path) -> io::Result<()> {
 /// A file written as a run goes: `NAME.partial` until [`Partial::finish`]
 /// renames it to `NAME`. Created exclusively and never through a symlink;
 /// a `NAME.partial` left by an earlier, killed writer is removed first (a
-/// symlink there is removed, not followed). Unbuffered: wrap it in a
-/// `BufWriter`, or write whole lines.
+/// symlink there is removed, not followed). A device or a pipe at the
+/// final name (`/dev/null`) is written to directly, and finishing renames
+/// nothing. Unbuffered: wrap it in a `BufWriter`, or write whole lines.
 #[derive(Debug)]
 pub struct Partial {
     file: File,
@@ -115,6 +116,15 @@ pub struct Partial {
 impl Partial {
     /// Creates `path`'s partial file.
     pub fn create(path: &Path) -> io::Result<Self> {
+        if let Ok(m) = std::fs::symlink_metadata(path)
+            && !(m.is_file() || m.file_type().is_symlink() || m.is_dir())
+        {
+            return Ok(Self {
+                file: create_replacing(path)?,
+                partial: path.to_owned(),
+                path: path.to_owned(),
+            });
+        }
         let partial = partial_path(path);
         match std::fs::remove_file(&partial) {
             Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(e),
@@ -145,6 +155,9 @@ impl Partial {
     /// Renames it to its final name (over what was there: a symlink is
     /// replaced, not followed).
     pub fn finish(self) -> io::Result<()> {
+        if self.partial == self.path {
+            return Ok(());
+        }
         self.file.sync_data()?;
         std::fs::rename(&self.partial, &self.path)
     }
@@ -236,6 +249,10 @@ mod tests {
         let null = Path::new("/dev/null");
         create_replacing(null).unwrap().write_all(b"x").unwrap();
         write(null, b"x").unwrap();
+        let mut p = Partial::create(null).unwrap();
+        p.write_all(b"x").unwrap();
+        p.finish().unwrap();
+        assert!(!partial_path(null).exists());
         assert!(
             !std::fs::metadata(null).unwrap().is_file(),
             "still the device"
