@@ -98,37 +98,9 @@ pub enum Refusal {
 }
 
 impl Refusal {
-    /// Every refusal, in the order of [`Refusal::code`].
-    pub const ALL: [Refusal; 9] = [
-        Refusal::Implausible,
-        Refusal::Coordinates,
-        Refusal::Clock,
-        Refusal::Time,
-        Refusal::Stale,
-        Refusal::Jump,
-        Refusal::OldEpoch,
-        Refusal::UnannouncedEpoch,
-        Refusal::ForeignDone,
-    ];
-
     /// 1, 2, ...: the value of the `state_rejected` event.
     pub fn code(self) -> u32 {
         self as u32 + 1
-    }
-
-    /// What it means, for people.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Refusal::Implausible => "a value not finite or out of range",
-            Refusal::Coordinates => "not this run's number of coordinates",
-            Refusal::Clock => "a clock reading in the future or before the plant's start",
-            Refusal::Time => "its time is not its period number times the period",
-            Refusal::Stale => "not after the last state",
-            Refusal::Jump => "further ahead than the time since the last state allows",
-            Refusal::OldEpoch => "a plant run older than the one served",
-            Refusal::UnannouncedEpoch => "another plant run while the one served is alive",
-            Refusal::ForeignDone => "the end of a plant run not served",
-        }
     }
 }
 
