@@ -9,6 +9,7 @@ pub mod analysis;
 pub mod arm;
 pub mod bench;
 pub mod cli_common;
+pub mod earlier_run;
 pub mod fingerprint;
 pub mod offline_files;
 pub mod paper_fit;

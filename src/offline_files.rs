@@ -1,7 +1,8 @@
 //! An offline run's files (`flexloop sim`, `flexloop table2`'s cases):
 //! trajectory.csv (and cycles.csv for a repeated helix) written as the run
 //! goes, then summary.json and the figures from what the stream kept
-//! ([`crate::record_stream`]), so a run of any length fits in memory.
+//! ([`crate::record_stream`]), so a run of any length fits in memory. An
+//! earlier run in the directory is replaced as a whole first.
 
 use crate::record_stream::{RecordStream, Streamed};
 use crate::results::write_json;
@@ -23,7 +24,7 @@ pub fn run_to_dir(
     progress: &mut dyn FnMut(f64),
 ) -> Result<(SimStats, Streamed)> {
     crate::sim::bounded(cfg)?;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    prepare(dir)?;
     let mut stream = RecordStream::in_dir(dir, s.cycle_s(), plots)?;
     let stats = simulate_streaming(cfg, Start::StaticDeflection, scalar, progress, &mut |r| {
         stream.push(r)
@@ -38,7 +39,7 @@ pub fn run_to_dir(
 
 /// The same files of a run whose records were kept (a Table 2 case).
 pub fn write_kept(s: &Scenario, out: &SimOutput, dir: &Path, plots: bool) -> Result<Streamed> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    prepare(dir)?;
     let mut stream = RecordStream::in_dir(dir, s.cycle_s(), plots)?;
     for r in &out.samples {
         stream.push(r)?;
@@ -49,6 +50,16 @@ pub fn write_kept(s: &Scenario, out: &SimOutput, dir: &Path, plots: bool) -> Res
     }
     finish(s, &out.stats, &streamed, dir, plots)?;
     Ok(streamed)
+}
+
+/// Creates `dir`, or replaces the run an earlier one left there as a
+/// whole ([`crate::earlier_run`]).
+fn prepare(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    if crate::earlier_run::remove_run(dir)? {
+        eprintln!("flexloop: replacing the earlier run in {}", dir.display());
+    }
+    Ok(())
 }
 
 fn finish(

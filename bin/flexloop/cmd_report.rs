@@ -39,6 +39,15 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             .map_or_else(|| ".".into(), |p| p.to_path_buf()),
     };
     flexloop::results::ensure_writable_dir(&dir).map_err(bad)?;
+    // The earlier report's (or the run's own) derived files go first, so
+    // none survives this report, even one it does not write (--no-plots);
+    // the recording and the loops' files stay.
+    if flexloop::earlier_run::remove_derived(&dir)? {
+        eprintln!(
+            "flexloop report: replacing the earlier results in {}",
+            dir.display()
+        );
+    }
     let out = flexloop::report::Output {
         dir: &dir,
         keep_hgrms: false,
@@ -46,6 +55,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     };
     let r = flexloop::report::analyse(reader, &args.recording, &out)?;
     flexloop::results::write_json(&dir.join("summary.json"), &r.summary)?;
+    if !args.no_plots {
+        // The run's latency chart, drawn again from the histograms just
+        // written.
+        let case = r.summary["case"].as_str().unwrap_or("recording");
+        let title = format!("{case}, {} Hz", r.summary["rate_hz"]);
+        flexloop::summary::latency_chart(&r.summary, &title, &dir)?;
+    }
     if let Some(e) = r.damage() {
         // Exit 1: the outputs are those of the part before the damage.
         return Err(e);

@@ -115,7 +115,7 @@ pub fn run(args: &RunOptions) -> Result<()> {
     crate::process::clean_stale("flexloop");
     // This run replaces an earlier one in `dir` as a whole: nothing it
     // left may pass for this run's, or mix with it.
-    if remove_earlier_run(dir).map_err(crate::BadInput::wrap)? {
+    if crate::earlier_run::remove_run(dir).map_err(crate::BadInput::wrap)? {
         eprintln!("flexloop: replacing the earlier run in {}", dir.display());
     }
     let start = |role, inject: &Option<String>| {
@@ -325,72 +325,6 @@ pub fn recording_split(
         s if long && s == flexloop_recorder::Split::default() => piece,
         s => s,
     }
-}
-
-/// The files a run writes into its directory (besides its histograms,
-/// [`crate::report::HISTOGRAMS`], and its recording).
-const RUN_FILES: [&str; 6] = [
-    "plant.json",
-    "controller.json",
-    "summary.json",
-    "trajectory.csv",
-    "cycles.csv",
-    "latency_windows.csv",
-];
-
-/// The figures a run makes, each as `.png` and `.svg`.
-const RUN_FIGURES: [&str; 6] = [
-    "fig2_trajectory",
-    "fig3_errors",
-    "fig4_flexible",
-    "torques",
-    crate::plots::LATENCY_FIGURE_NAME,
-    "latency_over_time",
-];
-
-/// Removes everything an earlier run wrote into `dir` (its files, its
-/// figures, its recording whole or in pieces, finished or `.partial`),
-/// and nothing else; whether there was any. Removing, not truncating: a
-/// reader still holding the earlier recording open keeps reading it
-/// whole.
-fn remove_earlier_run(dir: &Path) -> Result<bool> {
-    let recording = dir.join("run.mcap");
-    let mut found = [
-        recording.clone(),
-        flexloop_files::partial_path(&recording),
-        flexloop_recorder::layout::pieces_dir(&recording),
-    ]
-    .iter()
-    .any(|p| p.exists());
-    let mut names: Vec<String> = RUN_FILES.iter().map(|s| (*s).to_owned()).collect();
-    for h in crate::report::HISTOGRAMS {
-        names.push(format!("{h}.hgrm"));
-        names.push(format!("{h}.counts.json"));
-    }
-    for f in RUN_FIGURES {
-        names.push(format!("{f}.png"));
-        names.push(format!("{f}.svg"));
-    }
-    for name in names {
-        for p in [
-            dir.join(&name),
-            flexloop_files::partial_path(&dir.join(&name)),
-        ] {
-            match std::fs::remove_file(&p) {
-                Ok(()) => found = true,
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(anyhow::anyhow!(
-                        "cannot replace the earlier run in {}: {}: {e}",
-                        dir.display(),
-                        p.display()
-                    ));
-                }
-                _ => {}
-            }
-        }
-    }
-    flexloop_recorder::layout::remove_earlier(&recording)?;
-    Ok(found)
 }
 
 /// Writes summary.json and the latency chart, prints the summary; an
