@@ -328,7 +328,7 @@ pub fn recording_split(
 }
 
 /// Writes summary.json and the latency chart, prints the summary; an
-/// error if either loop failed.
+/// error if either loop failed or the recording came out damaged.
 fn finish(
     args: &RunOptions,
     scenario: &crate::scenario::Scenario,
@@ -361,6 +361,9 @@ fn finish(
             crate::summary::failure(&summary, plant_status, controller_status)
         );
     }
+    if let Some(e) = recording_damage(&summary) {
+        bail!("{e}");
+    }
     let misses = summary["deadline_misses"].as_u64().unwrap_or(0);
     match args.max_misses {
         Some(allowed) if misses > allowed => Err(TooManyMisses { misses, allowed }.into()),
@@ -368,10 +371,42 @@ fn finish(
     }
 }
 
+/// What is wrong with a run's recording that its reader found damaged
+/// (as `summary["recording"]` says), in one sentence; `None` if it is not.
+/// The run's own results do not depend on it: they come from the plant.
+fn recording_damage(summary: &Value) -> Option<String> {
+    let r = &summary["recording"];
+    let damaged = r["damaged"].as_str()?;
+    Some(format!(
+        "the recording {} is damaged ({damaged}): it reads up to there; the run's results in summary.json and trajectory.csv are the plant's, whole",
+        r["path"].as_str().unwrap_or("run.mcap")
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use flexloop_recorder::Split;
+
+    #[test]
+    fn a_damaged_recording_fails_the_run_and_an_unfinished_one_does_not() {
+        let damaged = serde_json::json!({"recording": {
+            "path": "results/x/run.mcap", "finished": true,
+            "damaged": "a chunk's CRC is wrong at byte 4096",
+        }});
+        let e = recording_damage(&damaged).unwrap();
+        assert!(
+            e.contains("results/x/run.mcap") && e.contains("at byte 4096"),
+            "{e}"
+        );
+        // Cut off by a killed recorder, or not recorded: not damage.
+        for fine in [
+            serde_json::json!({"recording": {"path": "r", "finished": false, "damaged": null, "cut_off": "x"}}),
+            serde_json::json!({}),
+        ] {
+            assert_eq!(recording_damage(&fine), None);
+        }
+    }
 
     #[test]
     fn runs_longer_than_a_piece_or_with_no_end_record_in_pieces_unless_told() {

@@ -7,7 +7,7 @@ use crate::recorder::{Counts, Recorder};
 use crate::scene::GeometryFactory;
 use crate::sink::Sink;
 use anyhow::Result;
-use flexloop_ipc::RecorderPorts;
+use flexloop_ipc::{IpcError, Recorded, RecorderPorts};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -90,6 +90,29 @@ pub fn record(
         rec = rec.with_scene(g, opts.scene_rate_hz)?;
     }
     ready();
+    Ok(record_from(&ports, rec, opts.poll_ms))
+}
+
+/// Where the recorder's samples come from: the instance's ports, or, in
+/// the tests, a source that fails on cue.
+pub(crate) trait Source {
+    /// Hands every sample waiting to `f`; how many.
+    fn drain(&self, f: &mut dyn FnMut(Recorded)) -> Result<usize, IpcError>;
+}
+
+impl Source for RecorderPorts {
+    fn drain(&self, f: &mut dyn FnMut(Recorded)) -> Result<usize, IpcError> {
+        RecorderPorts::drain(self, f)
+    }
+}
+
+/// Records from `source` until a stop request or a receive error, then
+/// closes the file: on every way out of the loop.
+pub(crate) fn record_from(
+    source: &impl Source,
+    mut rec: Recorder<Box<dyn Sink>>,
+    poll_ms: u64,
+) -> Outcome {
     let mut scene_said = false;
     let mut last_tick = Instant::now();
     let mut last_status = Instant::now();
@@ -109,7 +132,7 @@ pub fn record(
         // A receive error ends the recording, closed as at a stop: the
         // file keeps its summary and counts (a panic's unwinding still
         // finishes it, by the MCAP writer's drop).
-        let n = match ports.drain(|r| {
+        let n = match source.drain(&mut |r| {
             rec.handle(r);
         }) {
             Ok(n) => n,
@@ -141,15 +164,84 @@ pub fn record(
             break;
         }
         if n == 0 {
-            std::thread::sleep(Duration::from_millis(opts.poll_ms));
+            std::thread::sleep(Duration::from_millis(poll_ms));
         }
     }
     let first = rec.first_error().map(str::to_owned);
     let (counts, closed) = rec.close();
     let write_error = first.or_else(|| closed.err().map(|e| format!("{e:#}")));
-    Ok(Outcome {
+    Outcome {
         counts,
         write_error,
         receive_error,
-    })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::channels::{Channel, Encoding};
+    use flexloop_msgs::{RunEvent, SOURCE_PLANT, event_kind};
+    use std::cell::Cell;
+
+    /// Two events, then a receive error.
+    struct Failing {
+        drains: Cell<u32>,
+    }
+
+    impl Source for Failing {
+        fn drain(&self, f: &mut dyn FnMut(Recorded)) -> Result<usize, IpcError> {
+            let k = self.drains.get();
+            self.drains.set(k + 1);
+            if k == 2 {
+                return Err(IpcError::Receive("a connection failed"));
+            }
+            let e = RunEvent::new(SOURCE_PLANT, event_kind::SAFE_MODE, u64::from(k), 0.0, 0.0);
+            f(Recorded::Event(RunEvent {
+                seq: u64::from(k),
+                ..e
+            }));
+            Ok(1)
+        }
+    }
+
+    #[test]
+    fn a_receive_error_ends_the_recording_with_its_file_closed_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run.mcap");
+        let meta = BTreeMap::from([("instance".to_owned(), "test".to_owned())]);
+        let file = Pieces::create_in(
+            &out,
+            &meta,
+            Split::default(),
+            Keep::default(),
+            None,
+            Encoding::default(),
+        )
+        .unwrap();
+        let sink: Box<dyn Sink> = Box::new(file);
+        let rec = Recorder::new(sink)
+            .with_encoding(Encoding::default())
+            .unwrap();
+        let outcome = record_from(
+            &Failing {
+                drains: Cell::new(0),
+            },
+            rec,
+            1,
+        );
+        let why = outcome.receive_error.expect("stopped by the error");
+        assert!(why.contains("a connection failed"), "{why}");
+        assert_eq!(outcome.write_error, None);
+        // Closed: renamed from .partial, its summary and counts written.
+        assert!(!flexloop_files::partial_path(&out).exists());
+        let mut reader = crate::Reader::open(&out).unwrap();
+        let events = reader
+            .by_ref()
+            .filter(|m| m.as_ref().unwrap().channel == Channel::Events)
+            .count();
+        assert_eq!(events, 2);
+        assert!(reader.info().finished, "{:?}", reader.info());
+        assert!(reader.info().recorder.is_some(), "the final counts");
+    }
 }
