@@ -89,3 +89,67 @@ fn two_instances_run_side_by_side_in_a_private_runtime_directory() {
     // iceoryx2's state was there, not in /tmp/iceoryx2.
     assert!(base.join("iceoryx2").is_dir());
 }
+
+/// The uid of the second user: `nobody`.
+const OTHER_UID: u32 = 65534;
+
+#[test]
+fn two_users_run_the_same_instance_side_by_side_each_in_a_directory_of_its_own() {
+    use std::os::unix::process::CommandExt;
+    let dir = TempDir::new("rtdir-users");
+    if std::fs::metadata(&dir.0).unwrap().uid() != 0 {
+        eprintln!("skipped: running a second user's process needs root (CI runs as root)");
+        return;
+    }
+    // The other user's results directory is its own.
+    let theirs = dir.0.join("theirs");
+    std::fs::create_dir(&theirs).unwrap();
+    std::os::unix::fs::chown(&theirs, Some(OTHER_UID), Some(OTHER_UID)).unwrap();
+    let as_other = |c: &mut std::process::Command| {
+        c.uid(OTHER_UID).gid(OTHER_UID);
+    };
+    // A checkout under a directory only root may enter cannot be run by
+    // anyone else: nothing to show there.
+    let mut probe = std::process::Command::new(env!("CARGO_BIN_EXE_flexloop"));
+    as_other(probe.arg("--version"));
+    if !probe.output().is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: uid {OTHER_UID} cannot run this build's binaries");
+        return;
+    }
+    // The same instance name, each user's default runtime directory: the
+    // names a neighbour could guess are the same, the state is not shared.
+    let inst = instance("rtdir-users");
+    let spawn = |out: String, other: bool| {
+        let mut c = run_command(
+            &inst,
+            &out,
+            &["--lockstep", "--case", "paper-case1", "--duration", "0.3"],
+        );
+        c.env_remove("FLEXLOOP_RUNTIME_DIR")
+            .env_remove("XDG_RUNTIME_DIR")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped());
+        if other {
+            as_other(&mut c);
+        }
+        c.spawn().unwrap()
+    };
+    let mine = spawn(dir.path("mine"), false);
+    let other = spawn(theirs.join("run").display().to_string(), true);
+    for (name, child, out) in [
+        ("root's", mine, dir.0.join("mine")),
+        ("nobody's", other, theirs.join("run")),
+    ] {
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{name} run: {err}");
+        let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+        assert_eq!(v["cycles"], 300, "{name} run: {summary}");
+    }
+    let theirs_meta = std::fs::metadata(format!("/tmp/flexloop-{OTHER_UID}")).unwrap();
+    assert_eq!(theirs_meta.uid(), OTHER_UID);
+    assert_eq!(theirs_meta.mode() & 0o777, 0o700);
+    let run_meta = std::fs::metadata(theirs.join("run/summary.json")).unwrap();
+    assert_eq!(run_meta.uid(), OTHER_UID, "written by the other user");
+}
