@@ -69,6 +69,7 @@ pub fn plant(
     dir: &Path,
     plots: bool,
 ) -> Result<()> {
+    let started = std::time::Instant::now();
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
     clean_stale("flexloop-plant");
@@ -79,7 +80,9 @@ pub fn plant(
     let stream = RecordStream::of_loops_in(dir, scenario.cycle_s(), plots)?;
     flexloop_rt::one_malloc_arena();
     let (mut sink, writer) = crate::record_writer::start(stream, settings.lockstep)?;
+    let mark = crate::results::CpuMark::loop_starts(started);
     let out = flexloop_node::run_plant(cfg, settings, &mut sink);
+    let cpu = crate::results::cpu_json(&mark);
     let written = writer.finish(sink);
     let out = out?;
     let (streamed, records_lost) = written?;
@@ -139,6 +142,8 @@ pub fn plant(
         "allocations_in_loop": out.allocations.total,
         "allocations": out.allocations,
         "rt": rt_json(&out.rt),
+        "wait": crate::results::wait_json(settings.wake, &out.wait),
+        "cpu": cpu,
         "memory": crate::results::memory_json(),
     });
     write_json(&dir.join("plant.json"), &report)?;
@@ -164,11 +169,14 @@ pub fn controller(
     settings: &LoopSettings,
     dir: &Path,
 ) -> Result<()> {
+    let started = std::time::Instant::now();
     flexloop_ipc::quiet_iceoryx2_logs();
     flexloop_rt::install_stop_handler();
     clean_stale("flexloop-controller");
     let settings = &announcing(scenario, cfg, settings, "controller");
+    let mark = crate::results::CpuMark::loop_starts(started);
     let out = flexloop_node::run_controller(cfg, settings)?;
+    let cpu = crate::results::cpu_json(&mark);
     for w in out.rt.warnings() {
         eprintln!("flexloop-controller: warning: {w}");
     }
@@ -183,6 +191,8 @@ pub fn controller(
         "allocations_in_loop": out.allocations.total,
         "allocations": out.allocations,
         "rt": rt_json(&out.rt),
+        "wait": crate::results::wait_json(settings.wake, &out.wait),
+        "cpu": cpu,
         "memory": crate::results::memory_json(),
     });
     write_json(&dir.join("controller.json"), &report)?;

@@ -335,6 +335,65 @@ pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
         .with_context(|| format!("cannot write to the output directory {}", dir.display()))
 }
 
+/// Where a loop's CPU time is measured from: the process's start, the
+/// loop's start and its thread's CPU time then ([`cpu_json`]).
+#[derive(Debug, Clone, Copy)]
+pub struct CpuMark {
+    process: std::time::Instant,
+    loop_start: std::time::Instant,
+    loop_cpu: flexloop_rt::CpuTime,
+}
+
+impl CpuMark {
+    /// The process started at `process`; its loop starts now, on this
+    /// thread.
+    pub fn loop_starts(process: std::time::Instant) -> Self {
+        Self {
+            process,
+            loop_start: std::time::Instant::now(),
+            loop_cpu: flexloop_rt::thread_cpu_time(),
+        }
+    }
+}
+
+/// CPU seconds a second (the share of one core taken), from getrusage,
+/// when the loop (on this thread) has ended: the loop's thread over the
+/// loop (`loop_cores`), and the whole process, all threads, since it began
+/// (`cores`, with its user and system seconds).
+pub fn cpu_json(mark: &CpuMark) -> serde_json::Value {
+    let per_s = |cpu: f64, wall: f64| if wall > 0.0 { cpu / wall } else { 0.0 };
+    let c = flexloop_rt::cpu_time();
+    let wall = mark.process.elapsed().as_secs_f64();
+    let l = flexloop_rt::thread_cpu_time().total_s() - mark.loop_cpu.total_s();
+    serde_json::json!({
+        "loop_cores": per_s(l, mark.loop_start.elapsed().as_secs_f64()),
+        "cores": per_s(c.total_s(), wall),
+        "user_s": c.user_s,
+        "system_s": c.system_s,
+        "wall_s": wall,
+    })
+}
+
+/// What a loop's waits learned and came to: the strategy, a timed wait's
+/// margin and where samples land, and how each sample was taken.
+pub fn wait_json(
+    strategy: flexloop_ipc::WakeStrategy,
+    a: &flexloop_ipc::Anticipation,
+) -> serde_json::Value {
+    let c = a.counts();
+    serde_json::json!({
+        "strategy": strategy.to_string(),
+        "margin_us": a.margin_ns() as f64 / 1e3,
+        "offset_us": a.offset_ns() as f64 / 1e3,
+        "on_time": c.on_time,
+        "ready": c.ready,
+        "early": c.early,
+        "late": c.late,
+        "unplanned": c.unplanned,
+        "spun_ms": c.spun_ns as f64 / 1e6,
+    })
+}
+
 /// This process's memory from /proc/self/status, kB: resident now
 /// (VmRSS), its peak (VmHWM) and locked (VmLck); `null` where the kernel
 /// does not say. What a report writes when its loop ends, so that runs of

@@ -120,6 +120,8 @@ pub fn merge(
         },
         "rt": {"plant": plant_json["rt"], "controller": controller_json["rt"]},
         "memory": {"plant": plant_json["memory"], "controller": controller_json["memory"]},
+        "cpu": {"plant": plant_json["cpu"], "controller": controller_json["cpu"]},
+        "wait": {"plant": plant_json["wait"], "controller": controller_json["wait"]},
         "provenance": crate::provenance::json(),
     })
 }
@@ -225,6 +227,34 @@ pub fn print_windows(w: &crate::record_stream::WindowSummary) {
     }
 }
 
+/// One line per loop: its CPU share and how its waits got their
+/// samples (for a timed wait, its margin too).
+fn print_cpu_and_wait(s: &Value) {
+    for who in ["plant", "controller"] {
+        let (cpu, w) = (&s["cpu"][who], &s["wait"][who]);
+        let Some(cores) = cpu["loop_cores"].as_f64() else {
+            continue;
+        };
+        let mut line = format!(
+            "  {who}: loop CPU {:.1} % of a core (process {:.1} %)",
+            cores * 100.0,
+            cpu["cores"].as_f64().unwrap_or(f64::NAN) * 100.0
+        );
+        if w["strategy"] == "timed" {
+            line += &format!(
+                ", timed wait: margin {:.1} µs, on time {}, ready {}, early {}, late {}, learning {}",
+                w["margin_us"].as_f64().unwrap_or(f64::NAN),
+                w["on_time"],
+                w["ready"],
+                w["early"],
+                w["late"],
+                w["unplanned"]
+            );
+        }
+        println!("{line}");
+    }
+}
+
 /// Prints the run's tables: counts, tracking errors, latency.
 pub fn print(s: &Value) {
     println!(
@@ -253,6 +283,7 @@ pub fn print(s: &Value) {
             println!("  {who}: first allocation in loop at cycle {cycle}, in {section}");
         }
     }
+    print_cpu_and_wait(s);
     let pc = &s["counters"]["plant"];
     println!(
         "safe mode entries {}, resumes {}, torques rejected {}, limited {}, out of order {}, repeated {}",

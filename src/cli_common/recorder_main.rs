@@ -207,7 +207,7 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         c.events,
         c.events_lost,
         c.messages_not_written,
-        cpu_seconds(),
+        flexloop_rt::cpu_time().total_s(),
         split.recording_path(&a.out).display()
     );
     if let Some(e) = o.receive_error {
@@ -217,17 +217,4 @@ pub fn recorder(a: &RecorderArgs) -> Result<()> {
         bail!("the recording is incomplete: {e}");
     }
     Ok(())
-}
-
-/// CPU time this process used (user + system), s.
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage fills the struct it is given.
-    #[allow(unsafe_code)]
-    let u = unsafe {
-        let mut u: libc::rusage = std::mem::zeroed();
-        libc::getrusage(libc::RUSAGE_SELF, &mut u);
-        u
-    };
-    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    s(u.ru_utime) + s(u.ru_stime)
 }

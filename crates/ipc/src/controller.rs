@@ -19,7 +19,8 @@ use crate::service::{
     Names, SUBSCRIBER_BUFFER, create_listener, create_notifier, create_publisher, create_subscriber,
 };
 use crate::sys;
-use crate::wake::{WakeStrategy, drain, wait_on_fd};
+use crate::timed::{Wait, Wakeup, wait_any};
+use crate::wake::drain;
 
 /// The outcome of [`ControllerPorts::wait_state`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -30,6 +31,8 @@ pub struct StateWait {
     pub repeated: u32,
     /// States older than the last one accepted (same epoch), discarded.
     pub out_of_order: u32,
+    /// How the wait got it (for [`Anticipation::observe`](crate::Anticipation::observe)).
+    pub wakeup: Wakeup,
 }
 
 /// The controller process's ports on one instance: receives
@@ -108,7 +111,7 @@ impl ControllerPorts {
         &self,
         after: Option<(u64, u64)>,
         deadline_ns: Option<u64>,
-        wake: WakeStrategy,
+        wake: impl Into<Wait>,
     ) -> Result<StateWait, IpcError> {
         let mut out = StateWait::default();
         let poll = |out: &mut StateWait| {
@@ -132,14 +135,15 @@ impl ControllerPorts {
                 }
             }
         };
-        let state = wait_on_fd(
+        let (state, wakeup) = wait_any(
             self.state_ready_fd,
             || drain(&self.state_ready),
             || poll(&mut out),
             deadline_ns,
-            wake,
+            wake.into(),
         )?;
         out.state = state;
+        out.wakeup = wakeup;
         Ok(out)
     }
 

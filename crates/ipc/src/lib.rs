@@ -12,6 +12,7 @@ mod recorder;
 pub mod runtime_dir;
 mod service;
 mod sys;
+pub mod timed;
 mod wake;
 
 pub use controller::{ControllerPorts, StateWait};
@@ -27,6 +28,7 @@ pub use recorder::{Recorded, RecorderPorts};
 pub use service::{
     EVENT_BUFFER, MAX_INSTANCE_LEN, RECORDER_BUFFER, event_service_builder, pubsub_service_builder,
 };
+pub use timed::{Anticipation, Plan, Wait, WakeCounts, Wakeup, Woke, wait_planned};
 pub use wake::{ParseWakeStrategyError, WakeStrategy, wait_on_fd, wait_on_listener};
 
 /// The quality of service every flexloop service is built with (latest

@@ -20,7 +20,8 @@ use crate::service::{
     Names, SUBSCRIBER_BUFFER, create_listener, create_notifier, create_publisher, create_subscriber,
 };
 use crate::sys;
-use crate::wake::{WakeStrategy, drain, wait_on_fd};
+use crate::timed::{Wait, Wakeup, wait_any};
+use crate::wake::drain;
 
 /// Which torque [`PlantPorts::wait_torque`] waits for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,6 +48,8 @@ pub struct TorqueWait {
     /// Torques for a state not yet published or for another plant epoch,
     /// discarded.
     pub out_of_order: u32,
+    /// How the wait got it (for [`Anticipation::observe`](crate::Anticipation::observe)).
+    pub wakeup: Wakeup,
 }
 
 /// The plant process's ports on one instance: publishes [`PlantState`]s on
@@ -186,7 +189,7 @@ impl PlantPorts {
         &self,
         want: AwaitedTorque,
         deadline_ns: Option<u64>,
-        wake: WakeStrategy,
+        wake: impl Into<Wait>,
     ) -> Result<TorqueWait, IpcError> {
         let mut out = TorqueWait::default();
         let poll = |out: &mut TorqueWait| loop {
@@ -211,14 +214,15 @@ impl PlantPorts {
                 Err(e) => return Err(IpcError::Receive(receive_err(e))),
             }
         };
-        let torque = wait_on_fd(
+        let (torque, wakeup) = wait_any(
             self.torque_ready_fd,
             || drain(&self.torque_ready),
             || poll(&mut out),
             deadline_ns,
-            wake,
+            wake.into(),
         )?;
         out.torque = torque;
+        out.wakeup = wakeup;
         Ok(out)
     }
 

@@ -18,7 +18,7 @@ use crate::sys::{self, Poll};
 /// different strategies.
 ///
 /// Parsed from and displayed as `spin`, `event`, `hybrid` (default spin
-/// time) or `hybrid:<ns>`.
+/// time), `hybrid:<ns>` or `timed`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WakeStrategy {
     /// Busy-poll the subscriber and the clock: lowest latency, one core at
@@ -33,6 +33,12 @@ pub enum WakeStrategy {
         /// How long to spin before going to sleep, ns.
         spin_ns: u64,
     },
+    /// Sleep on the waiter's own timer until a learned margin before the
+    /// sample is due, poll through a late window, then sleep on the event
+    /// ([`crate::timed`]): a hand-off at spin speed for the CPU of the
+    /// margin. Needs a [`Plan`](crate::Plan) with each wait; without one
+    /// (while learning) it waits as `Event`.
+    Timed,
 }
 
 impl WakeStrategy {
@@ -61,6 +67,7 @@ impl fmt::Display for WakeStrategy {
                 spin_ns: Self::DEFAULT_HYBRID_SPIN_NS,
             } => f.write_str("hybrid"),
             WakeStrategy::Hybrid { spin_ns } => write!(f, "hybrid:{spin_ns}"),
+            WakeStrategy::Timed => f.write_str("timed"),
         }
     }
 }
@@ -75,7 +82,7 @@ impl fmt::Display for ParseWakeStrategyError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "unknown wake strategy `{}` (expected `spin`, `event`, `hybrid` or `hybrid:<spin ns>`)",
+            "unknown wake strategy `{}` (expected `spin`, `event`, `hybrid`, `hybrid:<spin ns>` or `timed`)",
             self.input
         )
     }
@@ -93,6 +100,7 @@ impl FromStr for WakeStrategy {
             "spin" => return Ok(WakeStrategy::Spin),
             "event" => return Ok(WakeStrategy::Event),
             "hybrid" => return Ok(WakeStrategy::HYBRID),
+            "timed" => return Ok(WakeStrategy::Timed),
             _ => {}
         }
         if let Some(ns) = lower.strip_prefix("hybrid:")
@@ -155,7 +163,9 @@ pub fn wait_on_fd<T>(
 ) -> Result<Option<T>, IpcError> {
     let spin_until = match wake {
         WakeStrategy::Spin => None,
-        WakeStrategy::Event => Some(0),
+        // Without a plan (crate::timed::wait_any), a timed wait is an
+        // event wait.
+        WakeStrategy::Event | WakeStrategy::Timed => Some(0),
         WakeStrategy::Hybrid { spin_ns } => Some(sys::monotonic_ns().saturating_add(spin_ns)),
     };
     loop {
@@ -198,7 +208,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn parses_the_three_names() {
+    fn parses_the_four_names() {
         assert_eq!("spin".parse(), Ok(WakeStrategy::Spin));
         assert_eq!("Event".parse(), Ok(WakeStrategy::Event));
         assert_eq!(
@@ -212,6 +222,7 @@ mod tests {
         let e = "sleep".parse::<WakeStrategy>().unwrap_err().to_string();
         assert!(e.contains("`sleep`") && e.contains("spin"), "{e}");
         assert!("hybrid:".parse::<WakeStrategy>().is_err());
+        assert_eq!("timed".parse(), Ok(WakeStrategy::Timed));
     }
 
     #[test]
@@ -221,6 +232,7 @@ mod tests {
             WakeStrategy::Event,
             WakeStrategy::HYBRID,
             WakeStrategy::Hybrid { spin_ns: 1234 },
+            WakeStrategy::Timed,
         ] {
             assert_eq!(w.to_string().parse::<WakeStrategy>(), Ok(w));
         }

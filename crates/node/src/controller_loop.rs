@@ -18,7 +18,7 @@ use crate::sleep_ns;
 use crate::task::{ControllerTask, Law, answer_of, controller_task};
 use anyhow::Result;
 use flexloop_control::Stage;
-use flexloop_ipc::{ControllerPorts, monotonic_ns};
+use flexloop_ipc::{Anticipation, ControllerPorts, Wait, WakeStrategy, Wakeup, monotonic_ns};
 use flexloop_msgs::{PlantState, SOURCE_CONTROLLER, event_kind};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
@@ -80,6 +80,12 @@ struct ControllerLoop<'a> {
     stage: u32,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
+    /// When states come ([`WakeStrategy::Timed`]), learned from the
+    /// accepted ones; the last one's release and how its wait went.
+    anticipation: Anticipation,
+    period_ns: u64,
+    last_release_ns: Option<u64>,
+    wakeup: Wakeup,
 }
 
 impl<'a> ControllerLoop<'a> {
@@ -97,6 +103,7 @@ impl<'a> ControllerLoop<'a> {
         ];
         let inj = Injector::new(set.inject);
         let rt = flexloop_rt::apply_scoped(&set.rt);
+        let period_ns = (cfg.period * 1e9).round() as u64;
         Ok(Self {
             set,
             task,
@@ -111,6 +118,10 @@ impl<'a> ControllerLoop<'a> {
             last_seq: (cfg.cycles as u64).saturating_sub(1),
             stage: Stage::Tracking as u32,
             rt,
+            anticipation: Anticipation::new(period_ns / 4),
+            period_ns,
+            last_release_ns: None,
+            wakeup: Wakeup::default(),
         })
     }
 
@@ -150,9 +161,22 @@ impl<'a> ControllerLoop<'a> {
             } else {
                 (now + WAIT_SLICE_NS).min(give_up)
             };
+            // The next state is due a period after the last one's
+            // release.
+            let plan = match (self.set.wake, self.last_release_ns) {
+                (WakeStrategy::Timed, Some(r)) if !self.gone => {
+                    self.anticipation.plan(r.saturating_add(self.period_ns))
+                }
+                _ => None,
+            };
+            let wait = Wait {
+                strategy: self.set.wake,
+                plan,
+            };
             let w = self
                 .ports
-                .wait_state(self.judge.last(), Some(slice), self.set.wake)?;
+                .wait_state(self.judge.last(), Some(slice), wait)?;
+            self.wakeup = w.wakeup;
             self.n.repeated_samples += u64::from(w.repeated);
             self.n.out_of_order_samples += u64::from(w.out_of_order);
             if let Some(st) = w.state {
@@ -201,6 +225,9 @@ impl<'a> ControllerLoop<'a> {
             }
         }
         self.judge.book(st, received);
+        self.anticipation
+            .observe(st.release_ns, st.publish_ns, &self.wakeup);
+        self.last_release_ns = Some(st.release_ns);
         self.last_seen = received;
         self.gone = false;
         self.n.last_state = Some((st.epoch, st.seq, st.t));
@@ -287,6 +314,7 @@ impl<'a> ControllerLoop<'a> {
             ended,
             allocations: LoopAllocations::of(&self.probe),
             rt: self.rt.release(),
+            wait: self.anticipation,
         }
     }
 }

@@ -87,6 +87,8 @@ pub struct PlantOutput {
     pub rt: RtReport,
     /// A SIGINT or SIGTERM ended the run before its last period.
     pub stopped_early: bool,
+    /// What the torque waits learned and came to (a timed wait's margin).
+    pub wait: flexloop_ipc::Anticipation,
 }
 
 /// Why the controller's loop ended.
@@ -139,4 +141,6 @@ pub struct ControllerOutput {
     pub allocations: LoopAllocations,
     /// What the real-time setup got.
     pub rt: RtReport,
+    /// What the state waits learned and came to (a timed wait's margin).
+    pub wait: flexloop_ipc::Anticipation,
 }

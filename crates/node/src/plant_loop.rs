@@ -18,7 +18,7 @@ use crate::sink::RecordSink;
 use crate::sleep_ns;
 use crate::task::{PlantTask, Start, plant_task};
 use anyhow::{Context, Result, bail};
-use flexloop_ipc::{AwaitedTorque, PlantPorts, monotonic_ns};
+use flexloop_ipc::{Anticipation, AwaitedTorque, PlantPorts, Wait, WakeStrategy, monotonic_ns};
 use flexloop_msgs::{
     PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
 };
@@ -89,6 +89,8 @@ struct PlantLoop<'a> {
     timing: (u64, u64, u64),
     /// The previous period's torque missed its deadline.
     missing: bool,
+    /// When torques come after a state's publish ([`WakeStrategy::Timed`]).
+    anticipation: Anticipation,
 }
 
 impl<'a> PlantLoop<'a> {
@@ -133,6 +135,7 @@ impl<'a> PlantLoop<'a> {
             rt,
             timing: (0, 0, 0),
             missing: false,
+            anticipation: Anticipation::new((cfg.period * 1e9 / 4.0) as u64),
         })
     }
 
@@ -240,7 +243,20 @@ impl<'a> PlantLoop<'a> {
             } else {
                 release.saturating_add(set.deadline_ns)
             };
-            let w = self.ports.wait_torque(want, Some(deadline), set.wake)?;
+            // The torque is due a round trip after the publish.
+            let plan = match set.wake {
+                WakeStrategy::Timed if !handshake => self.anticipation.plan(self.state.publish_ns),
+                _ => None,
+            };
+            let wait = Wait {
+                strategy: set.wake,
+                plan,
+            };
+            let w = self.ports.wait_torque(want, Some(deadline), wait)?;
+            if let Some(t) = &w.torque {
+                self.anticipation
+                    .observe(self.state.publish_ns, t.publish_ns, &w.wakeup);
+            }
             self.probe.mark(k as u64, WAIT);
             self.n.stale_samples += u64::from(w.stale);
             self.n.repeated_samples += u64::from(w.repeated);
@@ -415,6 +431,7 @@ impl<'a> PlantLoop<'a> {
             histograms: self.hist,
             allocations,
             rt: self.rt.release(),
+            wait: self.anticipation,
         }
     }
 }

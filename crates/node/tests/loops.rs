@@ -265,3 +265,38 @@ fn real_time_loops_allocate_nothing_and_hold_the_cpu_latency_request() {
         ),
     }
 }
+
+#[test]
+fn the_timed_wait_allocates_nothing_plans_after_learning_and_lockstep_still_equals_the_tasks() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let timed = |tag, lockstep| LoopSettings {
+        wake: WakeStrategy::Timed,
+        ..settings(tag, lockstep)
+    };
+    // Real time: every accepted state and every torque was taken one way
+    // or another, the first ones while learning, none by allocating.
+    let cfg = case3(400);
+    let (plant, records, ctrl) = run_both(&cfg, &timed("timed-rt", false), || {});
+    assert_eq!(plant.allocations.total, 0, "{:?}", plant.allocations);
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    assert_eq!(records.len(), 400);
+    let answered = plant.histograms[1].count();
+    assert_eq!(plant.counters.deadline_misses + answered, 400);
+    let sum = |c: flexloop_ipc::WakeCounts| c.on_time + c.ready + c.early + c.late + c.unplanned;
+    let (c, p) = (ctrl.wait.counts(), plant.wait.counts());
+    assert_eq!(
+        sum(c),
+        ctrl.counters.answered + ctrl.counters.rejected_states
+    );
+    assert_eq!(c.unplanned, u64::from(flexloop_ipc::timed::WARMUP), "{c:?}");
+    assert_eq!(sum(p), answered, "{p:?}");
+    // Lockstep: the same records as the tasks stepped in turn.
+    let cfg = case3(600);
+    let (_, records, ctrl) = run_both(&cfg, &timed("timed-lockstep", true), || {});
+    assert_eq!(ctrl.allocations.total, 0, "{:?}", ctrl.allocations);
+    let reference = stepped_in_turn::<2, 19, 16, 2, 19, 16>(&cfg);
+    assert_eq!(records.len(), reference.len());
+    for (k, (a, b)) in records.iter().zip(&reference).enumerate() {
+        assert_eq!(task_part(a), *b, "period {k} differs");
+    }
+}

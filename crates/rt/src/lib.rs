@@ -44,6 +44,7 @@
 #![deny(missing_docs)]
 
 mod clock;
+mod cpu;
 mod hist;
 mod memory;
 mod pm_qos;
@@ -51,6 +52,7 @@ mod setup;
 mod timer;
 
 pub use clock::{Clock, MockClock, MonotonicClock, monotonic_ns};
+pub use cpu::{CpuTime, cpu_time, thread_cpu_time};
 pub use hist::{LatencyHistogram, MAX_NS, Percentiles};
 pub use memory::{ProcessMemory, process_memory};
 pub use pm_qos::{

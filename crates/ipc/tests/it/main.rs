@@ -7,3 +7,4 @@ mod common;
 mod no_alloc;
 mod ports;
 mod quiet_start;
+mod timed_wait;

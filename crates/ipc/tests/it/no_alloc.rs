@@ -12,7 +12,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use common::{guard, state, torque, torque_for, unique_instance, want};
-use flexloop_ipc::{ControllerPorts, PlantPorts, WakeStrategy, monotonic_ns};
+use flexloop_ipc::{ControllerPorts, Plan, PlantPorts, Wait, WakeStrategy, monotonic_ns};
 
 struct Counting;
 
@@ -80,10 +80,25 @@ fn neither_waits_nor_publishes_allocate() {
 
     let (mut in_publish, mut in_wait, mut publishes) = (0, 0, 0);
     let mut seq = 2;
+    // The timed wait with a plan: its timer in the past and a late
+    // window of 1 ms (so polling, or the state there at once).
+    let timed = || {
+        let now = monotonic_ns();
+        Wait {
+            strategy: WakeStrategy::Timed,
+            plan: Some(Plan {
+                due_ns: now,
+                wake_ns: now,
+                spin_until_ns: now + 1_000_000,
+            }),
+        }
+    };
     for wake in [
-        WakeStrategy::Spin,
-        WakeStrategy::Event,
-        WakeStrategy::HYBRID,
+        Wait::from(WakeStrategy::Spin),
+        WakeStrategy::Event.into(),
+        WakeStrategy::HYBRID.into(),
+        WakeStrategy::Timed.into(),
+        timed(),
     ] {
         for _ in 0..50 {
             let s = state(seq);
@@ -121,6 +136,22 @@ fn neither_waits_nor_publishes_allocate() {
                 .torque
                 .is_none()
         );
+        // A timed wait through its three phases to the deadline: asleep
+        // to its timer, polling, asleep on the event.
+        let now = monotonic_ns();
+        let through = Wait {
+            strategy: WakeStrategy::Timed,
+            plan: Some(Plan {
+                due_ns: now + 200_000,
+                wake_ns: now + 200_000,
+                spin_until_ns: now + 300_000,
+            }),
+        };
+        let w = plant
+            .wait_torque(want(seq), Some(now + 1_000_000), through)
+            .unwrap();
+        assert!(w.torque.is_none());
+        assert_eq!(w.wakeup.woke, flexloop_ipc::Woke::Late);
     });
     controller.publish_torque(&torque_for(seq - 1)).unwrap();
     in_wait += allocations_in(|| {

@@ -9,12 +9,14 @@ use flexloop_ipc::{ControllerPorts, IpcError, PlantPorts, Role, WakeStrategy, mo
 use flexloop_msgs::{PlantState, TorqueCommand};
 use iceoryx2::prelude::{NodeBuilder, ZeroCopySend, ipc};
 
-const STRATEGIES: [WakeStrategy; 4] = [
+const STRATEGIES: [WakeStrategy; 5] = [
     WakeStrategy::Spin,
     WakeStrategy::Event,
     WakeStrategy::HYBRID,
     // Spins for no time: goes straight to the event path.
     WakeStrategy::Hybrid { spin_ns: 0 },
+    // Without a plan (no Wait given), the event path too.
+    WakeStrategy::Timed,
 ];
 
 #[test]
