@@ -18,8 +18,8 @@ pub struct BenchArgs {
     /// Length of each measured loop, s.
     #[arg(long, default_value_t = DEFAULT_DURATION_S, allow_negative_numbers = true)]
     pub duration: f64,
-    /// Wake-up strategy: spin, event, hybrid, hybrid:<spin ns>, or all
-    /// (spin, event and hybrid in turn).
+    /// Wake-up strategy: spin, event, hybrid, hybrid:<spin ns>, timed, or
+    /// all (spin, event, hybrid and timed in turn).
     #[arg(long, default_value = "all")]
     pub wake: String,
     /// Deadline after each release, µs (default: half the period, which is

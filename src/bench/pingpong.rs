@@ -20,8 +20,8 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_ipc::{
-    IpcError, WakeStrategy, event_service_builder, monotonic_ns, pubsub_service_builder, qos,
-    wait_on_fd, wait_on_listener,
+    Anticipation, IpcError, Wait, WakeStrategy, Wakeup, event_service_builder, monotonic_ns,
+    pubsub_service_builder, qos, wait_as, wait_on_listener_as,
 };
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
 use iceoryx2::port::listener::Listener;
@@ -117,26 +117,28 @@ pub fn run_timer_floor(set: &PeriodicSettings) -> TimerOutput {
 pub trait PingSide {
     /// Sends ping `seq`; a ping nobody receives yet is dropped.
     fn send(&mut self, seq: u64) -> Result<(), IpcError>;
-    /// Waits for the reply to `seq` until `deadline_ns`; true if it came.
-    /// Replies to older pings are discarded and counted in `stale`.
+    /// Waits for the reply to `seq` until `deadline_ns` as `wake` says;
+    /// true if it came, and how the wait went. Replies to older pings are
+    /// discarded and counted in `stale`.
     fn wait_reply(
         &mut self,
         seq: u64,
         deadline_ns: u64,
-        wake: WakeStrategy,
+        wake: Wait,
         stale: &mut u64,
-    ) -> Result<bool, IpcError>;
+    ) -> Result<(bool, Wakeup), IpcError>;
 }
 
 /// The answering side of a ping-pong (the controller's place).
 pub trait PongSide {
-    /// Waits for a ping newer than `after` until `deadline_ns`.
+    /// Waits for a ping newer than `after` until `deadline_ns` as `wake`
+    /// says.
     fn wait_ping(
         &mut self,
         after: Option<u64>,
         deadline_ns: u64,
-        wake: WakeStrategy,
-    ) -> Result<Option<u64>, IpcError>;
+        wake: Wait,
+    ) -> Result<(Option<u64>, Wakeup), IpcError>;
     /// Replies to ping `seq`.
     fn reply(&mut self, seq: u64) -> Result<(), IpcError>;
 }
@@ -171,6 +173,9 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
     let rt = flexloop_rt::apply(&set.rt);
     let (mut misses, mut stale, mut done) = (0u64, 0u64, 0u64);
     let mut timer: Option<PeriodicTimer<MonotonicClock>> = None;
+    // The timed wait's learning, as the plant's (the reply's arrival for
+    // its publish time: the pong's reply carries no time).
+    let mut anticipation = Anticipation::new(set.period_ns / 4);
     for k in 0..set.cycles {
         if flexloop_rt::stop_requested() {
             break;
@@ -192,8 +197,18 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
             } else {
                 release + set.deadline_ns
             };
-            let got = side.wait_reply(k, deadline, set.wake, &mut stale)?;
+            // The reply is due a round trip after the send.
+            let plan = match set.wake {
+                WakeStrategy::Timed if !handshake => anticipation.plan(sent),
+                _ => None,
+            };
+            let wait = Wait {
+                strategy: set.wake,
+                plan,
+            };
+            let (got, w) = side.wait_reply(k, deadline, wait, &mut stale)?;
             if got {
+                anticipation.observe(sent, monotonic_ns(), &w);
                 break Some(sent);
             }
             if !handshake {
@@ -232,6 +247,24 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
     })
 }
 
+/// The pings' period grid as the pong sees it: ping `first` arrived at
+/// `at_ns`.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    first: u64,
+    at_ns: u64,
+    period_ns: u64,
+}
+
+impl Grid {
+    /// Where ping `seq` sits on the grid, ns.
+    fn at(&self, seq: u64) -> u64 {
+        let periods = seq.saturating_sub(self.first);
+        self.at_ns
+            .saturating_add(periods.saturating_mul(self.period_ns))
+    }
+}
+
 /// The pong loop, as flexloop's controller: wait for the next ping, answer
 /// it at once; ends after the last period's ping. Returns the pings
 /// answered and the real-time setup report.
@@ -239,6 +272,8 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
     let rt = flexloop_rt::apply(&set.rt);
     let last_seq = set.cycles.saturating_sub(1);
     let (mut last, mut answered) = (None::<u64>, 0u64);
+    let mut anticipation = Anticipation::new(set.period_ns / 4);
+    let mut grid: Option<Grid> = None;
     'run: loop {
         let give_up = monotonic_ns() + set.liveness_ns;
         let seq = loop {
@@ -246,7 +281,25 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
                 break 'run;
             }
             let slice = (monotonic_ns() + POLL_SLICE_NS).min(give_up);
-            if let Some(s) = side.wait_ping(last, slice, set.wake)? {
+            // The next ping is due a period after the last one's place on
+            // the grid of the first (the ping carries no release time).
+            let plan = match (set.wake, grid, last) {
+                (WakeStrategy::Timed, Some(g), Some(l)) => anticipation.plan(g.at(l + 1)),
+                _ => None,
+            };
+            let wait = Wait {
+                strategy: set.wake,
+                plan,
+            };
+            let (got, w) = side.wait_ping(last, slice, wait)?;
+            if let Some(s) = got {
+                let arrived = monotonic_ns();
+                let g = *grid.get_or_insert(Grid {
+                    first: s,
+                    at_ns: arrived,
+                    period_ns: set.period_ns,
+                });
+                anticipation.observe(g.at(s), arrived, &w);
                 break s;
             }
             if monotonic_ns() >= give_up {
@@ -439,9 +492,9 @@ impl PingSide for IoxPing {
         &mut self,
         seq: u64,
         deadline_ns: u64,
-        wake: WakeStrategy,
+        wake: Wait,
         stale: &mut u64,
-    ) -> Result<bool, IpcError> {
+    ) -> Result<(bool, Wakeup), IpcError> {
         let IoxEnd {
             subscriber,
             listener,
@@ -457,7 +510,8 @@ impl PingSide for IoxPing {
             }
             Ok(None)
         };
-        Ok(wait_on_listener(listener, poll, Some(deadline_ns), wake)?.is_some())
+        let (got, w) = wait_on_listener_as(listener, poll, Some(deadline_ns), wake)?;
+        Ok((got.is_some(), w))
     }
 }
 
@@ -466,8 +520,8 @@ impl PongSide for IoxPong {
         &mut self,
         after: Option<u64>,
         deadline_ns: u64,
-        wake: WakeStrategy,
-    ) -> Result<Option<u64>, IpcError> {
+        wake: Wait,
+    ) -> Result<(Option<u64>, Wakeup), IpcError> {
         let IoxEnd {
             subscriber,
             listener,
@@ -475,7 +529,7 @@ impl PongSide for IoxPong {
             ..
         } = &mut self.end;
         let poll = || newest_after(after, || IoxEnd::receive(subscriber, inp));
-        wait_on_listener(listener, poll, Some(deadline_ns), wake)
+        wait_on_listener_as(listener, poll, Some(deadline_ns), wake)
     }
 
     fn reply(&mut self, seq: u64) -> Result<(), IpcError> {
@@ -573,9 +627,9 @@ impl PingSide for UdsPing {
         &mut self,
         seq: u64,
         deadline_ns: u64,
-        wake: WakeStrategy,
+        wake: Wait,
         stale: &mut u64,
-    ) -> Result<bool, IpcError> {
+    ) -> Result<(bool, Wakeup), IpcError> {
         let UdsEnd { sock, inp, .. } = &mut self.0;
         let fd = sock.as_raw_fd();
         let poll = || {
@@ -587,7 +641,8 @@ impl PingSide for UdsPing {
             }
             Ok(None)
         };
-        Ok(wait_on_fd(fd, || Ok(()), poll, Some(deadline_ns), wake)?.is_some())
+        let (got, w) = wait_as(fd, || Ok(()), poll, Some(deadline_ns), wake)?;
+        Ok((got.is_some(), w))
     }
 }
 
@@ -596,12 +651,12 @@ impl PongSide for UdsPong {
         &mut self,
         after: Option<u64>,
         deadline_ns: u64,
-        wake: WakeStrategy,
-    ) -> Result<Option<u64>, IpcError> {
+        wake: Wait,
+    ) -> Result<(Option<u64>, Wakeup), IpcError> {
         let UdsEnd { sock, inp, .. } = &mut self.0;
         let fd = sock.as_raw_fd();
         let poll = || newest_after(after, || UdsEnd::receive(sock, inp));
-        wait_on_fd(fd, || Ok(()), poll, Some(deadline_ns), wake)
+        wait_as(fd, || Ok(()), poll, Some(deadline_ns), wake)
     }
 
     fn reply(&mut self, seq: u64) -> Result<(), IpcError> {

@@ -93,6 +93,7 @@ impl Plan {
                 WakeStrategy::Spin,
                 WakeStrategy::Event,
                 WakeStrategy::HYBRID,
+                WakeStrategy::Timed,
             ],
             w => vec![
                 w.parse::<WakeStrategy>()

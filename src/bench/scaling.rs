@@ -55,7 +55,7 @@ fn pinned_costs(cpu: usize, cfg: &flexloop_node::RunConfig, budget: Duration) ->
 pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     let wake = plan.wakes.first().copied().unwrap_or(WakeStrategy::Event);
     let wake = if plan.wakes.len() > 1 {
-        WakeStrategy::Event
+        WakeStrategy::default()
     } else {
         wake
     };

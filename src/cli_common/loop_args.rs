@@ -30,9 +30,12 @@ pub struct LoopArgs {
     /// The plant waits for each torque this long after the release, µs.
     #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
     pub deadline_us: f64,
-    /// How each process waits for the other: spin, event or hybrid.
-    #[arg(long, default_value = "event")]
-    pub wake: WakeStrategy,
+    /// How each process waits for the other: spin, event, hybrid,
+    /// hybrid:<spin ns> or timed (default: timed; event where both loops
+    /// share one CPU under SCHED_FIFO, which refuses the polling ones;
+    /// docs/realtime.md).
+    #[arg(long)]
+    pub wake: Option<WakeStrategy>,
     /// No deadline: the plant waits for every torque (deterministic).
     #[arg(long)]
     pub lockstep: bool,
@@ -177,6 +180,14 @@ impl LoopArgs {
         {
             bail!("--priority must be 0 (normal scheduling) or 1-99, got {p}");
         }
+        if let Some(w) = self.wake
+            && w != WakeStrategy::Event
+            && self.share_a_fifo_cpu()
+        {
+            bail!(
+                "--wake {w} polls, and both loops would run on one CPU under SCHED_FIFO: the polling one would keep the other from running; use --wake event there (or --priority 0, or two CPUs)"
+            );
+        }
         let inject = match &self.inject {
             Some(spec) => spec.parse::<FaultSpec>()?,
             None => FaultSpec::default(),
@@ -186,13 +197,36 @@ impl LoopArgs {
             wait_for_plant: self.wait_for_plant,
             instance: self.instance.clone(),
             deadline_ns: (self.deadline_us * 1e3) as u64,
-            wake: self.wake,
+            wake: self.wake(),
             lockstep: self.lockstep,
             liveness_ns: (self.liveness_s * 1e9) as u64,
             rt: self.rt_request(role),
             null_law: self.null_law,
             announce: String::new(),
         })
+    }
+
+    /// The wake strategy: the one asked for, else [`WakeStrategy::default`]
+    /// (timed), or the event where both loops share a CPU under
+    /// SCHED_FIFO: a waiter polling there keeps its peer from running.
+    pub fn wake(&self) -> WakeStrategy {
+        match self.wake {
+            Some(w) => w,
+            None if self.share_a_fifo_cpu() => WakeStrategy::Event,
+            None => WakeStrategy::default(),
+        }
+    }
+
+    /// Both loops pinned to one CPU (asked for, or the only one there is)
+    /// at a SCHED_FIFO priority.
+    fn share_a_fifo_cpu(&self) -> bool {
+        if self.no_rt || self.priority == Some(0) {
+            return false;
+        }
+        match &self.cpus {
+            Some(c) => c.first() == c.get(1),
+            None => flexloop_rt::default_loop_cpus().is_none(),
+        }
     }
 
     /// The real-time setup `role` asks for: the documented default
@@ -235,7 +269,7 @@ impl LoopArgs {
             a.extend(["--rate".into(), r.to_string()]);
         }
         a.extend(["--deadline-us".into(), self.deadline_us.to_string()]);
-        a.extend(["--wake".into(), self.wake.to_string()]);
+        a.extend(["--wake".into(), self.wake().to_string()]);
         if self.lockstep {
             a.push("--lockstep".into());
         }
@@ -270,5 +304,54 @@ impl LoopArgs {
             a.push("--null-law".into());
         }
         a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: LoopArgs,
+    }
+
+    fn args(words: &[&str]) -> LoopArgs {
+        Cli::try_parse_from([&["t"][..], words].concat()).unwrap().a
+    }
+
+    #[test]
+    fn the_wait_is_timed_unless_both_loops_share_a_cpu_under_fifo_where_polling_is_refused() {
+        let wake = |w: &[&str]| args(w).wake();
+        assert_eq!(wake(&["--cpus", "0,1"]), WakeStrategy::Timed);
+        assert_eq!(wake(&["--no-rt"]), WakeStrategy::Timed);
+        // One CPU for both at SCHED_FIFO: the event, and a polling wait
+        // refused in one line.
+        assert_eq!(wake(&["--cpus", "1,1"]), WakeStrategy::Event);
+        for w in ["timed", "spin", "hybrid"] {
+            let e = args(&["--cpus", "1,1", "--wake", w])
+                .settings(1e-3, 0)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("one CPU under SCHED_FIFO"), "{e}");
+        }
+        assert!(
+            args(&["--cpus", "1,1", "--wake", "event"])
+                .settings(1e-3, 0)
+                .is_ok()
+        );
+        // The normal scheduler lets the peer run: anything goes.
+        let normal = args(&["--cpus", "1,1", "--priority", "0", "--wake", "spin"]);
+        assert_eq!(normal.wake(), WakeStrategy::Spin);
+        assert!(normal.settings(1e-3, 0).is_ok());
+        assert_eq!(
+            args(&["--cpus", "0,1", "--wake", "spin"])
+                .settings(1e-3, 1)
+                .unwrap()
+                .wake,
+            WakeStrategy::Spin
+        );
     }
 }

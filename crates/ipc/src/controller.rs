@@ -19,7 +19,7 @@ use crate::service::{
     Names, SUBSCRIBER_BUFFER, create_listener, create_notifier, create_publisher, create_subscriber,
 };
 use crate::sys;
-use crate::timed::{Wait, Wakeup, wait_any};
+use crate::timed::{Wait, Wakeup, wait_as};
 use crate::wake::drain;
 
 /// The outcome of [`ControllerPorts::wait_state`].
@@ -135,7 +135,7 @@ impl ControllerPorts {
                 }
             }
         };
-        let (state, wakeup) = wait_any(
+        let (state, wakeup) = wait_as(
             self.state_ready_fd,
             || drain(&self.state_ready),
             || poll(&mut out),

@@ -28,7 +28,9 @@ pub use recorder::{Recorded, RecorderPorts};
 pub use service::{
     EVENT_BUFFER, MAX_INSTANCE_LEN, RECORDER_BUFFER, event_service_builder, pubsub_service_builder,
 };
-pub use timed::{Anticipation, Plan, Wait, WakeCounts, Wakeup, Woke, wait_planned};
+pub use timed::{
+    Anticipation, Plan, Wait, WakeCounts, Wakeup, Woke, wait_as, wait_on_listener_as, wait_planned,
+};
 pub use wake::{ParseWakeStrategyError, WakeStrategy, wait_on_fd, wait_on_listener};
 
 /// The quality of service every flexloop service is built with (latest

@@ -20,7 +20,7 @@ use crate::service::{
     Names, SUBSCRIBER_BUFFER, create_listener, create_notifier, create_publisher, create_subscriber,
 };
 use crate::sys;
-use crate::timed::{Wait, Wakeup, wait_any};
+use crate::timed::{Wait, Wakeup, wait_as};
 use crate::wake::drain;
 
 /// Which torque [`PlantPorts::wait_torque`] waits for.
@@ -214,7 +214,7 @@ impl PlantPorts {
                 Err(e) => return Err(IpcError::Receive(receive_err(e))),
             }
         };
-        let (torque, wakeup) = wait_any(
+        let (torque, wakeup) = wait_as(
             self.torque_ready_fd,
             || drain(&self.torque_ready),
             || poll(&mut out),

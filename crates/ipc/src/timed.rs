@@ -285,10 +285,12 @@ impl From<WakeStrategy> for Wait {
     }
 }
 
-/// Waits as `wait` says: [`wait_planned`] for a timed wait with a plan,
-/// else [`wait_on_fd`] with the strategy (a timed one without a plan waits
-/// on the event). No allocation.
-pub(crate) fn wait_any<T>(
+/// Waits on `fd` as `wait` says: [`wait_planned`] for a timed wait with a
+/// plan, else [`wait_on_fd`] with the strategy (a timed one without a plan
+/// waits on the event); what the wait did besides. The ports wait so;
+/// public so that benchmarks of the bare transport wait the same way. No
+/// allocation.
+pub fn wait_as<T>(
     fd: i32,
     drain: impl FnMut() -> Result<(), IpcError>,
     poll: impl FnMut() -> Result<Option<T>, IpcError>,
@@ -374,6 +376,18 @@ pub fn wait_planned<T>(
     w.woke = Woke::Late;
     let v = wait_on_fd(fd, drain, poll, deadline_ns, WakeStrategy::Event)?;
     Ok((v, w))
+}
+
+/// [`wait_as`] on an iceoryx2 listener's descriptor, draining the listener
+/// (as [`wait_on_listener`](crate::wait_on_listener) does for a strategy).
+pub fn wait_on_listener_as<T>(
+    listener: &iceoryx2::port::listener::Listener<crate::pooled::Svc>,
+    poll: impl FnMut() -> Result<Option<T>, IpcError>,
+    deadline_ns: Option<u64>,
+    wait: Wait,
+) -> Result<(Option<T>, Wakeup), IpcError> {
+    let fd = sys::raw_fd(listener);
+    wait_as(fd, || crate::wake::drain(listener), poll, deadline_ns, wait)
 }
 
 #[cfg(test)]

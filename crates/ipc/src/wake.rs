@@ -52,9 +52,11 @@ impl WakeStrategy {
 }
 
 impl Default for WakeStrategy {
-    /// `hybrid` with the default spin time.
+    /// `timed`: a hand-off at spin speed for a few per cent of a core,
+    /// measured best on this project's VM against the others
+    /// (docs/realtime.md, "The wait").
     fn default() -> Self {
-        Self::HYBRID
+        Self::Timed
     }
 }
 
@@ -236,6 +238,6 @@ mod tests {
         ] {
             assert_eq!(w.to_string().parse::<WakeStrategy>(), Ok(w));
         }
-        assert_eq!(WakeStrategy::default().to_string(), "hybrid");
+        assert_eq!(WakeStrategy::default().to_string(), "timed");
     }
 }
