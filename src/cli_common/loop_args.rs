@@ -31,9 +31,9 @@ pub struct LoopArgs {
     #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
     pub deadline_us: f64,
     /// How each process waits for the other: spin, event, hybrid,
-    /// hybrid:<spin ns> or timed (default: timed; event where both loops
-    /// share one CPU under SCHED_FIFO, which refuses the polling ones;
-    /// docs/realtime.md).
+    /// hybrid:<spin ns> or timed (default: timed with the real-time setup
+    /// on two CPUs; event without it, or where both loops share one CPU
+    /// under SCHED_FIFO, which refuses the polling ones; docs/realtime.md).
     #[arg(long)]
     pub wake: Option<WakeStrategy>,
     /// No deadline: the plant waits for every torque (deterministic).
@@ -207,12 +207,16 @@ impl LoopArgs {
     }
 
     /// The wake strategy: the one asked for, else [`WakeStrategy::default`]
-    /// (timed), or the event where both loops share a CPU under
-    /// SCHED_FIFO: a waiter polling there keeps its peer from running.
+    /// (timed) where the loops run the real-time setup on CPUs of their
+    /// own, and the event elsewhere: on a shared CPU, or under the normal
+    /// scheduler (`--no-rt`, `--priority 0`: unpinned, or preempted only
+    /// every few ms), a waiter that polls keeps its peer from running.
     pub fn wake(&self) -> WakeStrategy {
         match self.wake {
             Some(w) => w,
-            None if self.share_a_fifo_cpu() => WakeStrategy::Event,
+            None if self.no_rt || self.priority == Some(0) || self.share_a_fifo_cpu() => {
+                WakeStrategy::Event
+            }
             None => WakeStrategy::default(),
         }
     }
@@ -326,7 +330,10 @@ mod tests {
     fn the_wait_is_timed_unless_both_loops_share_a_cpu_under_fifo_where_polling_is_refused() {
         let wake = |w: &[&str]| args(w).wake();
         assert_eq!(wake(&["--cpus", "0,1"]), WakeStrategy::Timed);
-        assert_eq!(wake(&["--no-rt"]), WakeStrategy::Timed);
+        // Without the real-time setup, the event (asked for, anything).
+        assert_eq!(wake(&["--no-rt"]), WakeStrategy::Event);
+        assert_eq!(wake(&["--priority", "0"]), WakeStrategy::Event);
+        assert_eq!(wake(&["--no-rt", "--wake", "timed"]), WakeStrategy::Timed);
         // One CPU for both at SCHED_FIFO: the event, and a polling wait
         // refused in one line.
         assert_eq!(wake(&["--cpus", "1,1"]), WakeStrategy::Event);

@@ -301,8 +301,8 @@ fn run_and_at_recording(dir: &TempDir, inst: &str, flags: &[&str], at: impl FnOn
 /// summary.json, plant.json and controller.json without what the
 /// machine's timing decides (the latency percentiles: their counts stay;
 /// the plant's epoch, a clock reading, in the controller's last state;
-/// the controller's repeats of the handshake's state) and without the
-/// recording's part.
+/// the controller's repeats of the handshake's state, CPU use, how the
+/// waits went) and without the recording's part.
 fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
     let reports = ["summary.json", "plant.json", "controller.json"].map(|name| {
         let mut v = json(dir.join(name));
@@ -312,6 +312,10 @@ fn loops(dir: &Path) -> (Vec<u8>, [Value; 3]) {
         // by window: the machine's, not the loops' behaviour.
         o.remove("memory");
         o.remove("latency_windows");
+        // Their CPU, and how their waits caught each sample (a timed
+        // wait's margin and counts): the machine's timing too.
+        o.remove("cpu");
+        o.remove("wait");
         if let Some(Value::Object(latency)) = o.get_mut("latency_us") {
             for h in latency.values_mut() {
                 *h = h["count"].clone();

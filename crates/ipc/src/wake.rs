@@ -53,8 +53,10 @@ impl WakeStrategy {
 
 impl Default for WakeStrategy {
     /// `timed`: a hand-off at spin speed for a few per cent of a core,
-    /// measured best on this project's VM against the others
-    /// (docs/realtime.md, "The wait").
+    /// measured best on this project's VM against the others, with each
+    /// loop on a CPU of its own at a real-time priority (docs/realtime.md,
+    /// "The wait"; on a shared CPU, or under the normal scheduler, use
+    /// `Event`: a poller there keeps its peer from running).
     fn default() -> Self {
         Self::Timed
     }
