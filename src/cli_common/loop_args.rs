@@ -31,7 +31,7 @@ pub struct LoopArgs {
     #[arg(long, default_value_t = 500.0, allow_negative_numbers = true)]
     pub deadline_us: f64,
     /// How each process waits for the other: spin, event, hybrid,
-    /// hybrid:<spin ns> or timed (default: timed with the real-time setup
+    /// `hybrid:<spin ns>` or timed (default: timed with the real-time setup
     /// on two CPUs; event without it, or where both loops share one CPU
     /// under SCHED_FIFO, which refuses the polling ones; docs/realtime.md).
     #[arg(long)]

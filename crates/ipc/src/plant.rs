@@ -183,7 +183,7 @@ impl PlantPorts {
     /// another plant epoch's).
     ///
     /// The subscriber is checked at least once, also with a past deadline.
-    /// With [`WakeStrategy::Spin`] and no deadline it spins until the torque
+    /// With [`WakeStrategy::Spin`](crate::WakeStrategy::Spin) and no deadline it spins until the torque
     /// comes. No allocation, lock, log or panic.
     pub fn wait_torque(
         &self,
