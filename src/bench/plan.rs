@@ -185,6 +185,16 @@ impl Plan {
         p
     }
 
+    /// The same plan with at least `periods` periods (a longer run).
+    pub fn with_at_least(&self, periods: u64) -> Self {
+        let mut p = self.clone();
+        if p.cycles < periods {
+            p.cycles = periods;
+            p.duration = periods as f64 / p.rate;
+        }
+        p
+    }
+
     /// The settings, for the report.
     pub fn settings_json(&self, load: bool) -> Value {
         json!({

@@ -305,8 +305,9 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
 /// that the floors hold the PM QoS request): round trip p50 and p99
 /// within [`ROUND_TRIP_LIMIT`] of the raw iceoryx2 ping-pong's, plant
 /// wake-up p99 within [`WAKEUP_LIMIT`] of the wake-up floor's ([`wake_floor`]: the timer floor or cyclictest, whichever has
-/// the lower p99), and no more deadline misses than that floor has
-/// wake-ups later than the deadline; for each wake-up strategy measured.
+/// the lower p99), and no more deadline misses than [`miss_limit`] of that
+/// floor's wake-ups later than the deadline; for each wake-up strategy
+/// measured.
 pub fn targets(sections: &[Section]) -> Vec<Target> {
     let (rt, wk) = (ROUND_TRIP_LIMIT, WAKEUP_LIMIT);
     let mut out = Vec::new();
@@ -343,16 +344,27 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
             });
         }
         let misses = f.deadline_misses as f64;
-        let late = timer.deadline_misses as f64;
+        let limit = miss_limit(timer.deadline_misses as f64);
         out.push(Target {
-            target: format!("deadline misses <= {floor} wake-ups later than the deadline"),
+            target: format!(
+                "deadline misses <= {floor} wake-ups later than the deadline + 3 sqrt(them)"
+            ),
             wake,
             value: misses,
-            limit: late,
-            met: misses <= late,
+            limit,
+            met: misses <= limit,
         });
     }
     out
+}
+
+/// The most deadline misses a loop may have where its floor, over as many
+/// periods, woke up later than the deadline `late` times: `late` and three
+/// times its square root, the spread of a count of rare events (issue
+/// 24's rule), so that a loop as good as its floor passes in all but a
+/// few runs in a thousand.
+pub fn miss_limit(late: f64) -> f64 {
+    late + 3.0 * late.sqrt()
 }
 
 /// Round trip against the raw iceoryx2 ping-pong's, as a ratio.
@@ -522,7 +534,8 @@ mod tests {
         let secs = vec![
             timer,
             section(Kind::Iceoryx2, "wakeup", 57.0, 0),
-            section(Kind::Flexloop, "plant_wakeup", 60.0, 3),
+            // 2 + 3 sqrt(2) = 6.2 allowed.
+            section(Kind::Flexloop, "plant_wakeup", 60.0, 7),
         ];
         let r = ratios(&secs);
         assert_eq!(r.len(), 2);
@@ -557,7 +570,7 @@ mod tests {
         let t = targets(&secs);
         assert!(t.iter().any(|t| t.target.contains("(cyclictest)") && t.met));
         let misses = t.iter().find(|t| t.target.starts_with("deadline")).unwrap();
-        assert_eq!((misses.value, misses.limit, misses.met), (1.0, 1.0, true));
+        assert_eq!((misses.value, misses.limit, misses.met), (1.0, 4.0, true));
         let c = floor_choices(&secs);
         assert_eq!(c.len(), 1);
         assert_eq!((c[0].floor, c[0].p99), (Kind::Cyclictest, 20.0));

@@ -3,7 +3,7 @@
 //! deadlines no more often than the bare timer wakes up late.
 
 use super::plan::Plan;
-use super::report::Section;
+use super::report::{Section, miss_limit};
 use super::runner::Runner;
 use super::{StepCosts, measure_costs};
 use crate::scenario::Scenario;
@@ -18,6 +18,12 @@ use std::time::Duration;
 /// Rates the scaling study tries, Hz, lowest first.
 const SCALING_RATES: [f64; 6] = [250.0, 500.0, 1000.0, 2000.0, 5000.0, 10_000.0];
 
+/// The fewest periods a scaling run has, whatever `--duration` says: at
+/// 1 kHz a 1 s run cannot tell a loop as good as its floor from one twice
+/// as bad (a few late wake-ups in a thousand either way); 10,000 periods
+/// can, within [`miss_limit`]'s three square roots.
+pub const MIN_SCALING_PERIODS: u64 = 10_000;
+
 /// Misses of a loop run counted for the scaling rule: deadline misses plus
 /// periods skipped after overruns.
 fn missed(s: &Section) -> u64 {
@@ -25,15 +31,15 @@ fn missed(s: &Section) -> u64 {
 }
 
 /// The scaling rule: whether loop run `l` missed deadlines no more often
-/// than the timer `floor` woke up late; with the periods and both ratios.
+/// than its `floor` (cyclictest where installed, else the bare timer)
+/// woke up late, by [`miss_limit`] of the floor's late wake-ups scaled to
+/// the loop's periods; with the periods, the floor's scaled count and the
+/// limit.
 fn passes(l: &Section, floor: &Section) -> (bool, u64, f64, f64) {
     let periods = (l.cycles + l.skipped_periods).max(1);
-    let loop_ratio = missed(l) as f64 / periods as f64;
-    let floor_ratio = missed(floor) as f64 / floor.cycles.max(1) as f64;
-    // One miss of grace: a short run cannot resolve ratios finer than one
-    // period in `periods`.
-    let pass = loop_ratio <= floor_ratio + 1.0 / periods as f64;
-    (pass, periods, loop_ratio, floor_ratio)
+    let expected = missed(floor) as f64 * periods as f64 / floor.cycles.max(1) as f64;
+    let limit = miss_limit(expected);
+    (missed(l) as f64 <= limit, periods, expected, limit)
 }
 
 /// [`measure_costs`] on a thread pinned to `cpu`.
@@ -78,10 +84,10 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         let mut tried = Vec::new();
         let mut best: Option<f64> = None;
         for rate in SCALING_RATES {
-            let p = plan.at_rate(rate);
+            let p = plan.at_rate(rate).with_at_least(MIN_SCALING_PERIODS);
             let key = rate as u64;
             if let std::collections::btree_map::Entry::Vacant(e) = floors.entry(key) {
-                e.insert(runner.timer(&p, &format!("scaling/timer-{key}"))?);
+                e.insert(floor_at(runner, &p, key)?);
             }
             let floor = &floors[&key];
             let mut s = sc.clone();
@@ -112,13 +118,14 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
             }
             let (pass, entry) = match result {
                 Ok(l) => {
-                    let (pass, periods, loop_ratio, floor_ratio) = passes(&l, floor);
+                    let (pass, periods, expected, limit) = passes(&l, floor);
                     (
                         pass,
                         json!({"rate_hz": rate, "deadline_us": p.deadline_ns as f64 / 1e3,
                             "loop_misses": missed(&l), "loop_periods": periods,
+                            "floor": floor.kind.label(),
                             "floor_late": missed(floor), "floor_periods": floor.cycles,
-                            "loop_miss_ratio": loop_ratio, "floor_miss_ratio": floor_ratio,
+                            "floor_late_scaled": expected, "miss_limit": limit,
                             "round_trip_us": l.round_trip(), "pass": pass}),
                     )
                 }
@@ -149,9 +156,24 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         "wake": wake.to_string(),
         "cost_rate_hz": plan.rate,
         "rates_hz": SCALING_RATES,
-        "rule": "a rate passes when (deadline misses + skipped periods) / periods <= the bare timer's (wake-ups later than the deadline) / wake-ups at the same rate and deadline (half the period), plus one miss of grace; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)",
+        "rule": format!("a rate passes when deadline misses + skipped periods <= f + 3 sqrt(f), f being the floor's wake-ups later than the deadline (half the period) scaled to the loop's periods; the floor is cyclictest where installed, else the bare timer, at the same rate; each run at least {MIN_SCALING_PERIODS} periods; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)"),
         "rows": rows,
     }))
+}
+
+/// The floor of the scaling rule at `p`'s rate: cyclictest where it is
+/// installed (the reference tool, as the main bench takes it), else the
+/// bare timer.
+fn floor_at(runner: &mut Runner, p: &Plan, key: u64) -> Result<Section> {
+    runner.say(&format!("cyclictest at {key} Hz"));
+    let root = runner.root.clone();
+    match super::cyclictest::run(p, &root, &format!("scaling/cyclictest-{key}"), None)? {
+        super::cyclictest::Outcome::Row(s) => Ok(s),
+        super::cyclictest::Outcome::Missing(line) => {
+            runner.say(&line);
+            runner.timer(p, &format!("scaling/timer-{key}"))
+        }
+    }
 }
 
 fn pct_json(p: &flexloop_rt::Percentiles) -> Value {
@@ -194,7 +216,9 @@ pub fn print(report: &Value) {
             rate
         );
     }
-    println!("\nrates tried (loop misses / periods vs timer late / wake-ups):");
+    println!(
+        "\nrates tried (loop misses / periods vs the floor's late wake-ups / wake-ups, limit f + 3 sqrt(f) of them scaled to the loop's periods):"
+    );
     for r in s["rows"].as_array().into_iter().flatten() {
         let parts: Vec<String> = r["tried"]
             .as_array()
@@ -203,12 +227,14 @@ pub fn print(report: &Value) {
             .map(|t| match t.get("error") {
                 Some(e) => format!("{} Hz failed: {}", t["rate_hz"], e.as_str().unwrap_or("?")),
                 None => format!(
-                    "{} Hz {}/{} vs {}/{} {}",
+                    "{} Hz {}/{} vs {} {}/{} (limit {:.1}) {}",
                     t["rate_hz"],
                     t["loop_misses"],
                     t["loop_periods"],
+                    t["floor"].as_str().unwrap_or("floor"),
                     t["floor_late"],
                     t["floor_periods"],
+                    t["miss_limit"].as_f64().unwrap_or(f64::NAN),
                     if t["pass"].as_bool() == Some(true) {
                         "pass"
                     } else {
@@ -262,4 +288,44 @@ pub fn plot(s: &Value, root: &Path) -> Result<()> {
         crate::plots::scaling_figure(&points, &title, &dir)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::report::Kind;
+
+    fn run_of(kind: Kind, cycles: u64, misses: u64, skipped: u64) -> Section {
+        Section {
+            kind,
+            wake: None,
+            cycles,
+            deadline_misses: misses,
+            skipped_periods: skipped,
+            stale: 0,
+            latency_us: BTreeMap::new(),
+            rt: Value::Null,
+            dir: String::new(),
+            spread: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn a_rate_passes_within_three_square_roots_of_its_floor_scaled_to_its_periods() {
+        // The floor: 9 late wake-ups in 10,000; the loop ran 20,000
+        // periods: 18 expected, 18 + 3 sqrt(18) = 30.7 allowed.
+        let floor = run_of(Kind::Cyclictest, 10_000, 9, 0);
+        let (pass, periods, expected, limit) =
+            passes(&run_of(Kind::Flexloop, 20_000, 30, 0), &floor);
+        assert!(pass);
+        assert_eq!(periods, 20_000);
+        assert!((expected - 18.0).abs() < 1e-9);
+        assert!((limit - (18.0 + 3.0 * 18f64.sqrt())).abs() < 1e-9);
+        // Skipped periods count as misses, and as periods.
+        assert!(!passes(&run_of(Kind::Flexloop, 19_990, 25, 10), &floor).0);
+        // A floor with none late allows none.
+        let quiet = run_of(Kind::TimerFloor, 10_000, 0, 0);
+        assert!(passes(&run_of(Kind::Flexloop, 10_000, 0, 0), &quiet).0);
+        assert!(!passes(&run_of(Kind::Flexloop, 10_000, 1, 0), &quiet).0);
+    }
 }
