@@ -198,14 +198,7 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
                 release + set.deadline_ns
             };
             // The reply is due a round trip after the send.
-            let plan = match set.wake {
-                WakeStrategy::Timed if !handshake => anticipation.plan(sent),
-                _ => None,
-            };
-            let wait = Wait {
-                strategy: set.wake,
-                plan,
-            };
+            let wait = anticipation.wait(set.wake, (!handshake).then_some(sent));
             let (got, w) = side.wait_reply(k, deadline, wait, &mut stale)?;
             if got {
                 anticipation.observe(sent, monotonic_ns(), &w);
@@ -283,14 +276,8 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
             let slice = (monotonic_ns() + POLL_SLICE_NS).min(give_up);
             // The next ping is due a period after the last one's place on
             // the grid of the first (the ping carries no release time).
-            let plan = match (set.wake, grid, last) {
-                (WakeStrategy::Timed, Some(g), Some(l)) => anticipation.plan(g.at(l + 1)),
-                _ => None,
-            };
-            let wait = Wait {
-                strategy: set.wake,
-                plan,
-            };
+            let next = grid.zip(last).map(|(g, l)| g.at(l + 1));
+            let wait = anticipation.wait(set.wake, next);
             let (got, w) = side.wait_ping(last, slice, wait)?;
             if let Some(s) = got {
                 let arrived = monotonic_ns();

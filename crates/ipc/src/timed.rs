@@ -187,6 +187,17 @@ impl Anticipation {
         })
     }
 
+    /// The wait `strategy` makes for the sample of `anchor_ns`: a timed
+    /// one with this plan (none while learning, or without an anchor),
+    /// any other as it is.
+    pub fn wait(&self, strategy: WakeStrategy, anchor_ns: Option<u64>) -> Wait {
+        let plan = match strategy {
+            WakeStrategy::Timed => anchor_ns.and_then(|a| self.plan(a)),
+            _ => None,
+        };
+        Wait { strategy, plan }
+    }
+
     /// The margin a plan keeps before the sample is due, ns: the need's
     /// quantile and [`MIN_MARGIN_NS`], within the bound.
     pub fn margin_ns(&self) -> u64 {
@@ -451,5 +462,9 @@ mod tests {
         assert_eq!(p.spin_until_ns, 2_030_000 + MIN_MARGIN_NS);
         // Near zero, nothing wraps.
         assert_eq!(a.plan(0).unwrap().wake_ns, 30_000 - MIN_MARGIN_NS);
+        // Only a timed wait with an anchor gets the plan.
+        assert_eq!(a.wait(WakeStrategy::Timed, Some(2_000_000)).plan, Some(p));
+        assert_eq!(a.wait(WakeStrategy::Timed, None).plan, None);
+        assert_eq!(a.wait(WakeStrategy::Event, Some(2_000_000)).plan, None);
     }
 }

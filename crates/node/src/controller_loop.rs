@@ -18,7 +18,7 @@ use crate::sleep_ns;
 use crate::task::{ControllerTask, Law, answer_of, controller_task};
 use anyhow::Result;
 use flexloop_control::Stage;
-use flexloop_ipc::{Anticipation, ControllerPorts, Wait, WakeStrategy, Wakeup, monotonic_ns};
+use flexloop_ipc::{Anticipation, ControllerPorts, Wakeup, monotonic_ns};
 use flexloop_msgs::{PlantState, SOURCE_CONTROLLER, event_kind};
 use flexloop_rt::{AllocProbe, LatencyHistogram};
 
@@ -80,7 +80,7 @@ struct ControllerLoop<'a> {
     stage: u32,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
-    /// When states come ([`WakeStrategy::Timed`]), learned from the
+    /// When states come ([`flexloop_ipc::WakeStrategy::Timed`]), learned from the
     /// accepted ones; the last one's release and how its wait went.
     anticipation: Anticipation,
     period_ns: u64,
@@ -163,16 +163,11 @@ impl<'a> ControllerLoop<'a> {
             };
             // The next state is due a period after the last one's
             // release.
-            let plan = match (self.set.wake, self.last_release_ns) {
-                (WakeStrategy::Timed, Some(r)) if !self.gone => {
-                    self.anticipation.plan(r.saturating_add(self.period_ns))
-                }
-                _ => None,
-            };
-            let wait = Wait {
-                strategy: self.set.wake,
-                plan,
-            };
+            let next = self.last_release_ns.filter(|_| !self.gone);
+            let wait = self.anticipation.wait(
+                self.set.wake,
+                next.map(|r| r.saturating_add(self.period_ns)),
+            );
             let w = self
                 .ports
                 .wait_state(self.judge.last(), Some(slice), wait)?;

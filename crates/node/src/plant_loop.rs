@@ -18,7 +18,7 @@ use crate::sink::RecordSink;
 use crate::sleep_ns;
 use crate::task::{PlantTask, Start, plant_task};
 use anyhow::{Context, Result, bail};
-use flexloop_ipc::{Anticipation, AwaitedTorque, PlantPorts, Wait, WakeStrategy, monotonic_ns};
+use flexloop_ipc::{Anticipation, AwaitedTorque, PlantPorts, monotonic_ns};
 use flexloop_msgs::{
     PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
 };
@@ -89,7 +89,8 @@ struct PlantLoop<'a> {
     timing: (u64, u64, u64),
     /// The previous period's torque missed its deadline.
     missing: bool,
-    /// When torques come after a state's publish ([`WakeStrategy::Timed`]).
+    /// When torques come after a state's publish
+    /// ([`flexloop_ipc::WakeStrategy::Timed`]).
     anticipation: Anticipation,
 }
 
@@ -244,14 +245,9 @@ impl<'a> PlantLoop<'a> {
                 release.saturating_add(set.deadline_ns)
             };
             // The torque is due a round trip after the publish.
-            let plan = match set.wake {
-                WakeStrategy::Timed if !handshake => self.anticipation.plan(self.state.publish_ns),
-                _ => None,
-            };
-            let wait = Wait {
-                strategy: set.wake,
-                plan,
-            };
+            let wait = self
+                .anticipation
+                .wait(set.wake, (!handshake).then_some(self.state.publish_ns));
             let w = self.ports.wait_torque(want, Some(deadline), wait)?;
             if let Some(t) = &w.torque {
                 self.anticipation
