@@ -374,11 +374,11 @@ pub fn wait_planned<T>(
     loop {
         let got = poll()?;
         let now = sys::monotonic_ns();
-        if got.is_some() || now >= spin_until {
-            w.spun_ns = now.saturating_sub(spin_from);
-            if got.is_some() {
-                return Ok((got, w));
-            }
+        w.spun_ns = now.saturating_sub(spin_from);
+        if got.is_some() {
+            return Ok((got, w));
+        }
+        if now >= spin_until {
             break;
         }
         core::hint::spin_loop();

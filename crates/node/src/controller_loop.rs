@@ -41,8 +41,8 @@ pub fn run_controller(cfg: &RunConfig, set: &LoopSettings) -> Result<ControllerO
 // The state is moved by value, once a period; boxing it would allocate.
 #[allow(clippy::large_enum_variant)]
 enum Received {
-    /// A state to judge.
-    Answer(PlantState),
+    /// A state to judge, and how the wait caught it.
+    Answer(PlantState, Wakeup),
     /// The loop is over.
     End(ControllerEnd),
 }
@@ -80,12 +80,11 @@ struct ControllerLoop<'a> {
     stage: u32,
     /// Holds the CPU latency request until the loop ends.
     rt: flexloop_rt::RtSetup,
-    /// When states come ([`flexloop_ipc::WakeStrategy::Timed`]), learned from the
-    /// accepted ones; the last one's release and how its wait went.
+    /// When states come ([`flexloop_ipc::WakeStrategy::Timed`]), learned
+    /// from the accepted ones; the last one's release.
     anticipation: Anticipation,
     period_ns: u64,
     last_release_ns: Option<u64>,
-    wakeup: Wakeup,
 }
 
 impl<'a> ControllerLoop<'a> {
@@ -121,19 +120,18 @@ impl<'a> ControllerLoop<'a> {
             anticipation: Anticipation::new(period_ns / 4),
             period_ns,
             last_release_ns: None,
-            wakeup: Wakeup::default(),
         })
     }
 
     fn run(mut self) -> Result<ControllerOutput> {
         let ended = loop {
-            let st = match self.wait_state()? {
-                Received::Answer(st) => st,
+            let (st, wakeup) = match self.wait_state()? {
+                Received::Answer(st, wakeup) => (st, wakeup),
                 Received::End(end) => break end,
             };
             let received = monotonic_ns();
             self.probe.mark(st.seq, WAIT);
-            match self.accept(&st, received) {
+            match self.accept(&st, received, &wakeup) {
                 Accepted::Serve => {}
                 Accepted::Refused => continue,
                 Accepted::Done => break ControllerEnd::Finished,
@@ -171,11 +169,10 @@ impl<'a> ControllerLoop<'a> {
             let w = self
                 .ports
                 .wait_state(self.judge.last(), Some(slice), wait)?;
-            self.wakeup = w.wakeup;
             self.n.repeated_samples += u64::from(w.repeated);
             self.n.out_of_order_samples += u64::from(w.out_of_order);
             if let Some(st) = w.state {
-                return Ok(Received::Answer(st));
+                return Ok(Received::Answer(st, w.wakeup));
             }
             if !self.gone && monotonic_ns() >= give_up {
                 if !self.set.wait_for_plant {
@@ -194,7 +191,7 @@ impl<'a> ControllerLoop<'a> {
     /// Judges a received state and, if it counts, books it: the goodbye,
     /// a new plant run, gaps. A refused state is counted and announced,
     /// and moves nothing else (not even the plant's liveness).
-    fn accept(&mut self, st: &PlantState, received: u64) -> Accepted {
+    fn accept(&mut self, st: &PlantState, received: u64, wakeup: &Wakeup) -> Accepted {
         let verdict = self.judge.judge(st, received, self.gone);
         match verdict {
             Verdict::Refused(why) => {
@@ -221,7 +218,7 @@ impl<'a> ControllerLoop<'a> {
         }
         self.judge.book(st, received);
         self.anticipation
-            .observe(st.release_ns, st.publish_ns, &self.wakeup);
+            .observe(st.release_ns, st.publish_ns, wakeup);
         self.last_release_ns = Some(st.release_ns);
         self.last_seen = received;
         self.gone = false;

@@ -114,12 +114,13 @@ impl<'a> PlantLoop<'a> {
         let events = Vec::with_capacity(MAX_EVENTS);
         let rt = flexloop_rt::apply_scoped(&set.rt);
         let epoch = monotonic_ns();
+        let period_ns = (cfg.period * 1e9).round() as u64;
         Ok(Self {
             cfg,
             set,
             task,
             ports,
-            period_ns: (cfg.period * 1e9).round() as u64,
+            period_ns,
             epoch,
             hist,
             record: PeriodRecord::default(),
@@ -136,7 +137,7 @@ impl<'a> PlantLoop<'a> {
             rt,
             timing: (0, 0, 0),
             missing: false,
-            anticipation: Anticipation::new((cfg.period * 1e9 / 4.0) as u64),
+            anticipation: Anticipation::new(period_ns / 4),
         })
     }
 
