@@ -2,10 +2,16 @@
 //! on PATH, the bench runs it with the timer floor's CPU, priority,
 //! interval, length and CPU latency request, and reads its histogram
 //! (`-h`, 1 µs buckets) into the same percentile form as the other rows.
+//!
+//! It runs as many timer threads as the loops sleep on timers each period
+//! ([`loop_timers`]), on the loops' CPUs: a loop whose two threads each
+//! wake on a timer can be late through either, so its floor counts the
+//! late wake-ups of two timers over the same number of periods.
 
 use super::plan::Plan;
 use super::report::{Kind, Pct, Section};
 use anyhow::{Context, Result, bail};
+use flexloop_ipc::WakeStrategy;
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -45,31 +51,43 @@ pub struct Histogram {
 }
 
 /// Parses `cyclictest -q -h N` output (or its `--histfile`): the bucket
-/// lines `VALUE COUNT`, and the `# Max Latencies` and `# Histogram
-/// Overflows` comments; the first thread's column only.
+/// lines `VALUE COUNT [COUNT ...]` (one count per thread), and the `# Max
+/// Latencies` and `# Histogram Overflows` comments; the threads' wake-ups
+/// are added into one histogram, its max the largest thread's.
 pub fn parse(text: &str) -> Result<Histogram> {
     let mut h = Histogram::default();
     let mut seen_max = false;
-    let first = |rest: &str| -> Option<u64> { rest.split_whitespace().next()?.parse().ok() };
+    let columns = |rest: &str| -> Option<Vec<u64>> {
+        let v: Option<Vec<u64>> = rest.split_whitespace().map(|w| w.parse().ok()).collect();
+        v.filter(|v| !v.is_empty())
+    };
     for line in text.lines() {
         let line = line.trim();
         if let Some(c) = line.strip_prefix('#') {
             let c = c.trim();
             if let Some(rest) = c.strip_prefix("Max Latencies:") {
-                h.max_us = first(rest).context("cyclictest: unreadable `# Max Latencies`")?;
+                let all = columns(rest).context("cyclictest: unreadable `# Max Latencies`")?;
+                h.max_us = all.into_iter().max().unwrap_or(0);
                 seen_max = true;
             } else if let Some(rest) = c.strip_prefix("Histogram Overflows:") {
-                h.overflows =
-                    first(rest).context("cyclictest: unreadable `# Histogram Overflows`")?;
+                let all =
+                    columns(rest).context("cyclictest: unreadable `# Histogram Overflows`")?;
+                h.overflows = all
+                    .iter()
+                    .try_fold(0u64, |a, &n| a.checked_add(n))
+                    .context("cyclictest: `# Histogram Overflows` beyond any count of wake-ups")?;
             }
             continue;
         }
-        let mut w = line.split_whitespace();
-        let (Some(v), Some(n)) = (w.next(), w.next()) else {
+        if line.is_empty() {
             continue;
-        };
-        let (Ok(v), Ok(n)) = (v.parse::<u64>(), n.parse::<u64>()) else {
+        }
+        let Some(counts) = columns(line).filter(|c| c.len() >= 2) else {
             bail!("cyclictest: unexpected histogram line `{line}`");
+        };
+        let v = counts[0];
+        let Some(n) = counts[1..].iter().try_fold(0u64, |a, &n| a.checked_add(n)) else {
+            bail!("cyclictest: histogram line `{line}` beyond any count of wake-ups");
         };
         if n > 0 {
             h.buckets.push((v, n));
@@ -155,21 +173,42 @@ impl Histogram {
     }
 }
 
-/// The command line for `plan` (without the histogram file).
-pub fn words(plan: &Plan) -> Vec<String> {
+/// How many timers the loops sleep on each period with strategy `wake`:
+/// the plant's period timer, and with [`WakeStrategy::Timed`] the
+/// controller's own timer before the state is due (the other strategies'
+/// controllers wait on the state's event or spin, no timer).
+pub fn loop_timers(wake: Option<WakeStrategy>) -> usize {
+    match wake {
+        Some(WakeStrategy::Timed) => 2,
+        _ => 1,
+    }
+}
+
+/// The command line for `plan` with `timers` timer threads (without the
+/// histogram file): one timer on the plant's CPU, two on the plant's and
+/// the controller's.
+pub fn words(plan: &Plan, timers: usize) -> Vec<String> {
     let interval_us = (plan.period_ns as f64 / 1e3).round().max(1.0) as u64;
     // Buckets up to one period, at least 1 ms, at most 100 ms.
     let max_us = interval_us.clamp(1000, 100_000);
     let mut w = vec![
         "-m".to_string(),
         format!("-p{}", plan.priority.unwrap_or(0)),
-        format!("-a{}", plan.cpus[0]),
         format!("-i{interval_us}"),
         format!("-l{}", plan.cycles),
         "-q".into(),
         "-h".into(),
         max_us.to_string(),
     ];
+    if timers > 1 {
+        // Round-robin over the loops' CPUs; with -h the threads' intervals
+        // are all -i (cyclictest sets the distance -d to 0 itself).
+        let cpus: Vec<String> = (0..timers).map(|i| plan.cpus[i % 2].to_string()).collect();
+        w.push(format!("-t{timers}"));
+        w.push(format!("-a{}", cpus.join(",")));
+    } else {
+        w.push(format!("-a{}", plan.cpus[0]));
+    }
     // cyclictest holds /dev/cpu_dma_latency at 0 unless told otherwise:
     // the same request as the bench's loops, or none.
     match plan.cpu_latency_us {
@@ -187,8 +226,11 @@ pub enum Outcome {
     Missing(String),
 }
 
-/// Runs cyclictest as `plan` says, its output into `root/sub`.
-pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<Outcome> {
+/// Runs cyclictest as `plan` says, with the timers of the loops' strategy
+/// `wake` ([`loop_timers`]), its output into `root/sub`. The row's
+/// `cycles` are periods (each thread's wake-ups), its misses all threads'
+/// late wake-ups over them.
+pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<WakeStrategy>) -> Result<Outcome> {
     let Some(exe) = find_on_path(NAME) else {
         return Ok(Outcome::Missing(
             "cyclictest: not found on PATH (Debian package rt-tests); the wake-up floor is flexloop's own timer floor"
@@ -199,7 +241,8 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let out_path = dir.join("cyclictest.txt");
     let err_path = dir.join("cyclictest.stderr");
-    let words = words(plan);
+    let timers = loop_timers(wake);
+    let words = words(plan, timers);
     let mut child = Command::new(&exe)
         .args(&words)
         .stdin(Stdio::null())
@@ -231,8 +274,8 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<
     latency_us.insert("wakeup".to_string(), h.pct());
     Ok(Outcome::Row(Section {
         kind: Kind::Cyclictest,
-        wake,
-        cycles: h.count(),
+        wake: wake.map(|w| w.to_string()),
+        cycles: h.count() / timers as u64,
         deadline_misses: h.later_than(plan.deadline_ns as f64 / 1e3),
         skipped_periods: 0,
         stale: 0,
@@ -242,6 +285,8 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<String>) -> Result<
             "cpu_latency": pm_qos.unwrap_or_else(|| "no request (--laptop)".into()),
             "histogram": "1 µs buckets",
             "overflows": h.overflows,
+            "timers": timers,
+            "wakeups": h.count(),
         }),
         dir: sub.to_string(),
         spread: BTreeMap::new(),
@@ -276,7 +321,45 @@ mod tests {
             vec![(10, 2), (11, 8), (12, 2), (30, 1), (40, 1)]
         );
         assert_eq!((two.count(), two.max_us), (15, 250));
+        // Two threads (-t2): their columns added, the larger max.
+        let two_threads = parse(
+            "000010 000002\t000001\n000600 000000\t000003\n\
+             # Max Latencies: 00640 00700\n# Histogram Overflows: 00001 00002\n",
+        )
+        .unwrap();
+        assert_eq!(two_threads.buckets, vec![(10, 3), (600, 3)]);
+        assert_eq!((two_threads.overflows, two_threads.max_us), (3, 700));
+        assert_eq!(two_threads.later_than(500.0), 6);
         assert!(parse("# Histogram\n000001 000002\n").is_err());
         assert!(parse("# Max Latencies: 00010\nfoo bar\n").is_err());
+        assert!(parse("# Max Latencies: 00010\n000001\n").is_err());
+        let huge = format!("000001 {m} {m}\n# Max Latencies: 1\n", m = u64::MAX);
+        assert!(parse(&huge).is_err());
+    }
+
+    #[test]
+    fn the_floor_has_as_many_timers_as_the_loops_on_their_cpus() {
+        let plan = Plan {
+            rate: 1000.0,
+            duration: 1.0,
+            cycles: 1000,
+            period_ns: 1_000_000,
+            deadline_ns: 500_000,
+            wakes: vec![WakeStrategy::Timed],
+            ping_bytes: 8,
+            pong_bytes: 8,
+            cpus: [0, 1],
+            priority: Some(80),
+            cpu_latency_us: Some(0),
+            rounds: 1,
+            integrators: Vec::new(),
+        };
+        let one = words(&plan, loop_timers(Some(WakeStrategy::Event)));
+        assert!(one.contains(&format!("-a{}", plan.cpus[0])), "{one:?}");
+        assert!(!one.iter().any(|w| w.starts_with("-t")), "{one:?}");
+        let two = words(&plan, loop_timers(Some(WakeStrategy::Timed)));
+        assert!(two.contains(&"-t2".to_string()), "{two:?}");
+        let cpus = format!("-a{},{}", plan.cpus[0], plan.cpus[1]);
+        assert!(two.contains(&cpus), "{two:?}");
     }
 }

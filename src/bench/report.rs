@@ -191,6 +191,15 @@ pub fn wake_floor<'a>(sections: &'a [Section], wake: &Option<String>) -> Option<
     best
 }
 
+/// The floor of strategy `wake`'s deadline misses: cyclictest with as many
+/// timers as the loops sleep on (issue 24's rule), where it ran; else
+/// none, and the wake-up floor serves.
+pub fn miss_floor<'a>(sections: &'a [Section], wake: &Option<String>) -> Option<&'a Section> {
+    sections
+        .iter()
+        .find(|s| s.kind == Kind::Cyclictest && &s.wake == wake)
+}
+
 /// Which floor each strategy's wake-ups are compared with, and why.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FloorChoice {
@@ -304,10 +313,11 @@ pub fn ratios(sections: &[Section]) -> Vec<Ratio> {
 /// The targets (issue 14's, tighter than issue 5's 1.3x and 1.2x now
 /// that the floors hold the PM QoS request): round trip p50 and p99
 /// within [`ROUND_TRIP_LIMIT`] of the raw iceoryx2 ping-pong's, plant
-/// wake-up p99 within [`WAKEUP_LIMIT`] of the wake-up floor's ([`wake_floor`]: the timer floor or cyclictest, whichever has
-/// the lower p99), and no more deadline misses than [`miss_limit`] of that
-/// floor's wake-ups later than the deadline; for each wake-up strategy
-/// measured.
+/// wake-up p99 within [`WAKEUP_LIMIT`] of the wake-up floor's
+/// ([`wake_floor`]: the timer floor or cyclictest, whichever has the lower
+/// p99), and no more deadline misses than [`miss_limit`] of the wake-ups
+/// later than the deadline of [`miss_floor`] (cyclictest with the loops'
+/// timers, else the wake-up floor); for each wake-up strategy measured.
 pub fn targets(sections: &[Section]) -> Vec<Target> {
     let (rt, wk) = (ROUND_TRIP_LIMIT, WAKEUP_LIMIT);
     let mut out = Vec::new();
@@ -344,7 +354,9 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
             });
         }
         let misses = f.deadline_misses as f64;
-        let limit = miss_limit(timer.deadline_misses as f64);
+        let late = miss_floor(sections, &f.wake).unwrap_or(timer);
+        let limit = miss_limit(late.deadline_misses as f64);
+        let floor = late.kind.label();
         out.push(Target {
             target: format!(
                 "deadline misses <= {floor} wake-ups later than the deadline + 3 sqrt(them)"
@@ -580,7 +592,20 @@ mod tests {
         // A slower cyclictest leaves the timer floor the floor.
         secs[1] = section(Kind::Cyclictest, "wakeup", 30.0, 0);
         assert_eq!(wake_floor(&secs, &w).unwrap().kind, Kind::TimerFloor);
+        // The misses still count against cyclictest's late wake-ups (none
+        // here), not the timer floor's 5.
+        let misses = |secs: &[Section]| {
+            let t = targets(secs);
+            let m = t.into_iter().find(|t| t.target.starts_with("deadline"));
+            m.unwrap()
+        };
+        let m = misses(&secs);
+        assert!(m.target.contains("cyclictest wake-ups"), "{}", m.target);
+        assert_eq!((m.limit, m.met), (0.0, false));
         secs.remove(1);
         assert_eq!(wake_floor(&secs, &w).unwrap().kind, Kind::TimerFloor);
+        let m = misses(&secs);
+        assert!(m.target.contains("OS timer floor wake-ups"), "{}", m.target);
+        assert!(m.met && (m.limit - (5.0 + 3.0 * 5f64.sqrt())).abs() < 1e-12);
     }
 }

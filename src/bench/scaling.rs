@@ -87,7 +87,7 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
             let p = plan.at_rate(rate).with_at_least(MIN_SCALING_PERIODS);
             let key = rate as u64;
             if let std::collections::btree_map::Entry::Vacant(e) = floors.entry(key) {
-                e.insert(floor_at(runner, &p, key)?);
+                e.insert(floor_at(runner, &p, wake, key)?);
             }
             let floor = &floors[&key];
             let mut s = sc.clone();
@@ -156,7 +156,7 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         "wake": wake.to_string(),
         "cost_rate_hz": plan.rate,
         "rates_hz": SCALING_RATES,
-        "rule": format!("a rate passes when deadline misses + skipped periods <= f + 3 sqrt(f), f being the floor's wake-ups later than the deadline (half the period) scaled to the loop's periods; the floor is cyclictest where installed, else the bare timer, at the same rate; each run at least {MIN_SCALING_PERIODS} periods; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)"),
+        "rule": format!("a rate passes when deadline misses + skipped periods <= f + 3 sqrt(f), f being the floor's wake-ups later than the deadline (half the period) scaled to the loop's periods; the floor is cyclictest where installed (as many timer threads as the loops sleep on, on their CPUs), else the bare timer, at the same rate; each run at least {MIN_SCALING_PERIODS} periods; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)"),
         "rows": rows,
     }))
 }
@@ -164,10 +164,11 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
 /// The floor of the scaling rule at `p`'s rate: cyclictest where it is
 /// installed (the reference tool, as the main bench takes it), else the
 /// bare timer.
-fn floor_at(runner: &mut Runner, p: &Plan, key: u64) -> Result<Section> {
+fn floor_at(runner: &mut Runner, p: &Plan, wake: WakeStrategy, key: u64) -> Result<Section> {
     runner.say(&format!("cyclictest at {key} Hz"));
     let root = runner.root.clone();
-    match super::cyclictest::run(p, &root, &format!("scaling/cyclictest-{key}"), None)? {
+    let sub = format!("scaling/cyclictest-{key}");
+    match super::cyclictest::run(p, &root, &sub, Some(wake))? {
         super::cyclictest::Outcome::Row(s) => Ok(s),
         super::cyclictest::Outcome::Missing(line) => {
             runner.say(&line);

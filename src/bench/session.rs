@@ -101,7 +101,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                             continue;
                         }
                         runner.say("cyclictest");
-                        match cyclictest::run(&slice, &work.path, &sub, Some(w.to_string()))? {
+                        match cyclictest::run(&slice, &work.path, &sub, Some(w))? {
                             cyclictest::Outcome::Row(s) => s,
                             cyclictest::Outcome::Missing(line) => {
                                 // Not installed, or failed in a later
