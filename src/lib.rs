@@ -20,6 +20,7 @@ pub mod record_stream;
 pub mod record_writer;
 pub mod report;
 pub mod results;
+pub mod ros2;
 pub mod scenario;
 pub mod scene;
 pub mod sim;

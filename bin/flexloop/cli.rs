@@ -53,6 +53,17 @@ pub enum Command {
         after_help = "Example:\n  flexloop report results/default/run.mcap --out results/replay"
     )]
     Report(crate::cmd_report::ReportArgs),
+    /// A recording for other tools: `export ros2` writes a rosbag2
+    /// directory that `ros2 bag play`, RViz and Foxglove read.
+    #[command(
+        after_help = "Example:\n  flexloop export ros2 results/default/run.mcap --out results/default-ros2"
+    )]
+    Export(crate::cmd_export::ExportArgs),
+    /// The arm as a URDF (links, masses, inertias, joints with their
+    /// torque limits; each flexible link a chain of segments on floating
+    /// joints), on standard output.
+    #[command(after_help = "Example:\n  flexloop urdf --case paper-case1 > arm.urdf")]
+    Urdf(crate::cmd_export::UrdfArgs),
     /// Counters and latency percentiles of a run while it goes, redrawn
     /// every interval, read from the recording as it is written (start it
     /// with or after `flexloop run`; it ends when the recorder closes the

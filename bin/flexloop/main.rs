@@ -4,6 +4,7 @@
 mod cli;
 mod cmd_analyze;
 mod cmd_bench;
+mod cmd_export;
 mod cmd_fingerprint;
 mod cmd_model;
 mod cmd_modes;
@@ -31,6 +32,8 @@ fn main() -> ExitCode {
         cli::Command::Controller(args) => process_main::controller(&args),
         cli::Command::Recorder(args) => recorder_main::recorder(&args),
         cli::Command::Report(args) => cmd_report::run(&args),
+        cli::Command::Export(args) => cmd_export::run(&args),
+        cli::Command::Urdf(args) => cmd_export::urdf(&args),
         cli::Command::Top(args) => cmd_top::run(&args),
         cli::Command::Bench(args) => cmd_bench::run(&args),
         cli::Command::BenchPeer(args) => cmd_bench::peer(&args),

@@ -23,6 +23,7 @@ mod recording;
 mod recording_scene;
 mod recording_split;
 mod rerun;
+mod ros2_export;
 mod runtime_dir;
 mod sim_offline;
 mod table2;

@@ -146,6 +146,30 @@ impl<const NE: usize, const D: usize, const N: usize> FlexArm<NE, D, N> {
         o + r * V3::new(x, d[0], d[1])
     }
 
+    /// World position and orientation (columns x, y, z) of the cross
+    /// section at arc length `x` of `link`: at the deflected centreline
+    /// ([`Self::point_position`]), turned by the slopes as link 3's frame
+    /// is at link 2's tip, R Rz(v') Ry(-w'), so that at x = L2 it is the
+    /// frame link 3 hangs from (before joint 3), and at x = 0 (a clamped
+    /// root) the link's own frame.
+    pub fn point_frame(
+        &self,
+        q: &SVector<f64, D>,
+        link: FlexLink,
+        x: f64,
+    ) -> (Vector3<f64>, Matrix3<f64>) {
+        let j = match link {
+            FlexLink::Link2 => 0,
+            FlexLink::Link3 => 1,
+        };
+        let (o, r) = self.link_frame(q, link);
+        let (d, slope) = self.links[j].deflection_at(q.as_slice(), Self::OFF[j], x);
+        (
+            o + r * V3::new(x, d[0], d[1]),
+            r * super::rot_z(slope[0]) * super::rot_y(-slope[1]),
+        )
+    }
+
     /// The rigid Jacobian J_r(q_r) = d tip / d q_r at q_f = 0.
     pub fn rigid_jacobian(&self, qr: &Vector3<f64>) -> Matrix3<f64> {
         self.rigid.jacobian(qr)

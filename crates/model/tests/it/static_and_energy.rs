@@ -166,3 +166,31 @@ fn free_motion_conserves_energy_with_fourth_order_convergence() {
     free_motion_conserves_energy::<1, 11, 8>(4e-5);
     free_motion_conserves_energy::<2, 19, 16>(1e-5);
 }
+
+/// A cross section's frame sits on the deflected centreline; at link 2's
+/// root it is link 2's frame, at its tip the frame link 3 hangs from
+/// (link 3's frame turned back by q3), and it stays a rotation.
+#[test]
+fn the_cross_section_frames_chain_link_2_into_link_3() {
+    let arm = FlexArm::<2, 19, 16>::new(odd_params()).unwrap();
+    let mut rng = Rng::new(11);
+    let l2 = arm.params().lengths[1];
+    for _ in 0..20 {
+        let q: SVector<f64, 19> = common::random_state(&mut rng, 0.05, 0.0).0;
+        let (o2, r2) = arm.link_frame(&q, FlexLink::Link2);
+        let (p0, f0) = arm.point_frame(&q, FlexLink::Link2, 0.0);
+        assert!((p0 - o2).norm() < 1e-14 && (f0 - r2).norm() < 1e-14);
+        let (o3, r3) = arm.link_frame(&q, FlexLink::Link3);
+        let (p, f) = arm.point_frame(&q, FlexLink::Link2, l2);
+        let (s3, c3) = q[2].sin_cos();
+        let rz3 = nalgebra::Matrix3::new(c3, -s3, 0.0, s3, c3, 0.0, 0.0, 0.0, 1.0);
+        assert!((p - o3).norm() < 1e-13, "{p} {o3}");
+        assert!((f * rz3 - r3).norm() < 1e-13);
+        for x in [0.1, 0.37, 0.9] {
+            let (p, f) = arm.point_frame(&q, FlexLink::Link3, x);
+            assert!((p - arm.point_position(&q, FlexLink::Link3, x)).norm() < 1e-15);
+            assert!((f.transpose() * f - nalgebra::Matrix3::identity()).norm() < 1e-13);
+            assert!((f.determinant() - 1.0).abs() < 1e-13);
+        }
+    }
+}
