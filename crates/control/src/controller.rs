@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Gains: stage I joint gains (eq. 4) and stage II tip gains (eq. 5).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Gains {
     /// G_p, 1/s^2.
     pub gp: [f64; 3],
@@ -37,6 +38,7 @@ impl Gains {
 
 /// Everything the controller needs, validated by [`Controller::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ControllerConfig {
     /// The controller's computed model of the arm (eq. 7): it may differ
     /// from the plant's.
@@ -60,6 +62,7 @@ pub struct ControllerConfig {
 
 /// The end-point velocity in the damping term of eq. 5.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum TipVelocity {
     /// The measured z_n' (eq. 5 as written). Non-collocated: on this arm
     /// it destabilises a mode (docs/control.md).

@@ -10,6 +10,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// How the boundary layer of eq. 21 is sized.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum BoundaryLayer {
     /// The paper's literal epsilon. With the paper's Phi (~1e6 rad/s^2)
     /// the gain inside the layer is Phi/epsilon ~ 1e9: at a 1 kHz sample
@@ -30,6 +31,7 @@ pub enum BoundaryLayer {
 /// The bounds and constants of eq. 19 and the boundary layer of eq. 21.
 /// Units are SI: the paper's v_i in deg/s are converted to rad/s.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct RobustConfig {
     /// Bound on the relative error of the computed mass matrix (0 <= alpha0 < 1).
     pub alpha0: f64,

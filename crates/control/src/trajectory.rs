@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Where and how fast the helix is traversed.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct HelixConfig {
     /// The point of the helix axis (parallel to z0) at the start height, m.
     pub centre: [f64; 3],

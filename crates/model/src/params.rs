@@ -4,6 +4,7 @@ use core::fmt;
 
 /// How hub 3's inertia moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Hub3 {
     /// The design notes' convention of record: hub 3 turns with link 3's
     /// body frame, so also with link 2's tip slope; its kinetic energy is
@@ -23,6 +24,7 @@ pub enum Hub3 {
 /// Index 0 of the two-element arrays is link 2 (the upper arm), index 1 is
 /// link 3 (the forearm): links 2 and 3 are the flexible ones.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ArmParams {
     /// Mass of the rigid vertical link 1, kg. It lies on the z0 axis, so it
     /// only adds a constant to the potential energy.

@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Which of the two inverse-kinematics solutions to take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ElbowBranch {
     /// q3 < 0: the elbow above the line from shoulder to tip (the paper's
     /// trajectory, q = (0, 57.46, -124.18) deg at the helix start).
