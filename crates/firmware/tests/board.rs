@@ -1,0 +1,197 @@
+//! The board's loop on the host, fed frames as the UART would feed it: a
+//! Start builds the law or is refused with the law's reason; each state
+//! is answered with the torque the same law computes in-process, bit for
+//! bit, in f64 and f32; a state of another mesh is not stepped; the
+//! watchdog holds once and the next state resumes.
+
+use core::cell::Cell;
+use flexloop_control::{Controller, PaperCase};
+use flexloop_firmware::{Board, Clock};
+use flexloop_link::{Frame, Payload, Precision, Start, State, Status};
+use flexloop_plant::{Plant, PlantConfig};
+
+/// A clock the test moves.
+struct TestClock(Cell<u64>);
+impl Clock for TestClock {
+    const TICKS_PER_US: u64 = 25;
+    fn ticks(&self) -> u64 {
+        let t = self.0.get();
+        self.0.set(t + 1);
+        t
+    }
+}
+
+fn start(precision: Precision) -> Start {
+    Start {
+        config: PaperCase::MassLowStiffHighRobust.config(),
+        elements: 2,
+        precision,
+        watchdog_us: 20_000,
+    }
+}
+
+fn frame(seq: u32, payload: Payload) -> Frame {
+    Frame { seq, payload }
+}
+
+fn state_frame(k: u64, t: f64, m: &flexloop_control::Measurement<19>) -> Frame {
+    frame(
+        k as u32 + 1,
+        Payload::State(State {
+            k,
+            t,
+            q: m.q.iter().copied().collect(),
+            qd: m.qd.iter().copied().collect(),
+            tip: m.tip,
+            tip_vel: m.tip_vel,
+        }),
+    )
+}
+
+/// Case 3 through 30 periods on the board against the same law stepped
+/// in-process, each law in its own precision, against its own plant.
+fn lockstep(precision: Precision) {
+    let clock = TestClock(Cell::new(0));
+    let mut board = Board::new();
+    let mut out = Vec::new();
+    board.take(
+        frame(0, Payload::Start(start(precision))),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    assert_eq!(out.pop().unwrap().payload, Payload::Status(Status::Ready));
+    let cfg = start(precision).config;
+    let law = Controller::<2, 19, 16>::new(cfg).unwrap();
+    let mut law32: Controller<2, 19, 16, f32> = law.cast();
+    let mut law64 = law;
+    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
+    let q0 = law64.trajectory().at(0.0).unwrap().q;
+    plant.rest_at(&q0).unwrap();
+    for k in 0..30u64 {
+        let m = plant.measurement();
+        let t = k as f64 * cfg.period;
+        board.take(state_frame(k, t, &m), &clock, &mut |f| out.push(f));
+        let got = match out.pop().map(|f| f.payload) {
+            Some(Payload::Torque(tq)) => tq,
+            other => panic!("period {k}: {other:?}"),
+        };
+        let want = match precision {
+            Precision::F64 => law64.step(t, &m),
+            Precision::F32 => law32.step(t, &m),
+        };
+        assert_eq!(got.k, k);
+        let bits = |v: [f64; 3]| v.map(f64::to_bits);
+        assert_eq!(bits(got.torque), bits(want.torque), "period {k}");
+        assert_eq!(got.stage, want.stage as u8);
+        assert_eq!(got.flags, want.flags.0);
+        plant.step(&got.torque).unwrap();
+    }
+    assert_eq!(board.counts().stepped, 30);
+    assert!(out.is_empty());
+}
+
+#[test]
+fn the_board_answers_each_state_with_the_laws_torque_in_f64() {
+    lockstep(Precision::F64);
+}
+
+#[test]
+fn the_board_answers_each_state_with_the_laws_torque_in_f32() {
+    lockstep(Precision::F32);
+}
+
+#[test]
+fn a_bad_start_is_refused_with_the_laws_reason_and_a_wrong_state_is_not_stepped() {
+    let clock = TestClock(Cell::new(0));
+    let mut board = Board::new();
+    let mut out = Vec::new();
+    let mut s = start(Precision::F64);
+    s.config.gains.gp[1] = -1.0;
+    board.take(frame(0, Payload::Start(s)), &clock, &mut |f| out.push(f));
+    match &out[0].payload {
+        Payload::Status(Status::Refused { reason }) => {
+            assert!(reason.contains("gp"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut s = start(Precision::F64);
+    s.elements = 8;
+    board.take(frame(1, Payload::Start(s)), &clock, &mut |f| out.push(f));
+    assert!(
+        matches!(&out[1].payload, Payload::Status(Status::Refused { reason }) if reason.contains("NE = 8"))
+    );
+    // No law: a state is not stepped, and no watchdog runs.
+    let m = flexloop_control::Measurement::<19>::zeros();
+    board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
+    board.idle(&clock, &mut |f| out.push(f));
+    assert_eq!(out.len(), 2);
+    // A law, then a state of the NE = 1 mesh (11 coordinates).
+    board.take(
+        frame(2, Payload::Start(start(Precision::F64))),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    let short = Frame {
+        seq: 3,
+        payload: Payload::State(State {
+            k: 0,
+            t: 0.0,
+            q: [0.0; 11].into_iter().collect(),
+            qd: [0.0; 11].into_iter().collect(),
+            tip: [1.0, 0.0, 0.5],
+            tip_vel: [0.0; 3],
+        }),
+    };
+    board.take(short, &clock, &mut |f| out.push(f));
+    assert_eq!(out.len(), 3, "Ready, and nothing for the short state");
+    assert_eq!(board.counts().refused, 2);
+    assert_eq!(board.counts().stepped, 0);
+    // Sequence numbers count the board's frames.
+    let seqs: Vec<u32> = out.iter().map(|f| f.seq).collect();
+    assert_eq!(seqs, [0, 1, 2]);
+}
+
+#[test]
+fn the_watchdog_holds_once_and_the_next_state_resumes() {
+    let clock = TestClock(Cell::new(0));
+    let mut board = Board::new();
+    let mut out = Vec::new();
+    board.take(
+        frame(0, Payload::Start(start(Precision::F64))),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
+    let q0 = Controller::<2, 19, 16>::new(start(Precision::F64).config)
+        .unwrap()
+        .trajectory()
+        .at(0.0)
+        .unwrap()
+        .q;
+    plant.rest_at(&q0).unwrap();
+    board.take(
+        state_frame(0, 0.0, &plant.measurement()),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    assert!(matches!(out.last().unwrap().payload, Payload::Torque(_)));
+    // Just within the watchdog's 20 ms: nothing.
+    clock.0.set(clock.0.get() + 20_000 * 25 - 10);
+    board.idle(&clock, &mut |f| out.push(f));
+    assert_eq!(out.len(), 2);
+    // Past it: one hold, said once.
+    clock.0.set(clock.0.get() + 100);
+    for _ in 0..5 {
+        board.idle(&clock, &mut |f| out.push(f));
+    }
+    assert_eq!(out.len(), 3);
+    assert_eq!(out[2].payload, Payload::Status(Status::Hold { last_k: 0 }));
+    board.take(
+        state_frame(1, 1e-3, &plant.measurement()),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    assert_eq!(out[3].payload, Payload::Status(Status::Resumed { k: 1 }));
+    assert!(matches!(out[4].payload, Payload::Torque(t) if t.k == 1));
+    assert_eq!(board.counts().holds, 1);
+}
