@@ -26,6 +26,11 @@ pub struct SimArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// The controller's arithmetic: f64, or the law cast to f32 (what a
+    /// single-precision FPU runs: `flexloop run --pil cortex-m4` equals
+    /// `flexloop sim --law f32`).
+    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+    pub law: String,
 }
 
 /// `flexloop table2`.
@@ -63,12 +68,17 @@ pub fn progress_printer(label: &str) -> impl FnMut(f64) + '_ {
 
 /// Runs one scenario, streaming trajectory.csv, then summary.json and
 /// plots.
-pub fn run_and_write(s: &Scenario, dir: &Path, plots: bool) -> Result<(SimStats, Streamed)> {
+pub fn run_and_write(
+    s: &Scenario,
+    dir: &Path,
+    plots: bool,
+    scalar: Scalar,
+) -> Result<(SimStats, Streamed)> {
     let cfg = s.to_config().map_err(flexloop::BadInput::wrap)?;
     flexloop::offline_files::run_to_dir(
         s,
         &cfg,
-        Scalar::F64,
+        scalar,
         dir,
         plots,
         &mut progress_printer(&format!("simulating {}", s.name)),
@@ -82,7 +92,11 @@ pub fn run_sim(args: &SimArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(&s.name));
-    let (out, streamed) = run_and_write(&s, &dir, !args.no_plots)?;
+    let scalar = match args.law.as_str() {
+        "f32" => Scalar::F32,
+        _ => Scalar::F64,
+    };
+    let (out, streamed) = run_and_write(&s, &dir, !args.no_plots, scalar)?;
     println!(
         "{}: {} ({} cycles at {} Hz, {})",
         s.name,

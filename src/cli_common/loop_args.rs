@@ -91,6 +91,34 @@ pub struct LoopArgs {
     /// (`flexloop bench` measures the loop without the law's cost).
     #[arg(long, hide = true)]
     pub null_law: bool,
+    /// Run the controller's law as firmware on an emulated board over a
+    /// serial link (processor in the loop): cortex-m7 (the f64 law) or
+    /// cortex-m4 (f32). Needs qemu-system-arm and the image
+    /// (docs/embedding.md).
+    #[arg(long, value_name = "BOARD", conflicts_with = "null_law")]
+    pub pil: Option<String>,
+    /// The firmware image for --pil [default: the build tree's, beside
+    /// this program's target directory].
+    #[arg(long, value_name = "ELF", requires = "pil")]
+    pub pil_image: Option<PathBuf>,
+}
+
+/// How long the board goes without a state before its own watchdog holds,
+/// µs.
+pub const PIL_WATCHDOG_US: u32 = 1_000_000;
+
+/// Where a build puts `board`'s firmware image, beside the target
+/// directory this program runs from (`target/release/flexloop` →
+/// `target/cortex-m7/thumbv7em-none-eabihf/release/flexloop-firmware`).
+pub fn default_firmware(board: flexloop_node::task::pil::Board) -> Option<PathBuf> {
+    use flexloop_node::task::pil::Board;
+    let exe = std::env::current_exe().ok()?;
+    let target = exe.parent()?.parent()?;
+    let thumb = "thumbv7em-none-eabihf/release/flexloop-firmware";
+    Some(match board {
+        Board::CortexM7 => target.join("cortex-m7").join(thumb),
+        Board::CortexM4 => target.join(thumb),
+    })
 }
 
 /// `--cpu-latency-us`: a target, or no request.
@@ -203,7 +231,28 @@ impl LoopArgs {
             rt: self.rt_request(role),
             null_law: self.null_law,
             announce: String::new(),
+            pil: self.pil_settings()?,
         })
+    }
+
+    /// The processor-in-the-loop settings `--pil` asks for.
+    fn pil_settings(&self) -> Result<Option<flexloop_node::task::pil::PilSettings>> {
+        let Some(name) = &self.pil else {
+            return Ok(None);
+        };
+        let board = flexloop_node::task::pil::Board::parse(name)?;
+        let image = match &self.pil_image {
+            Some(p) => p.clone(),
+            None => default_firmware(board)
+                .ok_or_else(|| anyhow::anyhow!("no default firmware path: give --pil-image"))?,
+        };
+        let dir = flexloop_ipc::runtime_dir::runtime_dir().map_err(|e| anyhow::anyhow!(e))?;
+        Ok(Some(flexloop_node::task::pil::PilSettings {
+            board,
+            image,
+            dir,
+            watchdog_us: PIL_WATCHDOG_US,
+        }))
     }
 
     /// The wake strategy: the one asked for, else [`WakeStrategy::default`]
@@ -307,6 +356,12 @@ impl LoopArgs {
         if self.null_law {
             a.push("--null-law".into());
         }
+        if let Some(b) = &self.pil {
+            a.extend(["--pil".into(), b.clone()]);
+        }
+        if let Some(p) = &self.pil_image {
+            a.extend(["--pil-image".into(), p.display().to_string()]);
+        }
         a
     }
 }
@@ -359,6 +414,32 @@ mod tests {
                 .unwrap()
                 .wake,
             WakeStrategy::Spin
+        );
+    }
+
+    #[test]
+    fn the_board_and_its_image_reach_the_controller_process_and_a_bad_board_is_refused() {
+        let a = args(&["--pil", "cortex-m4", "--pil-image", "/x/fw.elf", "--no-rt"]);
+        let words = a.to_args();
+        let w: Vec<&str> = words.iter().map(String::as_str).collect();
+        let at = w.iter().position(|x| *x == "--pil").unwrap();
+        assert_eq!(
+            &w[at..at + 4],
+            ["--pil", "cortex-m4", "--pil-image", "/x/fw.elf"]
+        );
+        let again = args(&w);
+        let pil = again.settings(1e-3, 1).unwrap().pil.unwrap();
+        assert_eq!(pil.board, flexloop_node::task::pil::Board::CortexM4);
+        assert_eq!(pil.image, std::path::PathBuf::from("/x/fw.elf"));
+        assert!(args(&["--no-rt"]).settings(1e-3, 1).unwrap().pil.is_none());
+        let e = args(&["--pil", "cortex-m0", "--no-rt"])
+            .settings(1e-3, 1)
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("cortex-m7 or cortex-m4"), "{e}");
+        assert!(
+            Cli::try_parse_from(["t", "--pil-image", "/x"]).is_err(),
+            "an image needs --pil"
         );
     }
 }

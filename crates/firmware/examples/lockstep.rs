@@ -183,6 +183,7 @@ fn run() -> Result<(), String> {
             qd: m.qd.iter().copied().collect(),
             tip: m.tip,
             tip_vel: m.tip_vel,
+            hold: None,
         }))?;
         let got = match link.receive()?.payload {
             Payload::Torque(tq) => tq,

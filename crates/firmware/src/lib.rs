@@ -8,9 +8,10 @@
 //!   [`Status::Refused`] with the law's own reason. The image holds the
 //!   NE = 2 law (the paper's computed model) in f64 and in f32
 //!   ([`Precision`]); another mesh is refused.
-//! - Each [`Payload::State`] on the law's mesh is stepped and answered by
-//!   a [`Payload::Torque`] for the same period, with the step's cost in
-//!   the board's clock ticks. A state of another size is counted and not
+//! - Each [`Payload::State`] on the law's mesh is stepped (or, after the
+//!   plant's safe-mode stop, held at its hold point) and answered by a
+//!   [`Payload::Torque`] for the same period, with the step's cost in the
+//!   board's clock ticks. A state of another size is counted and not
 //!   stepped.
 //! - The watchdog: no state for the Start's `watchdog_us` of the board's
 //!   clock, and the board stops answering and says [`Status::Hold`] once;
@@ -204,10 +205,12 @@ impl Board {
             self.send(Payload::Status(Status::Resumed { k: s.k }), out);
         }
         let t0 = clock.ticks();
-        let cmd = match &mut self.law {
-            Law::F64(law) => law.step(s.t, &m),
-            Law::F32(law) => law.step(s.t, &m),
-            Law::None => return,
+        let cmd = match (&mut self.law, &s.hold) {
+            (Law::F64(law), None) => law.step(s.t, &m),
+            (Law::F32(law), None) => law.step(s.t, &m),
+            (Law::F64(law), Some(q)) => law.hold(q, &m),
+            (Law::F32(law), Some(q)) => law.hold(q, &m),
+            (Law::None, _) => return,
         };
         let law_ticks = clock.ticks().wrapping_sub(t0);
         self.counts.stepped += 1;

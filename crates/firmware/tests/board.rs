@@ -44,6 +44,7 @@ fn state_frame(k: u64, t: f64, m: &flexloop_control::Measurement<19>) -> Frame {
             qd: m.qd.iter().copied().collect(),
             tip: m.tip,
             tip_vel: m.tip_vel,
+            hold: None,
         }),
     )
 }
@@ -140,6 +141,7 @@ fn a_bad_start_is_refused_with_the_laws_reason_and_a_wrong_state_is_not_stepped(
             qd: [0.0; 11].into_iter().collect(),
             tip: [1.0, 0.0, 0.5],
             tip_vel: [0.0; 3],
+            hold: None,
         }),
     };
     board.take(short, &clock, &mut |f| out.push(f));
@@ -194,4 +196,37 @@ fn the_watchdog_holds_once_and_the_next_state_resumes() {
     assert_eq!(out[3].payload, Payload::Status(Status::Resumed { k: 1 }));
     assert!(matches!(out[4].payload, Payload::Torque(t) if t.k == 1));
     assert_eq!(board.counts().holds, 1);
+}
+
+/// After the plant's safe-mode stop the state carries the hold point: the
+/// board answers with the law's hold, as the host's task does.
+#[test]
+fn a_state_with_a_hold_point_is_answered_with_the_laws_hold() {
+    let clock = TestClock(Cell::new(0));
+    let mut board = Board::new();
+    let mut out = Vec::new();
+    board.take(
+        frame(0, Payload::Start(start(Precision::F64))),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    let cfg = start(Precision::F64).config;
+    let law = Controller::<2, 19, 16>::new(cfg).unwrap();
+    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
+    plant.rest_at(&law.trajectory().at(0.0).unwrap().q).unwrap();
+    let mut host = law;
+    let m = plant.measurement();
+    let hold_q = [0.1, -0.2, 0.3];
+    let mut f = state_frame(5, 5e-3, &m);
+    if let Payload::State(s) = &mut f.payload {
+        s.hold = Some(hold_q);
+    }
+    board.take(f, &clock, &mut |f| out.push(f));
+    let want = host.hold(&hold_q, &m);
+    match out.last().unwrap().payload {
+        Payload::Torque(t) => {
+            assert_eq!(t.torque.map(f64::to_bits), want.torque.map(f64::to_bits));
+        }
+        ref other => panic!("{other:?}"),
+    }
 }

@@ -90,6 +90,9 @@ pub struct State {
     pub tip: [f64; 3],
     /// End-point velocity, m/s.
     pub tip_vel: [f64; 3],
+    /// After the plant's safe-mode stop: the joint angles to hold the arm
+    /// at, rad, instead of following the path (the law's `hold`).
+    pub hold: Option<[f64; 3]>,
 }
 
 /// The law's answer to one state.

@@ -31,6 +31,7 @@ fn state(k: u64, coords: usize) -> State {
         qd: (0..coords).map(|i| -f(i)).collect(),
         tip: [1.0, f64::MIN_POSITIVE, -0.0],
         tip_vel: [0.0, 1e300, -3.5],
+        hold: (k % 2 == 1).then_some([0.5, -0.25, 1e-9]),
     }
 }
 

@@ -75,6 +75,9 @@ pub struct LoopSettings {
     /// text), announced on the event service before the handshake for the
     /// recorder; empty: nothing announced.
     pub announce: String,
+    /// Controller: run the law on an emulated board over a serial link
+    /// instead of in this process ([`crate::task::pil`]).
+    pub pil: Option<crate::task::pil::PilSettings>,
 }
 
 impl RunConfig {

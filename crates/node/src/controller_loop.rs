@@ -90,7 +90,10 @@ struct ControllerLoop<'a> {
 impl<'a> ControllerLoop<'a> {
     fn new(cfg: &RunConfig, set: &'a LoopSettings) -> Result<Self> {
         let law = if set.null_law { Law::Null } else { Law::F64 };
-        let task = controller_task(cfg, law)?;
+        let task = match &set.pil {
+            Some(pil) => crate::task::pil::pil_task(cfg, pil)?,
+            None => controller_task(cfg, law)?,
+        };
         let ports = ControllerPorts::create(&set.instance)?;
         announce::config(ports.events(), SOURCE_CONTROLLER, &set.announce);
         // After the ports: see the plant's loop.

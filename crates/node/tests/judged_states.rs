@@ -37,6 +37,7 @@ fn settings(instance: &str) -> LoopSettings {
         inject: FaultSpec::default(),
         wait_for_plant: false,
         announce: String::new(),
+        pil: None,
         null_law: false,
     }
 }

@@ -40,6 +40,7 @@ fn settings(tag: &str, lockstep: bool) -> LoopSettings {
         inject: FaultSpec::default(),
         wait_for_plant: false,
         announce: String::new(),
+        pil: None,
         null_law: false,
     }
 }

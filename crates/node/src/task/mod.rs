@@ -10,9 +10,14 @@
 //! [`Lockstep`], the two stepped in turn in one thread. They share
 //! every computation of a period, guard included, so a lockstep run of
 //! the processes equals the offline one by construction.
+//!
+//! [`pil`]'s controller task is the exception that proves the split: its
+//! law runs on an emulated board over a serial link (processor in the
+//! loop), behind the same [`ControllerTask`].
 
 mod controller;
 mod lockstep;
+pub mod pil;
 mod plant;
 
 pub use controller::{ControllerTask, Law, controller_task, state_is_plausible};

@@ -1,0 +1,443 @@
+//! The controller's work done by the law's firmware on an emulated board
+//! (processor in the loop): the same [`ControllerTask`] as the host's law,
+//! so the controller's loop, the plant's safe mode and takeover, and the
+//! recording work unchanged, but each state, mapped to the law's mesh as
+//! the host's law sees it, goes over a serial link ([`flexloop_link`]) to
+//! `crates/firmware`'s image under QEMU, and the torque is the board's
+//! answer.
+//!
+//! At construction (the handshake, where allocation is allowed) it starts
+//! `qemu-system-arm` with the board's UART0 on a Unix socket in the run's
+//! owner-only runtime directory, connects, and sends the `Start` frame:
+//! the board validates the configuration as `Controller::new` does and
+//! says `Ready` or why not. QEMU stops with this process (killed on drop,
+//! and by the kernel if the process dies: `PR_SET_PDEATHSIG`).
+//!
+//! Each step then writes one frame and reads until the torque of its
+//! period comes, from fixed buffers: no allocation. A board that does not
+//! answer within [`ANSWER_TIMEOUT`], or a dead one, answers nothing: the
+//! plant's watchdog takes over as with a dead controller. Frames the link
+//! damaged are refused by the decoder and counted ([`PilCounts`]).
+
+use super::controller::{ControllerTask, state_is_plausible};
+use crate::config::RunConfig;
+use anyhow::{Result, anyhow, bail};
+use flexloop_control::{Command, Compensator, Controller, Stage, StepFlags};
+use flexloop_link::{
+    Counts, Decoder, Frame, MAX_WIRE, Payload, Precision, Start, State, Status, Torque, encode,
+};
+use flexloop_model::{Measurement, MeshMap};
+use flexloop_msgs::{PLANT_STOPPED, PlantState};
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::PathBuf;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+
+/// The law's mesh on the board (the image holds the NE = 2 law).
+const NE: usize = 2;
+const D: usize = 19;
+const N: usize = 16;
+
+/// How long a step waits for the board's torque before it gives up on
+/// the period (the plant's watchdog then decides).
+pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// How long the board may take to build its law from the Start (the M4F
+/// builds it in soft double precision: about a second under QEMU).
+pub const START_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// An emulated board the law runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Board {
+    /// QEMU's mps2-an500: Cortex-M7, double-precision FPU, the f64 law.
+    CortexM7,
+    /// QEMU's mps2-an386: Cortex-M4F, single-precision FPU, the f32 law.
+    CortexM4,
+}
+
+impl Board {
+    /// `cortex-m7` or `cortex-m4`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "cortex-m7" => Ok(Self::CortexM7),
+            "cortex-m4" | "cortex-m4f" => Ok(Self::CortexM4),
+            _ => bail!("`{s}` is not a board of the firmware: cortex-m7 or cortex-m4"),
+        }
+    }
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::CortexM7 => "cortex-m7",
+            Self::CortexM4 => "cortex-m4",
+        }
+    }
+
+    /// QEMU's machine.
+    pub fn machine(self) -> &'static str {
+        match self {
+            Self::CortexM7 => "mps2-an500",
+            Self::CortexM4 => "mps2-an386",
+        }
+    }
+
+    /// The law's arithmetic on it.
+    pub fn precision(self) -> Precision {
+        match self {
+            Self::CortexM7 => Precision::F64,
+            Self::CortexM4 => Precision::F32,
+        }
+    }
+}
+
+/// Where and how the board runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PilSettings {
+    /// The board.
+    pub board: Board,
+    /// The firmware image (an ELF built for the board).
+    pub image: PathBuf,
+    /// The owner-only directory the UART's socket goes in.
+    pub dir: PathBuf,
+    /// The board's own watchdog, µs of its clock.
+    pub watchdog_us: u32,
+}
+
+/// What the link and the board have done.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PilCounts {
+    /// The decoder's counts of the board's frames.
+    pub link: Counts,
+    /// Periods the board did not answer in time (or at all).
+    pub unanswered: u64,
+    /// Torques that came for an earlier period (after a timeout).
+    pub stale: u64,
+    /// The board's watchdog holds.
+    pub holds: u64,
+}
+
+/// Kills QEMU when the task goes.
+struct Qemu(Child);
+
+impl Drop for Qemu {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The host's end of the link.
+struct Link {
+    stream: UnixStream,
+    rx: Decoder,
+    seq: u32,
+    wire: [u8; MAX_WIRE],
+    buf: [u8; 2048],
+    /// Bytes read but not yet decoded: `buf[at..len]`.
+    at: usize,
+    len: usize,
+    dead: bool,
+}
+
+impl Link {
+    fn send(&mut self, payload: Payload) -> bool {
+        let frame = Frame {
+            seq: self.seq,
+            payload,
+        };
+        self.seq = self.seq.wrapping_add(1);
+        match encode(&frame, &mut self.wire) {
+            Ok(n) => {
+                let ok = self.stream.write_all(&self.wire[..n]).is_ok();
+                self.dead |= !ok;
+                ok
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// The next whole frame, or `None` once `deadline` has passed (or the
+    /// link is gone).
+    fn receive(&mut self, deadline: Instant) -> Option<Frame> {
+        loop {
+            while self.at < self.len {
+                let b = self.buf[self.at];
+                self.at += 1;
+                if let Some(f) = self.rx.push(b) {
+                    return Some(f);
+                }
+            }
+            let left = deadline.checked_duration_since(Instant::now())?;
+            if self.dead
+                || self
+                    .stream
+                    .set_read_timeout(Some(left.max(Duration::from_micros(1))))
+                    .is_err()
+            {
+                return None;
+            }
+            match self.stream.read(&mut self.buf) {
+                Ok(0) | Err(_) if Instant::now() >= deadline => return None,
+                Ok(0) => {
+                    self.dead = true;
+                    return None;
+                }
+                Ok(n) => {
+                    self.at = 0;
+                    self.len = n;
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::Interrupted
+                    ) => {}
+                Err(_) => {
+                    self.dead = true;
+                    return None;
+                }
+            }
+        }
+    }
+}
+
+/// [`ControllerTask`] whose law runs on the board.
+struct PilSide {
+    link: Link,
+    _qemu: Qemu,
+    map: MeshMap<D>,
+    plant_coords: usize,
+    m: Measurement<D>,
+    /// The host's copy of the law, for what the loop asks of the law's
+    /// configuration alone (the compensator's layer width).
+    host: Controller<NE, D, N>,
+    k: u64,
+    counts: PilCounts,
+}
+
+fn start_qemu(pil: &PilSettings, socket: &std::path::Path) -> Result<Child> {
+    let mut cmd = Process::new("qemu-system-arm");
+    cmd.args([
+        "-M",
+        pil.board.machine(),
+        "-display",
+        "none",
+        "-monitor",
+        "none",
+    ])
+    .args(["-semihosting-config", "enable=on,target=native"])
+    .arg("-chardev")
+    .arg(format!(
+        "socket,id=uart0,path={},server=on,wait=off",
+        socket.display()
+    ))
+    .args(["-serial", "chardev:uart0", "-kernel"])
+    .arg(&pil.image)
+    .stdin(Stdio::null())
+    .stdout(Stdio::null())
+    .stderr(Stdio::inherit());
+    // QEMU dies with this process, however it ends.
+    // SAFETY: prctl is async-signal-safe; nothing else runs between fork
+    // and exec.
+    #[allow(unsafe_code)]
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.spawn()
+        .map_err(|e| anyhow!("cannot start qemu-system-arm (Debian package qemu-system-arm): {e}"))
+}
+
+/// The controller's task with its law on `pil`'s board.
+///
+/// # Errors
+/// The law's mesh is not the image's (NE = 2); the image or QEMU is
+/// missing; the board does not come up, or refuses the configuration.
+pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn ControllerTask>> {
+    cfg.validate()?;
+    if cfg.controller_elements != NE {
+        bail!(
+            "the firmware holds the NE = {NE} law; this run's controller has `controller.elements` = {}",
+            cfg.controller_elements
+        );
+    }
+    if !pil.image.is_file() {
+        bail!(
+            "no firmware image at {} (build it: {})",
+            pil.image.display(),
+            build_hint(pil.board)
+        );
+    }
+    let (host, map) = crate::config::build_controller::<NE, D, N>(cfg)?;
+    let socket = pil.dir.join(format!(
+        "pil-{}-{}.sock",
+        pil.board.name(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&socket);
+    let qemu = Qemu(start_qemu(pil, &socket)?);
+    let t0 = Instant::now();
+    let stream = loop {
+        match UnixStream::connect(&socket) {
+            Ok(s) => break s,
+            Err(_) if t0.elapsed() < Duration::from_secs(10) => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => bail!(
+                "the board's UART did not come up at {}: {e}",
+                socket.display()
+            ),
+        }
+    };
+    // QEMU holds the connection; the name is not needed any more.
+    let _ = std::fs::remove_file(&socket);
+    let mut link = Link {
+        stream,
+        rx: Decoder::new(),
+        seq: 0,
+        wire: [0; MAX_WIRE],
+        buf: [0; 2048],
+        at: 0,
+        len: 0,
+        dead: false,
+    };
+    let start = Start {
+        config: cfg.controller,
+        elements: NE as u8,
+        precision: pil.board.precision(),
+        watchdog_us: pil.watchdog_us,
+    };
+    if !link.send(Payload::Start(start)) {
+        bail!("cannot write the start frame to the board");
+    }
+    let deadline = Instant::now() + START_TIMEOUT;
+    loop {
+        match link.receive(deadline).map(|f| f.payload) {
+            Some(Payload::Status(Status::Ready)) => break,
+            Some(Payload::Status(Status::Refused { reason })) => {
+                bail!("the board refused the configuration: {reason}")
+            }
+            Some(_) => {}
+            None => bail!(
+                "the board ({} under QEMU) did not answer the start frame within {} s (an image built from another version of the link refuses every frame: rebuild it with {})",
+                pil.board.machine(),
+                START_TIMEOUT.as_secs(),
+                build_hint(pil.board)
+            ),
+        }
+    }
+    Ok(Box::new(PilSide {
+        link,
+        _qemu: qemu,
+        map,
+        plant_coords: cfg.plant_coords(),
+        m: Measurement::zeros(),
+        host,
+        k: 0,
+        counts: PilCounts::default(),
+    }))
+}
+
+/// How to build the image for `board`.
+pub fn build_hint(board: Board) -> &'static str {
+    match board {
+        Board::CortexM7 => {
+            "RUSTFLAGS=\"-C target-cpu=cortex-m7\" cargo build --release --target thumbv7em-none-eabihf -p flexloop-firmware --target-dir target/cortex-m7"
+        }
+        Board::CortexM4 => {
+            "cargo build --release --target thumbv7em-none-eabihf -p flexloop-firmware"
+        }
+    }
+}
+
+fn command(t: &Torque) -> Command {
+    Command {
+        torque: t.torque,
+        stage: if t.stage == Stage::Impedance as u8 {
+            Stage::Impedance
+        } else {
+            Stage::Tracking
+        },
+        flags: StepFlags(t.flags),
+        // Not sent over the link: the compensator's figures stay on the
+        // board.
+        phi: 0.0,
+        delta_u: [0.0; 3],
+    }
+}
+
+impl Drop for PilSide {
+    fn drop(&mut self) {
+        // At the run's end, off the loop: what the link and the board did.
+        let c = self.counts;
+        eprintln!(
+            "flexloop-controller: board: {} frames taken, {} refused as damaged, {} lost, {} periods unanswered, {} stale torques, {} watchdog holds",
+            c.link.frames, c.link.bad, c.link.lost, c.unanswered, c.stale, c.holds
+        );
+    }
+}
+
+impl ControllerTask for PilSide {
+    fn plant_coords(&self) -> usize {
+        self.plant_coords
+    }
+
+    fn step(&mut self, st: &PlantState) -> Option<Command> {
+        if !state_is_plausible(st, self.plant_coords) {
+            return None;
+        }
+        let _ = self
+            .map
+            .measurement(&st.q, &st.qd, st.tip, st.tip_vel, &mut self.m);
+        let k = self.k;
+        self.k += 1;
+        let mut q = heapless::Vec::new();
+        let mut qd = heapless::Vec::new();
+        // D (19) fits MAX_COORDS (67): these cannot fail.
+        let _ = q.extend_from_slice(&self.m.q);
+        let _ = qd.extend_from_slice(&self.m.qd);
+        let state = State {
+            k,
+            t: st.t,
+            q,
+            qd,
+            tip: self.m.tip,
+            tip_vel: self.m.tip_vel,
+            hold: (st.flags & PLANT_STOPPED != 0).then_some(st.hold_q),
+        };
+        if !self.link.send(Payload::State(state)) {
+            self.counts.unanswered += 1;
+            return None;
+        }
+        let deadline = Instant::now() + ANSWER_TIMEOUT;
+        loop {
+            match self.link.receive(deadline).map(|f| f.payload) {
+                Some(Payload::Torque(t)) if t.k == k => {
+                    self.counts.link = self.link.rx.counts();
+                    return Some(command(&t));
+                }
+                Some(Payload::Torque(_)) => self.counts.stale += 1,
+                Some(Payload::Status(Status::Hold { .. })) => self.counts.holds += 1,
+                Some(_) => {}
+                None => {
+                    self.counts.unanswered += 1;
+                    self.counts.link = self.link.rx.counts();
+                    return None;
+                }
+            }
+        }
+    }
+
+    fn layer_width(&self, phi: f64) -> f64 {
+        self.host
+            .compensator()
+            .map_or(0.0, |c: &Compensator<f64>| c.layer_width(phi))
+    }
+}
