@@ -101,6 +101,10 @@ pub struct LoopArgs {
     /// this program's target directory].
     #[arg(long, value_name = "ELF", requires = "pil")]
     pub pil_image: Option<PathBuf>,
+    /// A fault for tests of --pil: the probability (0 to 1) that a frame
+    /// on the serial link, either way, has one byte changed.
+    #[arg(long, value_name = "P", requires = "pil", default_value_t = 0.0)]
+    pub pil_corrupt: f64,
 }
 
 /// How long the board goes without a state before its own watchdog holds,
@@ -231,12 +235,15 @@ impl LoopArgs {
             rt: self.rt_request(role),
             null_law: self.null_law,
             announce: String::new(),
-            pil: self.pil_settings()?,
+            pil: self.pil_settings((self.deadline_us * 1e3) as u64)?,
         })
     }
 
     /// The processor-in-the-loop settings `--pil` asks for.
-    fn pil_settings(&self) -> Result<Option<flexloop_node::task::pil::PilSettings>> {
+    fn pil_settings(
+        &self,
+        deadline_ns: u64,
+    ) -> Result<Option<flexloop_node::task::pil::PilSettings>> {
         let Some(name) = &self.pil else {
             return Ok(None);
         };
@@ -246,12 +253,27 @@ impl LoopArgs {
             None => default_firmware(board)
                 .ok_or_else(|| anyhow::anyhow!("no default firmware path: give --pil-image"))?,
         };
+        if !(0.0..=1.0).contains(&self.pil_corrupt) {
+            bail!(
+                "--pil-corrupt must be a probability from 0 to 1, not {}",
+                self.pil_corrupt
+            );
+        }
         let dir = flexloop_ipc::runtime_dir::runtime_dir().map_err(|e| anyhow::anyhow!(e))?;
+        let answer = match self.lockstep {
+            true => flexloop_node::task::pil::LOCKSTEP_ANSWER,
+            false => std::time::Duration::from_nanos(deadline_ns),
+        };
         Ok(Some(flexloop_node::task::pil::PilSettings {
             board,
             image,
             dir,
             watchdog_us: PIL_WATCHDOG_US,
+            answer,
+            corrupt: self.pil_corrupt,
+            resend: self
+                .lockstep
+                .then_some(flexloop_node::task::pil::LOCKSTEP_RESEND),
         }))
     }
 
@@ -361,6 +383,9 @@ impl LoopArgs {
         }
         if let Some(p) = &self.pil_image {
             a.extend(["--pil-image".into(), p.display().to_string()]);
+        }
+        if self.pil_corrupt > 0.0 {
+            a.extend(["--pil-corrupt".into(), self.pil_corrupt.to_string()]);
         }
         a
     }

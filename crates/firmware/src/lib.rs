@@ -12,7 +12,8 @@
 //!   plant's safe-mode stop, held at its hold point) and answered by a
 //!   [`Payload::Torque`] for the same period, with the step's cost in the
 //!   board's clock ticks. A state of another size is counted and not
-//!   stepped.
+//!   stepped. A state of the period just answered (its sender lost the
+//!   torque and sent it again) gets the same torque, unstepped.
 //! - The watchdog: no state for the Start's `watchdog_us` of the board's
 //!   clock, and the board stops answering and says [`Status::Hold`] once;
 //!   the plant, whose torques stop, holds the arm in its own safe mode.
@@ -80,6 +81,8 @@ pub struct BoardCounts {
     pub refused: u64,
     /// Watchdog holds.
     pub holds: u64,
+    /// States of the period just answered, answered again unstepped.
+    pub repeated: u64,
 }
 
 /// The controller on the board: frames in, frames out.
@@ -91,6 +94,9 @@ pub struct Board {
     last_state: u64,
     last_k: u64,
     holding: bool,
+    /// The last torque sent: a state of the same period again (its sender
+    /// did not get the answer) is answered with it, not stepped again.
+    last: Option<Torque>,
     counts: BoardCounts,
 }
 
@@ -131,10 +137,12 @@ impl Board {
             last_state: 0,
             last_k: 0,
             holding: false,
+            last: None,
             counts: BoardCounts {
                 stepped: 0,
                 refused: 0,
                 holds: 0,
+                repeated: 0,
             },
         }
     }
@@ -173,6 +181,7 @@ impl Board {
                             self.watchdog_ticks = u64::from(s.watchdog_us) * C::TICKS_PER_US;
                             self.last_state = clock.ticks();
                             self.holding = false;
+                            self.last = None;
                             Status::Ready
                         }
                         Err(e) => {
@@ -204,6 +213,11 @@ impl Board {
             self.holding = false;
             self.send(Payload::Status(Status::Resumed { k: s.k }), out);
         }
+        if let Some(t) = self.last.filter(|t| t.k == s.k) {
+            self.counts.repeated += 1;
+            self.send(Payload::Torque(t), out);
+            return;
+        }
         let t0 = clock.ticks();
         let cmd = match (&mut self.law, &s.hold) {
             (Law::F64(law), None) => law.step(s.t, &m),
@@ -222,6 +236,7 @@ impl Board {
             flags: cmd.flags.0,
             law_ticks: u32::try_from(law_ticks).unwrap_or(u32::MAX),
         };
+        self.last = Some(torque);
         self.send(Payload::Torque(torque), out);
     }
 

@@ -230,3 +230,38 @@ fn a_state_with_a_hold_point_is_answered_with_the_laws_hold() {
         ref other => panic!("{other:?}"),
     }
 }
+
+/// A state sent again (its torque was lost on the way) is answered with
+/// the same torque, and the law is not stepped twice.
+#[test]
+fn a_repeated_state_gets_the_same_torque_unstepped() {
+    let clock = TestClock(Cell::new(0));
+    let mut board = Board::new();
+    let mut out = Vec::new();
+    board.take(
+        frame(0, Payload::Start(start(Precision::F64))),
+        &clock,
+        &mut |f| out.push(f),
+    );
+    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
+    let q0 = Controller::<2, 19, 16>::new(start(Precision::F64).config)
+        .unwrap()
+        .trajectory()
+        .at(0.0)
+        .unwrap()
+        .q;
+    plant.rest_at(&q0).unwrap();
+    let m = plant.measurement();
+    board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
+    board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
+    let torques: Vec<_> = out
+        .iter()
+        .filter_map(|f| match f.payload {
+            Payload::Torque(t) => Some(t.torque),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(torques.len(), 2);
+    assert_eq!(torques[0].map(f64::to_bits), torques[1].map(f64::to_bits));
+    assert_eq!((board.counts().stepped, board.counts().repeated), (1, 1));
+}

@@ -241,6 +241,12 @@ impl<'a> ControllerLoop<'a> {
     /// rejects the state; true if it answered.
     fn answer(&mut self, st: &PlantState, received: u64) -> Result<bool> {
         let Some(cmd) = self.task.step(st) else {
+            if let Some(why) = self.task.failure() {
+                return Err(anyhow::anyhow!(
+                    "{why} at period {}: the controller stops, and the plant holds the arm as with a dead controller",
+                    st.seq
+                ));
+            }
             // Not answered (the judge checked the same already): the
             // plant's watchdog takes over if it lasts.
             self.refuse(st, Refusal::Implausible);

@@ -60,6 +60,13 @@ pub trait ControllerTask: Send {
     /// The compensator's boundary-layer width at `phi`, rad/s^2 (0
     /// without a compensator).
     fn layer_width(&self, phi: f64) -> f64;
+
+    /// Why the task can answer no more states (its law's board is gone:
+    /// [`super::pil`]); `None` while it can. The controller's loop then
+    /// ends, as a controller that died would.
+    fn failure(&self) -> Option<&'static str> {
+        None
+    }
 }
 
 /// The controller's task for `cfg`, at its mesh, computing `law`.

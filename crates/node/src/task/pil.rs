@@ -15,7 +15,7 @@
 //!
 //! Each step then writes one frame and reads until the torque of its
 //! period comes, from fixed buffers: no allocation. A board that does not
-//! answer within [`ANSWER_TIMEOUT`], or a dead one, answers nothing: the
+//! answer within [`PilSettings::answer`], or a dead one, answers nothing: the
 //! plant's watchdog takes over as with a dead controller. Frames the link
 //! damaged are refused by the decoder and counted ([`PilCounts`]).
 
@@ -39,9 +39,9 @@ const NE: usize = 2;
 const D: usize = 19;
 const N: usize = 16;
 
-/// How long a step waits for the board's torque before it gives up on
-/// the period (the plant's watchdog then decides).
-pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long a lockstep step waits for the board's torque before it gives
+/// up on the period (in real time: the deadline, [`PilSettings::answer`]).
+pub const LOCKSTEP_ANSWER: Duration = Duration::from_secs(10);
 
 /// How long the board may take to build its law from the Start (the M4F
 /// builds it in soft double precision: about a second under QEMU).
@@ -92,7 +92,7 @@ impl Board {
 }
 
 /// Where and how the board runs.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PilSettings {
     /// The board.
     pub board: Board,
@@ -102,7 +102,22 @@ pub struct PilSettings {
     pub dir: PathBuf,
     /// The board's own watchdog, µs of its clock.
     pub watchdog_us: u32,
+    /// How long a step waits for the board's torque: the plant's deadline
+    /// in real time (a later torque is no use to it), [`LOCKSTEP_ANSWER`]
+    /// in lockstep.
+    pub answer: Duration,
+    /// A fault for tests: the probability that a frame, either way, has
+    /// one byte changed on the link (0: none).
+    pub corrupt: f64,
+    /// Send a state again when its torque has not come this long after
+    /// (the board answers a repeated state with the torque it gave, without
+    /// stepping again): a frame the link lost or damaged costs a resend,
+    /// not the period. `None`: never (real time: no time for it).
+    pub resend: Option<Duration>,
 }
+
+/// How long a lockstep step waits before it sends the state again.
+pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(250);
 
 /// What the link and the board have done.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -115,6 +130,12 @@ pub struct PilCounts {
     pub stale: u64,
     /// The board's watchdog holds.
     pub holds: u64,
+    /// Frames the fault option damaged on their way to the board.
+    pub corrupted_out: u64,
+    /// Frames the fault option damaged on their way from the board.
+    pub corrupted_in: u64,
+    /// States sent again (their torque had not come).
+    pub resent: u64,
 }
 
 /// Kills QEMU when the task goes.
@@ -138,6 +159,13 @@ struct Link {
     at: usize,
     len: usize,
     dead: bool,
+    /// The fault option: its probability and generator, and what it did.
+    corrupt: f64,
+    rng: oorandom::Rand64,
+    corrupted: [u64; 2],
+    /// The next byte read begins a frame; this frame is to be damaged.
+    frame_start: bool,
+    damage_this: bool,
 }
 
 impl Link {
@@ -149,6 +177,12 @@ impl Link {
         self.seq = self.seq.wrapping_add(1);
         match encode(&frame, &mut self.wire) {
             Ok(n) => {
+                if self.corrupt > 0.0 && self.rng.rand_float() < self.corrupt {
+                    // One byte changed, never into the closing 0's place.
+                    let at = self.rng.rand_range(0..(n as u64 - 1)) as usize;
+                    self.wire[at] ^= 0x5a;
+                    self.corrupted[0] += 1;
+                }
                 let ok = self.stream.write_all(&self.wire[..n]).is_ok();
                 self.dead |= !ok;
                 ok
@@ -162,8 +196,20 @@ impl Link {
     fn receive(&mut self, deadline: Instant) -> Option<Frame> {
         loop {
             while self.at < self.len {
-                let b = self.buf[self.at];
+                let mut b = self.buf[self.at];
                 self.at += 1;
+                if self.corrupt > 0.0 {
+                    if self.frame_start && b != 0 {
+                        self.frame_start = false;
+                        self.damage_this = self.rng.rand_float() < self.corrupt;
+                    }
+                    if self.damage_this && b != 0 {
+                        b ^= 0x5a;
+                        self.damage_this = false;
+                        self.corrupted[1] += 1;
+                    }
+                    self.frame_start |= b == 0;
+                }
                 if let Some(f) = self.rx.push(b) {
                     return Some(f);
                 }
@@ -215,6 +261,8 @@ struct PilSide {
     host: Controller<NE, D, N>,
     k: u64,
     counts: PilCounts,
+    answer: Duration,
+    resend: Option<Duration>,
 }
 
 fn start_qemu(pil: &PilSettings, socket: &std::path::Path) -> Result<Child> {
@@ -307,6 +355,11 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
         at: 0,
         len: 0,
         dead: false,
+        corrupt: 0.0,
+        rng: oorandom::Rand64::new(0x5eed_f1e4),
+        corrupted: [0; 2],
+        frame_start: true,
+        damage_this: false,
     };
     let start = Start {
         config: cfg.controller,
@@ -333,8 +386,12 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
             ),
         }
     }
+    // The fault option acts once the board is up: the handshake is clean.
+    link.corrupt = pil.corrupt;
     Ok(Box::new(PilSide {
         link,
+        answer: pil.answer,
+        resend: pil.resend,
         _qemu: qemu,
         map,
         plant_coords: cfg.plant_coords(),
@@ -376,10 +433,20 @@ fn command(t: &Torque) -> Command {
 impl Drop for PilSide {
     fn drop(&mut self) {
         // At the run's end, off the loop: what the link and the board did.
-        let c = self.counts;
+        let mut c = self.counts;
+        c.link = self.link.rx.counts();
+        [c.corrupted_out, c.corrupted_in] = self.link.corrupted;
         eprintln!(
-            "flexloop-controller: board: {} frames taken, {} refused as damaged, {} lost, {} periods unanswered, {} stale torques, {} watchdog holds",
-            c.link.frames, c.link.bad, c.link.lost, c.unanswered, c.stale, c.holds
+            "flexloop-controller: board: {} frames taken, {} refused as damaged, {} lost, {} states sent again, {} periods unanswered, {} stale torques, {} watchdog holds; the fault option damaged {} frames sent and {} received",
+            c.link.frames,
+            c.link.bad,
+            c.link.lost,
+            c.resent,
+            c.unanswered,
+            c.stale,
+            c.holds,
+            c.corrupted_out,
+            c.corrupted_in
         );
     }
 }
@@ -412,27 +479,43 @@ impl ControllerTask for PilSide {
             tip_vel: self.m.tip_vel,
             hold: (st.flags & PLANT_STOPPED != 0).then_some(st.hold_q),
         };
-        if !self.link.send(Payload::State(state)) {
-            self.counts.unanswered += 1;
-            return None;
-        }
-        let deadline = Instant::now() + ANSWER_TIMEOUT;
+        // The first state is the plant's handshake, which waits for its
+        // answer however long it takes: no deadline for it.
+        let (answer, resend) = match k {
+            0 => (LOCKSTEP_ANSWER, Some(LOCKSTEP_RESEND)),
+            _ => (self.answer, self.resend),
+        };
+        let deadline = Instant::now() + answer;
         loop {
-            match self.link.receive(deadline).map(|f| f.payload) {
-                Some(Payload::Torque(t)) if t.k == k => {
-                    self.counts.link = self.link.rx.counts();
-                    return Some(command(&t));
-                }
-                Some(Payload::Torque(_)) => self.counts.stale += 1,
-                Some(Payload::Status(Status::Hold { .. })) => self.counts.holds += 1,
-                Some(_) => {}
-                None => {
-                    self.counts.unanswered += 1;
-                    self.counts.link = self.link.rx.counts();
-                    return None;
+            if !self.link.send(Payload::State(state.clone())) {
+                self.counts.unanswered += 1;
+                return None;
+            }
+            let wait_until = match resend {
+                Some(r) => deadline.min(Instant::now() + r),
+                None => deadline,
+            };
+            loop {
+                match self.link.receive(wait_until).map(|f| f.payload) {
+                    Some(Payload::Torque(t)) if t.k == k => return Some(command(&t)),
+                    Some(Payload::Torque(_)) => self.counts.stale += 1,
+                    Some(Payload::Status(Status::Hold { .. })) => self.counts.holds += 1,
+                    Some(_) => {}
+                    None => break,
                 }
             }
+            if self.link.dead || Instant::now() >= deadline {
+                self.counts.unanswered += 1;
+                return None;
+            }
+            self.counts.resent += 1;
         }
+    }
+
+    fn failure(&self) -> Option<&'static str> {
+        self.link
+            .dead
+            .then_some("the board is gone (QEMU ended, or its UART closed)")
     }
 
     fn layer_width(&self, phi: f64) -> f64 {
