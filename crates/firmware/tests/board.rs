@@ -30,6 +30,14 @@ fn start(precision: Precision) -> Start {
     }
 }
 
+/// Paper case 3's plant at rest where the path starts.
+fn rested_plant() -> Plant<2, 19, 16> {
+    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
+    let law = Controller::<2, 19, 16>::new(start(Precision::F64).config).unwrap();
+    plant.rest_at(&law.trajectory().at(0.0).unwrap().q).unwrap();
+    plant
+}
+
 fn frame(seq: u32, payload: Payload) -> Frame {
     Frame { seq, payload }
 }
@@ -65,9 +73,7 @@ fn lockstep(precision: Precision) {
     let law = Controller::<2, 19, 16>::new(cfg).unwrap();
     let mut law32: Controller<2, 19, 16, f32> = law.cast();
     let mut law64 = law;
-    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
-    let q0 = law64.trajectory().at(0.0).unwrap().q;
-    plant.rest_at(&q0).unwrap();
+    let mut plant = rested_plant();
     for k in 0..30u64 {
         let m = plant.measurement();
         let t = k as f64 * cfg.period;
@@ -163,14 +169,7 @@ fn the_watchdog_holds_once_and_the_next_state_resumes() {
         &clock,
         &mut |f| out.push(f),
     );
-    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
-    let q0 = Controller::<2, 19, 16>::new(start(Precision::F64).config)
-        .unwrap()
-        .trajectory()
-        .at(0.0)
-        .unwrap()
-        .q;
-    plant.rest_at(&q0).unwrap();
+    let plant = rested_plant();
     board.take(
         state_frame(0, 0.0, &plant.measurement()),
         &clock,
@@ -212,8 +211,7 @@ fn a_state_with_a_hold_point_is_answered_with_the_laws_hold() {
     );
     let cfg = start(Precision::F64).config;
     let law = Controller::<2, 19, 16>::new(cfg).unwrap();
-    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
-    plant.rest_at(&law.trajectory().at(0.0).unwrap().q).unwrap();
+    let plant = rested_plant();
     let mut host = law;
     let m = plant.measurement();
     let hold_q = [0.1, -0.2, 0.3];
@@ -243,14 +241,7 @@ fn a_repeated_state_gets_the_same_torque_unstepped() {
         &clock,
         &mut |f| out.push(f),
     );
-    let mut plant = Plant::<2, 19, 16>::new(PaperCase::arm(), PlantConfig::default()).unwrap();
-    let q0 = Controller::<2, 19, 16>::new(start(Precision::F64).config)
-        .unwrap()
-        .trajectory()
-        .at(0.0)
-        .unwrap()
-        .q;
-    plant.rest_at(&q0).unwrap();
+    let plant = rested_plant();
     let m = plant.measurement();
     board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
     board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
