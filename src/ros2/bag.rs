@@ -183,6 +183,16 @@ impl Bag {
             .with_context(|| format!("cannot write {}", self.dir.display()))
     }
 
+    /// Gives the bag up: its unfinished file and the directory it made
+    /// go (nothing else can be in a directory it made).
+    pub fn abandon(self) {
+        let partial = flexloop_files::partial_path(&self.dir.join(&self.file_name));
+        let dir = self.dir.clone();
+        drop(self);
+        let _ = std::fs::remove_file(partial);
+        let _ = std::fs::remove_dir(dir);
+    }
+
     /// Messages written on `topic`.
     pub fn count(&self, topic: TopicId) -> u64 {
         self.topics[topic.0].count

@@ -338,17 +338,8 @@ pub fn export(recording: &Path, out: &Path, tf: &TfOptions) -> Result<Exported> 
     let damage = info.damaged.as_ref().map(ToString::to_string).or(failure);
     if w.states == 0 {
         let dir = out.display().to_string();
-        // Nothing to keep: the bag's own file and directory go (nothing
-        // else can be in a directory this export made).
-        drop(w);
-        let _ = std::fs::read_dir(out).map(|d| {
-            for e in d.flatten() {
-                if e.file_type().is_ok_and(|t| t.is_file()) {
-                    let _ = std::fs::remove_file(e.path());
-                }
-            }
-        });
-        let _ = std::fs::remove_dir(out);
+        // Nothing to keep.
+        w.bag.abandon();
         match damage {
             Some(d) => bail!("{d}; no state before it: {dir} not written"),
             None => bail!(

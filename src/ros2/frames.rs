@@ -39,11 +39,18 @@ fn built<const NE: usize, const D: usize, const N: usize>(
     params: ArmParams,
 ) -> Result<Box<dyn ArmFrames>> {
     let arm = FlexArm::<NE, D, N>::new(params).context("the plant's arm")?;
-    Ok(Box::new(Arm { arm }))
+    // The URDF is a chain: its joints' parents and children, in order, are
+    // the links from the base to the tip, named once here.
+    let robot = urdf::robot("", &params, [0.0; 3]);
+    let mut chain: Vec<String> = robot.joints.iter().map(|j| j.child.link.clone()).collect();
+    chain.insert(0, urdf::BASE.to_string());
+    Ok(Box::new(Arm { arm, chain }))
 }
 
 struct Arm<const NE: usize, const D: usize, const N: usize> {
     arm: FlexArm<NE, D, N>,
+    /// The URDF's links from the base to the tip.
+    chain: Vec<String>,
 }
 
 fn isometry(o: Vector3<f64>, r: Matrix3<f64>) -> Isometry3<f64> {
@@ -61,48 +68,31 @@ impl<const NE: usize, const D: usize, const N: usize> ArmFrames for Arm<NE, D, N
             q.fixed_rows_mut::<N>(3).copy_from_slice(&r.qf[..N]);
         }
         let lengths = self.arm.params().lengths;
-        // World poses: link 1 turned by q1, then each segment's cross
-        // section.
-        let link1 = Isometry3::from_parts(
-            Translation3::identity(),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), r.q[0]),
-        );
-        let mut world = vec![(urdf::BASE.to_string(), Isometry3::identity())];
-        world.push(("link1".into(), link1));
+        // World poses along the chain: the base, link 1 turned by q1, then
+        // each segment's cross section of links 2 and 3 (link 2's end is
+        // the frame link 3 hangs from).
+        let mut world = vec![
+            Isometry3::identity(),
+            Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), r.q[0]),
+            ),
+        ];
         for (l, link) in [(2usize, FlexLink::Link2), (3, FlexLink::Link3)] {
             for k in 0..=SEGMENTS {
                 let x = lengths[l - 1] * k as f64 / SEGMENTS as f64;
                 let (o, rot) = self.arm.point_frame(&q, link, x);
-                world.push((urdf::segment(l, k), isometry(o, rot)));
+                world.push(isometry(o, rot));
             }
         }
-        let pose_of = |name: &str| {
-            world
-                .iter()
-                .find(|w| w.0 == name)
-                .map_or(Isometry3::identity(), |w| w.1)
-        };
-        let mut pairs = vec![
-            (urdf::BASE.to_string(), "link1".to_string()),
-            ("link1".into(), urdf::segment(2, 0)),
-        ];
-        for l in [2, 3] {
-            if l == 3 {
-                pairs.push((urdf::segment(2, SEGMENTS), urdf::segment(3, 0)));
-            }
-            for k in 1..=SEGMENTS {
-                pairs.push((urdf::segment(l, k - 1), urdf::segment(l, k)));
-            }
-        }
-        pairs
-            .into_iter()
-            .map(|(parent, child)| {
-                let pose = pose_of(&parent).inverse() * pose_of(&child);
-                JointPose {
-                    parent,
-                    child,
-                    pose,
-                }
+        debug_assert_eq!(world.len(), self.chain.len());
+        self.chain
+            .windows(2)
+            .zip(world.windows(2))
+            .map(|(names, poses)| JointPose {
+                parent: names[0].clone(),
+                child: names[1].clone(),
+                pose: poses[0].inverse() * poses[1],
             })
             .collect()
     }

@@ -105,6 +105,24 @@ pub fn state_is_plausible(st: &PlantState, n: usize) -> bool {
         && ok(&st.tip_vel, 1e6)
 }
 
+/// What the law sees of `st`, into `m`, if the state is plausible
+/// ([`state_is_plausible`] over `plant_coords`): joints, the end point,
+/// and the deflections at the law's nodes. The mapping cannot fail for a
+/// state of the plant's size (the runtime checks `n_coords`); on failure
+/// the law sees the last values.
+pub(super) fn sense<const D: usize>(
+    map: &MeshMap<D>,
+    st: &PlantState,
+    plant_coords: usize,
+    m: &mut Measurement<D>,
+) -> bool {
+    if !state_is_plausible(st, plant_coords) {
+        return false;
+    }
+    let _ = map.measurement(&st.q, &st.qd, st.tip, st.tip_vel, m);
+    true
+}
+
 /// [`ControllerTask`] at one mesh and scalar.
 struct ControllerSide<const NE: usize, const D: usize, const N: usize, T: Real> {
     ctrl: Controller<NE, D, N, T>,
@@ -142,16 +160,9 @@ impl<const NE: usize, const D: usize, const N: usize, T: Real> ControllerTask
     }
 
     fn step(&mut self, st: &PlantState) -> Option<Command> {
-        if !state_is_plausible(st, self.plant_coords) {
+        if !sense(&self.map, st, self.plant_coords, &mut self.m) {
             return None;
         }
-        // What a drive senses: joints, the end point, and the deflections
-        // at this model's nodes. Cannot fail for a state of the plant's
-        // size (the runtime checks `n_coords`); on failure the law sees
-        // the last values.
-        let _ = self
-            .map
-            .measurement(&st.q, &st.qd, st.tip, st.tip_vel, &mut self.m);
         Some(if self.null {
             Command {
                 torque: [0.0; 3],

@@ -19,7 +19,7 @@
 //! plant's watchdog takes over as with a dead controller. Frames the link
 //! damaged are refused by the decoder and counted ([`PilCounts`]).
 
-use super::controller::{ControllerTask, state_is_plausible};
+use super::controller::{ControllerTask, sense};
 use crate::config::RunConfig;
 use anyhow::{Result, anyhow, bail};
 use flexloop_control::{Command, Compensator, Controller, Stage, StepFlags};
@@ -457,12 +457,9 @@ impl ControllerTask for PilSide {
     }
 
     fn step(&mut self, st: &PlantState) -> Option<Command> {
-        if !state_is_plausible(st, self.plant_coords) {
+        if !sense(&self.map, st, self.plant_coords, &mut self.m) {
             return None;
         }
-        let _ = self
-            .map
-            .measurement(&st.q, &st.qd, st.tip, st.tip_vel, &mut self.m);
         let k = self.k;
         self.k += 1;
         let mut q = heapless::Vec::new();
