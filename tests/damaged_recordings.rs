@@ -207,6 +207,7 @@ fn make_recording(path: &Path, period_s: Option<f64>) {
             torque: r.torque,
             stage: r.stage,
             flags: 0,
+            ..TorqueCommand::default()
         };
         rec.handle(Recorded::Torque(torque));
         rec.handle(Recorded::Record(r));

@@ -657,7 +657,7 @@ fn a_peer_with_another_layout_version_is_refused_naming_both() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(
-        err.contains("flexloop::PlantState::v1") && err.contains("flexloop::PlantState::v2"),
+        err.contains("flexloop::PlantState::v1") && err.contains("flexloop::PlantState::v3"),
         "{err}"
     );
 }

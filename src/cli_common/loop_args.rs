@@ -32,8 +32,9 @@ pub struct LoopArgs {
     pub deadline_us: f64,
     /// How each process waits for the other: spin, event, hybrid,
     /// `hybrid:<spin ns>` or timed (default: timed with the real-time setup
-    /// on two CPUs; event without it, or where both loops share one CPU
-    /// under SCHED_FIFO, which refuses the polling ones; docs/realtime.md).
+    /// on two CPUs; event without it, with `--pil`, or where both loops
+    /// share one CPU under SCHED_FIFO, which refuses the polling ones;
+    /// docs/realtime.md).
     #[arg(long)]
     pub wake: Option<WakeStrategy>,
     /// No deadline: the plant waits for every torque (deterministic).
@@ -282,10 +283,17 @@ impl LoopArgs {
     /// own, and the event elsewhere: on a shared CPU, or under the normal
     /// scheduler (`--no-rt`, `--priority 0`: unpinned, or preempted only
     /// every few ms), a waiter that polls keeps its peer from running.
+    /// With `--pil` too: the emulator's threads need the CPUs a polling
+    /// waiter takes (at 20 Hz timed missed 41 deadlines in 200, event none;
+    /// docs/embedding.md).
     pub fn wake(&self) -> WakeStrategy {
         match self.wake {
             Some(w) => w,
-            None if self.no_rt || self.priority == Some(0) || self.share_a_fifo_cpu() => {
+            None if self.no_rt
+                || self.priority == Some(0)
+                || self.share_a_fifo_cpu()
+                || self.pil.is_some() =>
+            {
                 WakeStrategy::Event
             }
             None => WakeStrategy::default(),
@@ -414,6 +422,12 @@ mod tests {
         assert_eq!(wake(&["--no-rt"]), WakeStrategy::Event);
         assert_eq!(wake(&["--priority", "0"]), WakeStrategy::Event);
         assert_eq!(wake(&["--no-rt", "--wake", "timed"]), WakeStrategy::Timed);
+        assert_eq!(
+            wake(&["--cpus", "0,1", "--pil", "cortex-m7"]),
+            WakeStrategy::Event
+        );
+        let asked = ["--cpus", "0,1", "--pil", "cortex-m7", "--wake", "timed"];
+        assert_eq!(wake(&asked), WakeStrategy::Timed);
         // One CPU for both at SCHED_FIFO: the event, and a polling wait
         // refused in one line.
         assert_eq!(wake(&["--cpus", "1,1"]), WakeStrategy::Event);

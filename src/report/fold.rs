@@ -42,7 +42,7 @@ pub struct Fold {
     pub last_accepted: Option<u64>,
     pub errors: Option<TrackingErrors>,
     pub series: Decimated<PeriodRecord>,
-    pub histograms: [LatencyHistogram; 6],
+    pub histograms: [LatencyHistogram; 9],
     pub torques: u64,
     pub events: Vec<Value>,
     pub events_dropped: u64,
@@ -98,6 +98,19 @@ impl Fold {
                 h[3].record(ns("receive_ns").saturating_sub(ns("state_publish_ns")));
                 h[4].record(ns("computed_ns").saturating_sub(ns("receive_ns")));
                 h[5].record(ns("publish_ns").saturating_sub(ns("receive_ns")));
+                // The link's hops, where the law ran on a board (0
+                // otherwise, and where not known).
+                let hop = [
+                    ns("link_sent_ns"),
+                    ns("board_received_ns"),
+                    ns("board_sent_ns"),
+                    ns("link_received_ns"),
+                ];
+                if hop[0] > 0 && hop.is_sorted() {
+                    h[6].record(hop[1] - hop[0]);
+                    h[7].record(ns("board_law_ns"));
+                    h[8].record(hop[3] - hop[2]);
+                }
             }
             Channel::Events => {
                 self.safe_mode_entries += u64::from(v["kind"] == "safe_mode");

@@ -71,14 +71,19 @@ pub fn sample_of(m: &Value) -> PeriodRecord {
 }
 
 /// The processes' histograms (plant: wake-up, round trip, integration;
-/// controller: state latency, control law, total), each a .hgrm file.
-pub const HISTOGRAMS: [&str; 6] = [
+/// controller: state latency, control law, total; with the law on a
+/// board, the link's hops: out, the law on the board, back), each a
+/// .hgrm file.
+pub const HISTOGRAMS: [&str; 9] = [
     "plant_wakeup",
     "round_trip",
     "plant_integration",
     "controller_state_latency",
     "control_law",
     "controller_total",
+    "pil_bridge_to_board",
+    "pil_board_law",
+    "pil_board_to_bridge",
 ];
 
 /// Where a report writes, and what.

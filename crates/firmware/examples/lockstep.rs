@@ -157,7 +157,7 @@ fn run() -> Result<(), String> {
     }))?;
     let t_start = Instant::now();
     match link.receive()?.payload {
-        Payload::Status(Status::Ready) => {}
+        Payload::Status(Status::Ready { .. }) => {}
         other => return Err(format!("the board did not take the start: {other:?}")),
     }
     let build_s = t_start.elapsed().as_secs_f64();

@@ -10,10 +10,13 @@
 //!   ([`Precision`]); another mesh is refused.
 //! - Each [`Payload::State`] on the law's mesh is stepped (or, after the
 //!   plant's safe-mode stop, held at its hold point) and answered by a
-//!   [`Payload::Torque`] for the same period, with the step's cost in the
-//!   board's clock ticks. A state of another size is counted and not
-//!   stepped. A state of the period just answered (its sender lost the
-//!   torque and sent it again) gets the same torque, unstepped.
+//!   [`Payload::Torque`] for the same period, with the board's times of
+//!   it in its clock's ticks: when the state's first byte came
+//!   ([`Board::began`]), how long the rest took, the answer, the law
+//!   within it. A state of another size is counted and not stepped. A
+//!   state of the period just answered (its sender lost the torque and
+//!   sent it again) gets the same torque, unstepped, with this state's
+//!   times.
 //! - The watchdog: no state for the Start's `watchdog_us` of the board's
 //!   clock, and the board stops answering and says [`Status::Hold`] once;
 //!   the plant, whose torques stop, holds the arm in its own safe mode.
@@ -36,7 +39,7 @@
 //! };
 //! let mut sent = Vec::new();
 //! board.take(Frame { seq: 0, payload: Payload::Start(start) }, &Fixed, &mut |f| sent.push(f));
-//! assert_eq!(sent[0].payload, Payload::Status(Status::Ready));
+//! assert_eq!(sent[0].payload, Payload::Status(Status::Ready { ticks_per_us: 25 }));
 //! ```
 
 #![no_std]
@@ -64,6 +67,11 @@ enum Law {
     F32(Law32),
 }
 
+/// A span of ticks as the link carries it (at 25 MHz, 171 s at most).
+fn ticks32(span: u64) -> u32 {
+    u32::try_from(span).unwrap_or(u32::MAX)
+}
+
 /// The board's clock.
 pub trait Clock {
     /// Ticks per µs.
@@ -89,6 +97,8 @@ pub struct BoardCounts {
 pub struct Board {
     law: Law,
     seq: u32,
+    /// When the first byte of the frame being taken came, in ticks.
+    began: u64,
     watchdog_ticks: u64,
     /// When the last state (or the Start) came, in ticks.
     last_state: u64,
@@ -133,6 +143,7 @@ impl Board {
         Self {
             law: Law::None,
             seq: 0,
+            began: 0,
             watchdog_ticks: 0,
             last_state: 0,
             last_k: 0,
@@ -160,6 +171,12 @@ impl Board {
         self.seq = self.seq.wrapping_add(1);
     }
 
+    /// The first byte of a frame came in at `ticks` (the UART's loop says
+    /// so; the frame's closing 0 is its [`Board::take`]).
+    pub fn began(&mut self, ticks: u64) {
+        self.began = ticks;
+    }
+
     /// Takes one frame from the bridge; what it answers goes to `out`, in
     /// order.
     pub fn take<C: Clock>(&mut self, frame: Frame, clock: &C, out: &mut impl FnMut(Frame)) {
@@ -182,7 +199,9 @@ impl Board {
                             self.last_state = clock.ticks();
                             self.holding = false;
                             self.last = None;
-                            Status::Ready
+                            Status::Ready {
+                                ticks_per_us: u32::try_from(C::TICKS_PER_US).unwrap_or(u32::MAX),
+                            }
                         }
                         Err(e) => {
                             self.law = Law::None;
@@ -199,6 +218,7 @@ impl Board {
     }
 
     fn state<C: Clock>(&mut self, s: &State, clock: &C, out: &mut impl FnMut(Frame)) {
+        let received = clock.ticks();
         if matches!(self.law, Law::None) || s.q.len() != COORDS || s.qd.len() != COORDS {
             self.counts.refused += 1;
             return;
@@ -208,13 +228,14 @@ impl Board {
         m.qd.copy_from_slice(&s.qd);
         m.tip = s.tip;
         m.tip_vel = s.tip_vel;
-        self.last_state = clock.ticks();
+        self.last_state = received;
         if self.holding {
             self.holding = false;
             self.send(Payload::Status(Status::Resumed { k: s.k }), out);
         }
         if let Some(t) = self.last.filter(|t| t.k == s.k) {
             self.counts.repeated += 1;
+            let t = self.stamped(t, received, clock);
             self.send(Payload::Torque(t), out);
             return;
         }
@@ -234,10 +255,23 @@ impl Board {
             torque: cmd.torque,
             stage: cmd.stage as u8,
             flags: cmd.flags.0,
-            law_ticks: u32::try_from(law_ticks).unwrap_or(u32::MAX),
+            law_ticks: ticks32(law_ticks),
+            arrived_ticks: 0,
+            receive_ticks: 0,
+            reply_ticks: 0,
         };
         self.last = Some(torque);
+        let torque = self.stamped(torque, received, clock);
         self.send(Payload::Torque(torque), out);
+    }
+
+    /// `t` with the times of the state it now answers, which closed at
+    /// `received`: its first byte's, its transfer, the answer's so far.
+    fn stamped<C: Clock>(&self, mut t: Torque, received: u64, clock: &C) -> Torque {
+        t.arrived_ticks = self.began;
+        t.receive_ticks = ticks32(received.wrapping_sub(self.began));
+        t.reply_ticks = ticks32(clock.ticks().wrapping_sub(received));
+        t
     }
 
     /// Called while no byte comes: once the watchdog's time has passed

@@ -124,9 +124,15 @@ mod bare_metal {
         let clock = SysTick;
         let mut rx = Decoder::new();
         let mut board = Board::new();
+        // Between frames: the next byte other than 0 begins one.
+        let mut between = true;
         loop {
             match uart::read() {
                 Some(b) => {
+                    if between && b != 0 {
+                        board.began(clock.ticks());
+                    }
+                    between = b == 0;
                     if let Some(frame) = rx.push(b) {
                         board.take(frame, &clock, &mut send);
                     }

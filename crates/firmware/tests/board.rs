@@ -68,7 +68,10 @@ fn lockstep(precision: Precision) {
         &clock,
         &mut |f| out.push(f),
     );
-    assert_eq!(out.pop().unwrap().payload, Payload::Status(Status::Ready));
+    assert_eq!(
+        out.pop().unwrap().payload,
+        Payload::Status(Status::Ready { ticks_per_us: 25 })
+    );
     let cfg = start(precision).config;
     let law = Controller::<2, 19, 16>::new(cfg).unwrap();
     let mut law32: Controller<2, 19, 16, f32> = law.cast();
@@ -77,11 +80,21 @@ fn lockstep(precision: Precision) {
     for k in 0..30u64 {
         let m = plant.measurement();
         let t = k as f64 * cfg.period;
+        // The state's first byte came 1,000 ticks before its closing 0.
+        let began = clock.0.get();
+        board.began(began);
+        clock.0.set(began + 1_000);
         board.take(state_frame(k, t, &m), &clock, &mut |f| out.push(f));
         let got = match out.pop().map(|f| f.payload) {
             Some(Payload::Torque(tq)) => tq,
             other => panic!("period {k}: {other:?}"),
         };
+        // The board's times of it: the test clock ticks once a reading.
+        assert_eq!((got.arrived_ticks, got.receive_ticks), (began, 1_000));
+        assert!(
+            0 < got.law_ticks && got.law_ticks < got.reply_ticks,
+            "{got:?}"
+        );
         let want = match precision {
             Precision::F64 => law64.step(t, &m),
             Precision::F32 => law32.step(t, &m),
@@ -243,16 +256,28 @@ fn a_repeated_state_gets_the_same_torque_unstepped() {
     );
     let plant = rested_plant();
     let m = plant.measurement();
+    board.began(100);
+    clock.0.set(200);
     board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
+    board.began(clock.ticks());
     board.take(state_frame(0, 0.0, &m), &clock, &mut |f| out.push(f));
     let torques: Vec<_> = out
         .iter()
         .filter_map(|f| match f.payload {
-            Payload::Torque(t) => Some(t.torque),
+            Payload::Torque(t) => Some(t),
             _ => None,
         })
         .collect();
     assert_eq!(torques.len(), 2);
-    assert_eq!(torques[0].map(f64::to_bits), torques[1].map(f64::to_bits));
+    let [first, again] = [torques[0], torques[1]];
+    assert_eq!(
+        first.torque.map(f64::to_bits),
+        again.torque.map(f64::to_bits)
+    );
+    // The answer again carries the repeated state's times, and the law's
+    // cost of the one step.
+    assert_eq!((first.arrived_ticks, first.receive_ticks), (100, 100));
+    assert!(again.arrived_ticks > first.arrived_ticks + u64::from(first.reply_ticks));
+    assert_eq!(again.law_ticks, first.law_ticks);
     assert_eq!((board.counts().stepped, board.counts().repeated), (1, 1));
 }

@@ -430,7 +430,7 @@ mod tests {
 
     #[test]
     fn our_type_names_are_the_versioned_ones() {
-        assert_eq!(our_type::<PlantState>().0, "flexloop::PlantState::v2");
-        assert_eq!(our_type::<TorqueCommand>().0, "flexloop::TorqueCommand::v2");
+        assert_eq!(our_type::<PlantState>().0, "flexloop::PlantState::v3");
+        assert_eq!(our_type::<TorqueCommand>().0, "flexloop::TorqueCommand::v3");
     }
 }

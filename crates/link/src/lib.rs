@@ -14,10 +14,11 @@
 //!
 //! ```
 //! use flexloop_link::{Decoder, Frame, Payload, Torque, encode, MAX_WIRE};
-//! let frame = Frame {
-//!     seq: 7,
-//!     payload: Payload::Torque(Torque { k: 41, torque: [1.0, -2.0, 0.5], stage: 1, flags: 0, law_ticks: 900 }),
+//! let torque = Torque {
+//!     k: 41, torque: [1.0, -2.0, 0.5], stage: 1, flags: 0,
+//!     law_ticks: 900, arrived_ticks: 1_000_000, receive_ticks: 9_000, reply_ticks: 1_200,
 //! };
+//! let frame = Frame { seq: 7, payload: Payload::Torque(torque) };
 //! let mut wire = [0u8; MAX_WIRE];
 //! let n = encode(&frame, &mut wire)?;
 //! let mut rx = Decoder::new();
@@ -30,6 +31,9 @@
 #![no_std]
 #![deny(missing_docs)]
 
+mod clock;
+
+pub use clock::{BoardClock, Hops};
 use crc::{CRC_32_ISCSI, Crc};
 use flexloop_control::ControllerConfig;
 use heapless::Vec;
@@ -95,7 +99,10 @@ pub struct State {
     pub hold: Option<[f64; 3]>,
 }
 
-/// The law's answer to one state.
+/// The law's answer to one state, with the board's times of it: in
+/// ticks of the board's clock ([`Status::Ready`] says how many a µs),
+/// from which the host puts the link's hops on its own clock
+/// ([`BoardClock`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Torque {
     /// The period of the state it answers.
@@ -106,8 +113,15 @@ pub struct Torque {
     pub stage: u8,
     /// The law's step flags.
     pub flags: u32,
-    /// The law's step on the board, in ticks of the board's clock.
+    /// The law's step on the board, ticks.
     pub law_ticks: u32,
+    /// The board's clock when the state's first byte came in, ticks.
+    pub arrived_ticks: u64,
+    /// From then to the state's closing 0 (the state's transfer), ticks.
+    pub receive_ticks: u32,
+    /// From the closing 0 to this torque's sending (decoding, the law),
+    /// ticks.
+    pub reply_ticks: u32,
 }
 
 /// The longest reason a [`Status::Refused`] carries, bytes.
@@ -117,7 +131,11 @@ pub const REASON_LEN: usize = 120;
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Status {
     /// The configuration was taken: the law is built and waits for states.
-    Ready,
+    Ready {
+        /// The rate of the board's clock, ticks a µs (its torques' times
+        /// are in these ticks).
+        ticks_per_us: u32,
+    },
     /// The configuration was refused: why, in the law's own words (cut
     /// to [`REASON_LEN`] bytes).
     Refused {

@@ -46,6 +46,9 @@ fn frames(n: u32) -> Vec<Frame> {
                     stage: 1,
                     flags: seq,
                     law_ticks: 12_345,
+                    arrived_ticks: u64::from(seq) << 36,
+                    receive_ticks: 600_000,
+                    reply_ticks: 20_000,
                 }),
                 2 => Payload::Status(Status::Hold {
                     last_k: u64::from(seq),

@@ -20,7 +20,7 @@ pub use record::{FIELDS, Field, Kind, PeriodRecord};
 pub const MAX_COORDS: usize = 67;
 
 /// Layout version, part of every type name.
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// [`PlantState::flags`]: the plant applies its own safe torque (no
 /// controller, or it missed too many deadlines).
@@ -38,7 +38,7 @@ pub const PLANT_DONE: u32 = 8;
 /// What the plant publishes at the release of period k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("flexloop::PlantState::v2")]
+#[type_name("flexloop::PlantState::v3")]
 pub struct PlantState {
     /// Period number k (0, 1, 2, ...).
     pub seq: u64,
@@ -73,7 +73,7 @@ pub struct PlantState {
 /// What the controller publishes in answer to state k.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("flexloop::TorqueCommand::v2")]
+#[type_name("flexloop::TorqueCommand::v3")]
 pub struct TorqueCommand {
     /// The state's period number k this torque answers.
     pub seq: u64,
@@ -93,6 +93,20 @@ pub struct TorqueCommand {
     pub stage: u32,
     /// Controller step flags (flexloop_control::StepFlags).
     pub flags: u32,
+    /// With the law on a board (`flexloop run --pil`), the link's hops,
+    /// on the controller's clock (the board's times mapped to it:
+    /// `flexloop_link::BoardClock`), ns; all 0 when the law is the
+    /// host's, or the hops are not known (a state sent again). The
+    /// controller began to write the state to the board.
+    pub link_sent_ns: u64,
+    /// The board had the whole state.
+    pub board_received_ns: u64,
+    /// The law's step on the board: a duration, ns.
+    pub board_law_ns: u64,
+    /// The board sent the torque.
+    pub board_sent_ns: u64,
+    /// The controller had the whole torque.
+    pub link_received_ns: u64,
 }
 
 impl Default for PlantState {
@@ -126,6 +140,11 @@ impl Default for TorqueCommand {
             torque: [0.0; 3],
             stage: 1,
             flags: 0,
+            link_sent_ns: 0,
+            board_received_ns: 0,
+            board_law_ns: 0,
+            board_sent_ns: 0,
+            link_received_ns: 0,
         }
     }
 }
@@ -253,6 +272,8 @@ pin_offsets!(PlantState {
 pin_offsets!(TorqueCommand {
     seq @ 0, plant_epoch @ 8, state_publish_ns @ 16, receive_ns @ 24,
     computed_ns @ 32, publish_ns @ 40, torque @ 48, stage @ 72, flags @ 76,
+    link_sent_ns @ 80, board_received_ns @ 88, board_law_ns @ 96,
+    board_sent_ns @ 104, link_received_ns @ 112,
 });
 pin_offsets!(RunEvent {
     seq @ 0, cycle @ 8, time_ns @ 16, t @ 24, value @ 32, source @ 40,
@@ -270,7 +291,7 @@ pin_offsets!(PeriodRecord {
 });
 const _: () =
     assert!(core::mem::size_of::<PlantState>() == 8 * 5 + 4 * 2 + 8 * (2 * MAX_COORDS + 9));
-const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2);
+const _: () = assert!(core::mem::size_of::<TorqueCommand>() == 8 * 6 + 8 * 3 + 4 * 2 + 8 * 5);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
 const _: () =
     assert!(core::mem::size_of::<PeriodRecord>() == 8 * 12 + 4 * 4 + 8 * (9 * 3 + 2 * MAX_FLEX));

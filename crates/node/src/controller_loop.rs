@@ -28,6 +28,16 @@ const WAIT: usize = 0;
 const LAW: usize = 1;
 const PUBLISH: usize = 2;
 
+/// The link's hops, with the law on a board (`flexloop run --pil`): the
+/// state's way out, the law on the board, the torque's way back. The
+/// board's own work beside the law (decoding, encoding) is the round
+/// trip's rest.
+pub const LINK_HOPS: [&str; 3] = [
+    "pil_bridge_to_board",
+    "pil_board_law",
+    "pil_board_to_bridge",
+];
+
 /// The longest single wait, so that a stop request is seen, ns.
 const WAIT_SLICE_NS: u64 = 100_000_000;
 
@@ -64,8 +74,9 @@ struct ControllerLoop<'a> {
     /// The work on a state: mesh map, plausibility, law, hold.
     task: Box<dyn ControllerTask>,
     ports: ControllerPorts,
-    /// State latency, control law, total.
-    hist: [LatencyHistogram; 3],
+    /// State latency, control law, total; with the law on a board, the
+    /// link's hops ([`LINK_HOPS`]).
+    hist: Vec<LatencyHistogram>,
     inj: Injector,
     n: ControllerCounters,
     /// The plant run served and its last accepted state.
@@ -98,11 +109,15 @@ impl<'a> ControllerLoop<'a> {
         announce::config(ports.events(), SOURCE_CONTROLLER, &set.announce);
         // After the ports: see the plant's loop.
         flexloop_rt::install_stop_handler();
-        let hist = [
-            LatencyHistogram::new("controller_state_latency"),
-            LatencyHistogram::new("control_law"),
-            LatencyHistogram::new("controller_total"),
+        let mut names = vec![
+            "controller_state_latency",
+            "control_law",
+            "controller_total",
         ];
+        if set.pil.is_some() {
+            names.extend(LINK_HOPS);
+        }
+        let hist = names.into_iter().map(LatencyHistogram::new).collect();
         let inj = Injector::new(set.inject);
         let rt = flexloop_rt::apply_scoped(&set.rt);
         let period_ns = (cfg.period * 1e9).round() as u64;
@@ -265,6 +280,14 @@ impl<'a> ControllerLoop<'a> {
         out.state_publish_ns = st.publish_ns;
         out.receive_ns = received;
         out.computed_ns = computed;
+        let hops = self.task.link_hops();
+        if let Some(h) = hops {
+            out.link_sent_ns = h.sent_ns;
+            out.board_received_ns = h.board_received_ns;
+            out.board_law_ns = h.board_law_ns;
+            out.board_sent_ns = h.board_sent_ns;
+            out.link_received_ns = h.received_ns;
+        }
         if fault.nan {
             out.torque = [f64::NAN; 3];
         }
@@ -276,6 +299,11 @@ impl<'a> ControllerLoop<'a> {
         self.hist[0].record(received.saturating_sub(st.publish_ns));
         self.hist[1].record(computed - received);
         self.hist[2].record(out.publish_ns - received);
+        if let (Some(h), [_, _, _, out_hop, law, back]) = (hops, &mut self.hist[..]) {
+            out_hop.record(h.out_ns());
+            law.record(h.board_law_ns);
+            back.record(h.back_ns());
+        }
         self.probe.mark(st.seq, PUBLISH);
         if self.n.answered == 0 {
             // As the plant: connect to every port of the plant now (it

@@ -13,7 +13,7 @@ pub mod sink;
 pub mod task;
 
 pub use config::{LoopSettings, RunConfig, build_controller, build_plant, reference_helix};
-pub use controller_loop::run_controller;
+pub use controller_loop::{LINK_HOPS, run_controller};
 pub use flexloop_msgs::PeriodRecord;
 pub use outputs::{
     ControllerCounters, ControllerEnd, ControllerOutput, Event, LoopAllocations, MAX_EVENTS,

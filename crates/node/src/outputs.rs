@@ -131,8 +131,10 @@ pub struct ControllerCounters {
 #[derive(Debug)]
 pub struct ControllerOutput {
     /// State latency (plant publish to controller receive), control law
-    /// time, and controller total (receive to torque publish).
-    pub histograms: [LatencyHistogram; 3],
+    /// time, and controller total (receive to torque publish); with the
+    /// law on a board, then the link's hops
+    /// ([`crate::LINK_HOPS`]).
+    pub histograms: Vec<LatencyHistogram>,
     /// Answers, gaps, rejections.
     pub counters: ControllerCounters,
     /// Why the loop ended.

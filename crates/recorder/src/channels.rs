@@ -215,6 +215,11 @@ impl Channel {
                 ("torque", v3),
                 ("stage", int),
                 ("flags", int),
+                ("link_sent_ns", int),
+                ("board_received_ns", int),
+                ("board_law_ns", int),
+                ("board_sent_ns", int),
+                ("link_received_ns", int),
             ],
             Channel::Latency => vec![
                 ("seq", int),
@@ -315,6 +320,11 @@ pub fn torque_json(c: &TorqueCommand) -> Vec<u8> {
         "torque": c.torque,
         "stage": c.stage,
         "flags": c.flags,
+        "link_sent_ns": c.link_sent_ns,
+        "board_received_ns": c.board_received_ns,
+        "board_law_ns": c.board_law_ns,
+        "board_sent_ns": c.board_sent_ns,
+        "link_received_ns": c.link_received_ns,
     }))
     .unwrap_or_default()
 }

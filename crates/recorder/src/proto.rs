@@ -82,6 +82,11 @@ fn torque_fields() -> Vec<Spec> {
         ("torque", Type::Double, true),
         ("stage", Type::Uint32, false),
         ("flags", Type::Uint32, false),
+        ("link_sent_ns", Type::Uint64, false),
+        ("board_received_ns", Type::Uint64, false),
+        ("board_law_ns", Type::Uint64, false),
+        ("board_sent_ns", Type::Uint64, false),
+        ("link_received_ns", Type::Uint64, false),
     ])
 }
 
@@ -229,6 +234,11 @@ impl Protobuf {
             floats(&c.torque),
             Value::U32(c.stage),
             Value::U32(c.flags),
+            u(c.link_sent_ns),
+            u(c.board_received_ns),
+            u(c.board_law_ns),
+            u(c.board_sent_ns),
+            u(c.link_received_ns),
         ];
         for (n, v) in (1..).zip(values) {
             m.set_field_by_number(n, v);
@@ -369,6 +379,11 @@ mod tests {
             publish_ns: 300,
             torque: [1.5, -0.0, 1e9],
             stage: 2,
+            link_sent_ns: 260,
+            board_received_ns: 270,
+            board_law_ns: 5,
+            board_sent_ns: 280,
+            link_received_ns: 290,
             ..TorqueCommand::default()
         };
         let t = json(&p.to_json(Channel::Torque, &p.torque(&c)).unwrap());

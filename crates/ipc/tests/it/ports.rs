@@ -432,7 +432,7 @@ fn a_peer_with_another_sample_type_is_named_in_the_error() {
                 ..
             } => {
                 assert_eq!(*s, service);
-                assert_eq!(ours, "flexloop::PlantState::v2");
+                assert_eq!(ours, "flexloop::PlantState::v3");
                 let (theirs, size) = theirs.as_ref().expect("their type is read back");
                 assert_eq!(theirs, "flexloop::PlantState::v0");
                 assert_eq!(*size, core::mem::size_of::<OldPlantState>());
@@ -441,7 +441,7 @@ fn a_peer_with_another_sample_type_is_named_in_the_error() {
         }
         let msg = e.to_string();
         assert!(
-            msg.contains("flexloop::PlantState::v0") && msg.contains("flexloop::PlantState::v2"),
+            msg.contains("flexloop::PlantState::v0") && msg.contains("flexloop::PlantState::v3"),
             "{msg}"
         );
     }

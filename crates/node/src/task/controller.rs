@@ -67,6 +67,14 @@ pub trait ControllerTask: Send {
     fn failure(&self) -> Option<&'static str> {
         None
     }
+
+    /// The link's hops of the last [`ControllerTask::step`]'s answer, on
+    /// the controller's clock, when the law runs on a board
+    /// ([`super::pil`]) and they are known (not for a state sent again);
+    /// `None` otherwise.
+    fn link_hops(&self) -> Option<flexloop_link::Hops> {
+        None
+    }
 }
 
 /// The controller's task for `cfg`, at its mesh, computing `law`.

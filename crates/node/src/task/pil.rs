@@ -23,8 +23,10 @@ use super::controller::{ControllerTask, sense};
 use crate::config::RunConfig;
 use anyhow::{Result, anyhow, bail};
 use flexloop_control::{Command, Compensator, Controller, Stage, StepFlags};
+use flexloop_ipc::monotonic_ns;
 use flexloop_link::{
-    Counts, Decoder, Frame, MAX_WIRE, Payload, Precision, Start, State, Status, Torque, encode,
+    BoardClock, Counts, Decoder, Frame, Hops, MAX_WIRE, Payload, Precision, Start, State, Status,
+    Torque, encode,
 };
 use flexloop_model::{Measurement, MeshMap};
 use flexloop_msgs::{PLANT_STOPPED, PlantState};
@@ -263,6 +265,9 @@ struct PilSide {
     counts: PilCounts,
     answer: Duration,
     resend: Option<Duration>,
+    /// The board's clock on ours, and the last answer's hops on it.
+    clock: BoardClock,
+    hops: Option<Hops>,
 }
 
 fn start_qemu(pil: &PilSettings, socket: &std::path::Path) -> Result<Child> {
@@ -371,9 +376,11 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
         bail!("cannot write the start frame to the board");
     }
     let deadline = Instant::now() + START_TIMEOUT;
-    loop {
+    let clock = loop {
         match link.receive(deadline).map(|f| f.payload) {
-            Some(Payload::Status(Status::Ready)) => break,
+            Some(Payload::Status(Status::Ready { ticks_per_us })) => {
+                break BoardClock::new(ticks_per_us);
+            }
             Some(Payload::Status(Status::Refused { reason })) => {
                 bail!("the board refused the configuration: {reason}")
             }
@@ -385,7 +392,7 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
                 build_hint(pil.board)
             ),
         }
-    }
+    };
     // The fault option acts once the board is up: the handshake is clean.
     link.corrupt = pil.corrupt;
     Ok(Box::new(PilSide {
@@ -399,6 +406,8 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
         host,
         k: 0,
         counts: PilCounts::default(),
+        clock,
+        hops: None,
     }))
 }
 
@@ -483,7 +492,10 @@ impl ControllerTask for PilSide {
             _ => (self.answer, self.resend),
         };
         let deadline = Instant::now() + answer;
+        self.hops = None;
+        let mut resent = false;
         loop {
+            let sent = monotonic_ns();
             if !self.link.send(Payload::State(state.clone())) {
                 self.counts.unanswered += 1;
                 return None;
@@ -494,7 +506,14 @@ impl ControllerTask for PilSide {
             };
             loop {
                 match self.link.receive(wait_until).map(|f| f.payload) {
-                    Some(Payload::Torque(t)) if t.k == k => return Some(command(&t)),
+                    Some(Payload::Torque(t)) if t.k == k => {
+                        // After a resend the answer may be the first
+                        // state's: its hops are not known.
+                        if !resent {
+                            self.hops = self.clock.hops(sent, monotonic_ns(), &t);
+                        }
+                        return Some(command(&t));
+                    }
                     Some(Payload::Torque(_)) => self.counts.stale += 1,
                     Some(Payload::Status(Status::Hold { .. })) => self.counts.holds += 1,
                     Some(_) => {}
@@ -506,7 +525,12 @@ impl ControllerTask for PilSide {
                 return None;
             }
             self.counts.resent += 1;
+            resent = true;
         }
+    }
+
+    fn link_hops(&self) -> Option<Hops> {
+        self.hops
     }
 
     fn failure(&self) -> Option<&'static str> {
