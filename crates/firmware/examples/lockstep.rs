@@ -5,8 +5,8 @@
 //! same law steps in this process beside it, and every torque the board
 //! answers must equal the host's bit for bit (f64 on the Cortex-M7, f32 on
 //! the Cortex-M4F). Prints the round trip per period (state sent to torque
-//! taken) and the law's cost on the board; exits 0 when every torque
-//! matched. Run by `.ci/on-target`:
+//! taken), the law's cost on the board and the board's stack high-water
+//! mark (asked for at the end); exits 0 when every torque matched. Run by `.ci/on-target`:
 //!
 //! ```text
 //! cargo run --release -p flexloop-firmware --example lockstep -- \
@@ -210,6 +210,25 @@ fn run() -> Result<(), String> {
     if c.bad + c.lost + c.overlong > 0 {
         return Err(format!("the link lost or damaged frames: {c:?}"));
     }
+    // Off the loop: the board's stack high-water mark and its counts.
+    link.send(Payload::Query)?;
+    let (stack_bytes, stack_size) = match link.receive()?.payload {
+        Payload::Status(Status::Usage {
+            stack_bytes,
+            stack_size,
+            stepped,
+            refused,
+            holds,
+        }) => {
+            if stepped != periods || refused + holds > 0 {
+                return Err(format!(
+                    "the board stepped {stepped} states of {periods}, refused {refused}, held {holds} times"
+                ));
+            }
+            (stack_bytes, stack_size)
+        }
+        other => return Err(format!("{other:?} instead of the board's usage")),
+    };
     round_us.sort_by(f64::total_cmp);
     law_ticks.sort_by(f64::total_cmp);
     let tip = plant.measurement().tip;
@@ -234,6 +253,7 @@ fn run() -> Result<(), String> {
         percentile(&law_ticks, 0.99),
         percentile(&law_ticks, 1.0)
     );
+    println!("pil {machine} stack high-water {stack_bytes} B of {stack_size} B");
     println!(
         "pil {machine} tip {:e} {:e} {:e} {:016x} {:016x} {:016x}",
         tip[0],

@@ -21,6 +21,9 @@
 //!   clock, and the board stops answering and says [`Status::Hold`] once;
 //!   the plant, whose torques stop, holds the arm in its own safe mode.
 //!   The next state is answered again, after [`Status::Resumed`].
+//! - A [`Payload::Query`] (off the loop, at a run's end) is answered by
+//!   the board's glue with [`Board::usage`]: the stack's high-water mark
+//!   and what the board has done.
 //!
 //! ```
 //! use flexloop_firmware::{Board, Clock};
@@ -212,9 +215,27 @@ impl Board {
                 self.send(Payload::Status(status), out);
             }
             Payload::State(s) => self.state(&s, clock, out),
-            // Frames the board sends, not takes.
-            Payload::Torque(_) | Payload::Status(_) => {}
+            // Frames the board sends, not takes. A Query is its glue's to
+            // answer, with Board::usage: only the glue can read the stack.
+            Payload::Torque(_) | Payload::Status(_) | Payload::Query => {}
         }
+    }
+
+    /// Answers a [`Payload::Query`]: the stack's high-water mark and size
+    /// (bytes, as the board's glue measured them) and what the board has
+    /// done, in a [`Status::Usage`].
+    pub fn usage(&mut self, stack_bytes: u32, stack_size: u32, out: &mut impl FnMut(Frame)) {
+        let c = self.counts;
+        self.send(
+            Payload::Status(Status::Usage {
+                stack_bytes,
+                stack_size,
+                stepped: c.stepped,
+                refused: c.refused,
+                holds: c.holds,
+            }),
+            out,
+        );
     }
 
     fn state<C: Clock>(&mut self, s: &State, clock: &C, out: &mut impl FnMut(Frame)) {

@@ -27,7 +27,7 @@ mod bare_metal {
     use core::sync::atomic::{AtomicU32, Ordering};
     use cortex_m_rt::{entry, exception};
     use flexloop_firmware::{Board, Clock};
-    use flexloop_link::{Decoder, Frame, MAX_WIRE, encode};
+    use flexloop_link::{Decoder, Frame, MAX_WIRE, Payload, encode};
 
     // SysTick, as crates/target counts it: 24-bit down-counter, wraps
     // counted by its exception.
@@ -102,6 +102,40 @@ mod bare_metal {
         }
     }
 
+    /// The stack's high-water mark, as crates/target measures it:
+    /// cortex-m-rt (`paint-stack`) fills the stack with a known word at
+    /// reset, and the lowest word no longer that is the deepest the stack
+    /// has been. The scan reads the whole unused stack (up to 4 MiB here):
+    /// off the loop, on a Query only.
+    mod stack {
+        use core::ptr::read_volatile;
+
+        unsafe extern "C" {
+            /// The stack's lowest address (cortex-m-rt's link.x: after .bss).
+            static _stack_end: u32;
+            /// The stack's top (the end of RAM).
+            static _stack_start: u32;
+        }
+
+        /// (bytes used at the deepest, bytes in all).
+        pub fn high_water() -> (u32, u32) {
+            let end = (&raw const _stack_end) as usize;
+            let start = (&raw const _stack_start) as usize;
+            let mut a = end;
+            while a < start {
+                // SAFETY: an aligned word of the stack region; below the
+                // live frames it is paint or an old frame's word, read as
+                // plain data.
+                if unsafe { read_volatile(a as *const u32) } != cortex_m_rt::STACK_PAINT_VALUE {
+                    break;
+                }
+                a += 4;
+            }
+            let size = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+            (size(start - a), size(start - end))
+        }
+    }
+
     fn send(f: Frame) {
         let mut wire = [0u8; MAX_WIRE];
         // A frame the board builds always fits MAX_WIRE.
@@ -134,7 +168,12 @@ mod bare_metal {
                     }
                     between = b == 0;
                     if let Some(frame) = rx.push(b) {
-                        board.take(frame, &clock, &mut send);
+                        if matches!(frame.payload, Payload::Query) {
+                            let (used, size) = stack::high_water();
+                            board.usage(used, size, &mut send);
+                        } else {
+                            board.take(frame, &clock, &mut send);
+                        }
                     }
                 }
                 None => board.idle(&clock, &mut send),

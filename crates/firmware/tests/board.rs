@@ -173,7 +173,7 @@ fn a_bad_start_is_refused_with_the_laws_reason_and_a_wrong_state_is_not_stepped(
 }
 
 #[test]
-fn the_watchdog_holds_once_and_the_next_state_resumes() {
+fn the_watchdog_holds_once_and_the_next_state_resumes_and_the_usage_counts_it() {
     let clock = TestClock(Cell::new(0));
     let mut board = Board::new();
     let mut out = Vec::new();
@@ -208,6 +208,23 @@ fn the_watchdog_holds_once_and_the_next_state_resumes() {
     assert_eq!(out[3].payload, Payload::Status(Status::Resumed { k: 1 }));
     assert!(matches!(out[4].payload, Payload::Torque(t) if t.k == 1));
     assert_eq!(board.counts().holds, 1);
+    // A Query is its glue's to answer (the stack is the glue's to read):
+    // the board takes it without a word, and its usage says what it did,
+    // numbered as its next frame.
+    board.take(frame(5, Payload::Query), &clock, &mut |f| out.push(f));
+    assert_eq!(out.len(), 5);
+    board.usage(1234, 4096, &mut |f| out.push(f));
+    assert_eq!(
+        out[5].payload,
+        Payload::Status(Status::Usage {
+            stack_bytes: 1234,
+            stack_size: 4096,
+            stepped: 2,
+            refused: 0,
+            holds: 1,
+        })
+    );
+    assert_eq!(out[5].seq, out[4].seq + 1);
 }
 
 /// After the plant's safe-mode stop the state carries the hold point: the

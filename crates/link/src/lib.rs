@@ -152,6 +152,22 @@ pub enum Status {
         /// The first period answered again.
         k: u64,
     },
+    /// The answer to a [`Payload::Query`]: what the board has used and
+    /// done since its reset.
+    Usage {
+        /// The stack's high-water mark, bytes: the deepest the stack has
+        /// been (the stack is painted at reset and the first word no
+        /// longer paint is looked for).
+        stack_bytes: u32,
+        /// The stack's size, bytes (the RAM the image leaves it).
+        stack_size: u32,
+        /// States stepped.
+        stepped: u64,
+        /// States not stepped: before a Start, or of another mesh.
+        refused: u64,
+        /// Watchdog holds.
+        holds: u64,
+    },
 }
 
 /// What a frame carries.
@@ -168,6 +184,9 @@ pub enum Payload {
     Torque(Torque),
     /// Board to bridge: the board's own news.
     Status(Status),
+    /// Bridge to board: what have you used? Answered by
+    /// [`Status::Usage`]; off the loop (the board scans its stack for it).
+    Query,
 }
 
 /// One frame: its sender's sequence number and what it carries.

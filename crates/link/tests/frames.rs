@@ -87,6 +87,20 @@ fn every_kind_of_frame_comes_back_as_it_went_and_the_largest_fits() {
                 .unwrap(),
         }),
     });
+    all.push(Frame {
+        seq: 0,
+        payload: Payload::Query,
+    });
+    all.push(Frame {
+        seq: 0,
+        payload: Payload::Status(Status::Usage {
+            stack_bytes: 91_564,
+            stack_size: 4 << 20,
+            stepped: u64::MAX,
+            refused: 1,
+            holds: 2,
+        }),
+    });
     for (i, f) in all.iter_mut().enumerate() {
         f.seq = i as u32;
     }

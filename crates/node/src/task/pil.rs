@@ -445,6 +445,16 @@ impl Drop for PilSide {
         let mut c = self.counts;
         c.link = self.link.rx.counts();
         [c.corrupted_out, c.corrupted_in] = self.link.corrupted;
+        // Asked last, as the loop is over: the scan of its stack takes the
+        // board a while.
+        match self.usage() {
+            Some((stack, size, stepped)) => eprintln!(
+                "flexloop-controller: the board's stack high-water {stack} B of {size} B; it stepped {stepped} states"
+            ),
+            None => {
+                eprintln!("flexloop-controller: the board did not say its stack's high-water mark")
+            }
+        }
         eprintln!(
             "flexloop-controller: board: {} frames taken, {} refused as damaged, {} lost, {} states sent again, {} periods unanswered, {} stale torques, {} watchdog holds; the fault option damaged {} frames sent and {} received",
             c.link.frames,
@@ -459,6 +469,33 @@ impl Drop for PilSide {
         );
     }
 }
+
+impl PilSide {
+    /// The board's stack high-water mark and size (bytes) and the states
+    /// it stepped, asked for with a Query; `None` if it did not answer in
+    /// [`USAGE_ANSWER`].
+    fn usage(&mut self) -> Option<(u32, u32, u64)> {
+        if self.link.dead || !self.link.send(Payload::Query) {
+            return None;
+        }
+        let deadline = Instant::now() + USAGE_ANSWER;
+        loop {
+            // Torques of late periods, a hold: not the answer.
+            if let Payload::Status(Status::Usage {
+                stack_bytes,
+                stack_size,
+                stepped,
+                ..
+            }) = self.link.receive(deadline)?.payload
+            {
+                return Some((stack_bytes, stack_size, stepped));
+            }
+        }
+    }
+}
+
+/// How long the run's end waits for the board's usage.
+const USAGE_ANSWER: Duration = Duration::from_secs(2);
 
 impl ControllerTask for PilSide {
     fn plant_coords(&self) -> usize {
