@@ -11,7 +11,6 @@ use anyhow::{Context, Result, anyhow};
 use flexloop_ipc::WakeStrategy;
 use flexloop_rt::RtRequest;
 use serde_json::{Value, json};
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
@@ -65,9 +64,7 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
     } else {
         wake
     };
-    let mut floors: BTreeMap<u64, Section> = BTreeMap::new();
     let mut rows = Vec::new();
-    // Each integrator's rows over the same floors (one per rate).
     for (integrator, ne) in plan
         .integrators
         .iter()
@@ -86,10 +83,6 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         for rate in SCALING_RATES {
             let p = plan.at_rate(rate).with_at_least(MIN_SCALING_PERIODS);
             let key = rate as u64;
-            if let std::collections::btree_map::Entry::Vacant(e) = floors.entry(key) {
-                e.insert(floor_at(runner, &p, wake, key)?);
-            }
-            let floor = &floors[&key];
             let mut s = sc.clone();
             s.rate_hz = rate;
             // A rate whose control step and plant period alone take longer
@@ -110,12 +103,19 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
                 toml::to_string(&s).context("scenario to TOML")?.as_bytes(),
             )?;
             let sub = format!("scaling/{integrator}-ne{ne}-{key}");
+            // Each loop run right after its own floor, over as many
+            // periods: the two share the minute, as the main bench's
+            // interleaved slices do.
+            let mut floor = floor_at(runner, &p, wake, &sub)?;
             let mut result = runner.flexloop(&p, wake, false, Some(&path), &sub);
-            // A failure is confirmed by a second run: one stall of the VM
+            // A failure is confirmed by a second pair: one stall of the VM
             // should not decide the rate.
-            if result.as_ref().is_ok_and(|l| !passes(l, floor).0) {
-                result = runner.flexloop(&p, wake, false, Some(&path), &sub);
+            if result.as_ref().is_ok_and(|l| !passes(l, &floor).0) {
+                let again = format!("{sub}-again");
+                floor = floor_at(runner, &p, wake, &again)?;
+                result = runner.flexloop(&p, wake, false, Some(&path), &again);
             }
+            let floor = &floor;
             let (pass, entry) = match result {
                 Ok(l) => {
                     let (pass, periods, expected, limit) = passes(&l, floor);
@@ -156,23 +156,25 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
         "wake": wake.to_string(),
         "cost_rate_hz": plan.rate,
         "rates_hz": SCALING_RATES,
-        "rule": format!("a rate passes when deadline misses + skipped periods <= f + 3 sqrt(f), f being the floor's wake-ups later than the deadline (half the period) scaled to the loop's periods; the floor is cyclictest where installed (as many timer threads as the loops sleep on, on their CPUs), else the bare timer, at the same rate; each run at least {MIN_SCALING_PERIODS} periods; a failing run is repeated once; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)"),
+        "rule": format!("a rate passes when deadline misses + skipped periods <= f + 3 sqrt(f), f being the floor's wake-ups later than the deadline (half the period) scaled to the loop's periods; the floor is cyclictest where installed (as many timer threads as the loops sleep on, on their CPUs), else the bare timer, at the same rate and over as many periods, measured right before each loop run; each run at least {MIN_SCALING_PERIODS} periods; a failing pair (floor, run) is repeated once and the second decides; every rate is tried and the highest that passed is reported; a rate whose control step + plant period exceed the period is not run (nor any higher one)"),
         "rows": rows,
     }))
 }
 
-/// The floor of the scaling rule at `p`'s rate: cyclictest where it is
-/// installed (the reference tool, as the main bench takes it), else the
-/// bare timer.
-fn floor_at(runner: &mut Runner, p: &Plan, wake: WakeStrategy, key: u64) -> Result<Section> {
-    runner.say(&format!("cyclictest at {key} Hz"));
+/// The floor of the scaling rule for the loop run `sub` at `p`'s rate
+/// and periods: cyclictest where it is installed (the reference tool, as
+/// the main bench takes it), else the bare timer.
+fn floor_at(runner: &mut Runner, p: &Plan, wake: WakeStrategy, sub: &str) -> Result<Section> {
+    runner.say(&format!(
+        "cyclictest at {} Hz, {} wake-ups, before {sub}",
+        p.rate, p.cycles
+    ));
     let root = runner.root.clone();
-    let sub = format!("scaling/cyclictest-{key}");
-    match super::cyclictest::run(p, &root, &sub, Some(wake))? {
+    match super::cyclictest::run(p, &root, &format!("{sub}-cyclictest"), Some(wake))? {
         super::cyclictest::Outcome::Row(s) => Ok(s),
         super::cyclictest::Outcome::Missing(line) => {
             runner.say(&line);
-            runner.timer(p, &format!("scaling/timer-{key}"))
+            runner.timer(p, &format!("{sub}-timer"))
         }
     }
 }
@@ -295,6 +297,7 @@ pub fn plot(s: &Value, root: &Path) -> Result<()> {
 mod tests {
     use super::*;
     use crate::bench::report::Kind;
+    use std::collections::BTreeMap;
 
     fn run_of(kind: Kind, cycles: u64, misses: u64, skipped: u64) -> Section {
         Section {
