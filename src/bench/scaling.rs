@@ -115,16 +115,15 @@ pub fn run(plan: &Plan, runner: &mut Runner) -> Result<Value> {
                 floor = floor_at(runner, &p, wake, &again)?;
                 result = runner.flexloop(&p, wake, false, Some(&path), &again);
             }
-            let floor = &floor;
             let (pass, entry) = match result {
                 Ok(l) => {
-                    let (pass, periods, expected, limit) = passes(&l, floor);
+                    let (pass, periods, expected, limit) = passes(&l, &floor);
                     (
                         pass,
                         json!({"rate_hz": rate, "deadline_us": p.deadline_ns as f64 / 1e3,
                             "loop_misses": missed(&l), "loop_periods": periods,
                             "floor": floor.kind.label(),
-                            "floor_late": missed(floor), "floor_periods": floor.cycles,
+                            "floor_late": missed(&floor), "floor_periods": floor.cycles,
                             "floor_late_scaled": expected, "miss_limit": limit,
                             "round_trip_us": l.round_trip(), "pass": pass}),
                     )

@@ -81,9 +81,10 @@ pub const HISTOGRAMS: [&str; 9] = [
     "controller_state_latency",
     "control_law",
     "controller_total",
-    "pil_bridge_to_board",
-    "pil_board_law",
-    "pil_board_to_bridge",
+    // Named once, where the controller records them.
+    flexloop_node::LINK_HOPS[0],
+    flexloop_node::LINK_HOPS[1],
+    flexloop_node::LINK_HOPS[2],
 ];
 
 /// Where a report writes, and what.
