@@ -143,6 +143,7 @@ pub fn plant(
         "allocations": out.allocations,
         "rt": rt_json(&out.rt),
         "wait": crate::results::wait_json(settings.wake, &out.wait),
+        "release_lead": out.release_lead.as_ref().map(crate::results::lead_json),
         "cpu": cpu,
         "memory": crate::results::memory_json(),
     });

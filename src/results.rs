@@ -394,6 +394,18 @@ pub fn wait_json(
     })
 }
 
+/// What a release timer's lead learned ([`flexloop_rt::Lead`]): how early
+/// it wakes, how many releases it started on time (waking early) and
+/// late, and how long it spun to them.
+pub fn lead_json(lead: &flexloop_rt::Lead) -> serde_json::Value {
+    serde_json::json!({
+        "lead_us": lead.lead_ns() as f64 / 1e3,
+        "early": lead.early,
+        "late": lead.late_wakeups,
+        "spun_ms": lead.spun_ns as f64 / 1e6,
+    })
+}
+
 /// This process's memory from /proc/self/status, kB: resident now
 /// (VmRSS), its peak (VmHWM) and locked (VmLck); `null` where the kernel
 /// does not say. What a report writes when its loop ends, so that runs of

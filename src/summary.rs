@@ -122,6 +122,7 @@ pub fn merge(
         "memory": {"plant": plant_json["memory"], "controller": controller_json["memory"]},
         "cpu": {"plant": plant_json["cpu"], "controller": controller_json["cpu"]},
         "wait": {"plant": plant_json["wait"], "controller": controller_json["wait"]},
+        "release_lead": plant_json["release_lead"],
         "provenance": crate::provenance::json(),
     })
 }
@@ -249,6 +250,15 @@ fn print_cpu_and_wait(s: &Value) {
                 w["early"],
                 w["late"],
                 w["unplanned"]
+            );
+        }
+        if who == "plant" && s["release_lead"].is_object() {
+            let l = &s["release_lead"];
+            line += &format!(
+                "; its timer leads by {:.1} µs (on time {}, late {})",
+                l["lead_us"].as_f64().unwrap_or(f64::NAN),
+                l["early"],
+                l["late"]
             );
         }
         println!("{line}");

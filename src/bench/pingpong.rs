@@ -21,7 +21,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use flexloop_ipc::{
     Anticipation, IpcError, Wait, WakeStrategy, Wakeup, event_service_builder, monotonic_ns,
-    pubsub_service_builder, qos, wait_as, wait_on_listener_as,
+    pubsub_service_builder, qos, release_timer, wait_as, wait_on_listener_as,
 };
 use flexloop_rt::{LatencyHistogram, MonotonicClock, PeriodicTimer, RtReport, RtRequest};
 use iceoryx2::port::listener::Listener;
@@ -198,7 +198,7 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
                 release + set.deadline_ns
             };
             // The reply is due a round trip after the send.
-            let wait = anticipation.wait(set.wake, (!handshake).then_some(sent));
+            let wait = anticipation.wait(set.wake, (!handshake).then_some(sent), Some(deadline));
             let (got, w) = side.wait_reply(k, deadline, wait, &mut stale)?;
             if got {
                 anticipation.observe(sent, monotonic_ns(), &w);
@@ -223,8 +223,8 @@ pub fn run_ping(side: &mut impl PingSide, set: &PeriodicSettings) -> Result<Ping
         }
         done += 1;
         if handshake {
-            timer = Some(PeriodicTimer::new(
-                MonotonicClock,
+            timer = Some(release_timer(
+                set.wake,
                 monotonic_ns() + set.period_ns,
                 set.period_ns,
             ));
@@ -277,7 +277,8 @@ pub fn run_pong(side: &mut impl PongSide, set: &PeriodicSettings) -> Result<(u64
             // The next ping is due a period after the last one's place on
             // the grid of the first (the ping carries no release time).
             let next = grid.zip(last).map(|(g, l)| g.at(l + 1));
-            let wait = anticipation.wait(set.wake, next);
+            // Its deadline, as near as a grid of arrivals can tell.
+            let wait = anticipation.wait(set.wake, next, next.map(|n| n + set.deadline_ns));
             let (got, w) = side.wait_ping(last, slice, wait)?;
             if let Some(s) = got {
                 let arrived = monotonic_ns();

@@ -29,7 +29,8 @@ pub use service::{
     EVENT_BUFFER, MAX_INSTANCE_LEN, RECORDER_BUFFER, event_service_builder, pubsub_service_builder,
 };
 pub use timed::{
-    Anticipation, Plan, Wait, WakeCounts, Wakeup, Woke, wait_as, wait_on_listener_as, wait_planned,
+    Anticipation, Plan, Wait, WakeCounts, Wakeup, Woke, release_timer, wait_as,
+    wait_on_listener_as, wait_planned,
 };
 pub use wake::{ParseWakeStrategyError, WakeStrategy, wait_on_fd, wait_on_listener};
 

@@ -13,14 +13,16 @@
 //! steps scaled to their spread, so one wild sample moves neither far.
 //! Where the loops' jitter has a heavy tail (a VM), a mean would be pulled
 //! late by it and a mean plus deviations would spin through most of the
-//! period. A [`Plan`] made from it gives the wait
+//! period (the trackers are [`QuantileTracker`]s). A [`Plan`] made from
+//! it gives the wait
 //! its three phases ([`wait_planned`]):
 //!
 //! 1. asleep in `ppoll` on the sample's event until `wake_ns` (not at
 //!    all if that is less than [`MIN_SLEEP_NS`] away); a sample that
 //!    comes before wakes the waiter by its event ([`Woke::Early`]);
 //! 2. polling until `spin_until_ns` ([`Woke::OnTime`]: a hand-off at
-//!    spin speed);
+//!    spin speed): the margin after `due_ns`, or to the sample's deadline
+//!    when that is nearer than a wake-up could make ([`MIN_SLEEP_NS`]);
 //! 3. asleep on the event again until the deadline ([`Woke::Late`]).
 //!
 //! The spin of phase 2 is what it costs: the margin and as much of the
@@ -29,21 +31,25 @@
 //! ```
 //! use flexloop_ipc::{Anticipation, Wakeup, Woke};
 //! let mut a = Anticipation::new(100_000);
-//! assert!(a.plan(1_000_000).is_none(), "no plan before it has learned");
+//! assert!(a.plan(1_000_000, None).is_none(), "no plan before it has learned");
 //! // States released every 1 ms arrive 20 us after their release.
 //! for k in 1..=32u64 {
 //!     let release = k * 1_000_000;
 //!     let woke = Wakeup { woke: Woke::Unplanned, ..Wakeup::default() };
 //!     a.observe(release, release + 20_000, &woke);
 //! }
-//! let p = a.plan(33_000_000).unwrap();
+//! let p = a.plan(33_000_000, Some(33_500_000)).unwrap();
 //! assert_eq!(p.due_ns, 33_020_000);
 //! assert!(p.wake_ns < p.due_ns && p.due_ns < p.spin_until_ns);
+//! // At 10 kHz, with a deadline 50 us after the release, it polls to it.
+//! let p = a.plan(33_000_000, Some(33_050_000)).unwrap();
+//! assert_eq!(p.spin_until_ns, 33_050_000);
 //! ```
 
 use crate::error::IpcError;
 use crate::sys::{self, Poll};
 use crate::wake::{WakeStrategy, wait_on_fd};
+use flexloop_rt::{MonotonicClock, PeriodicTimer, QuantileTracker};
 
 /// The least margin, ns: what a wake-up on a quiet core costs at least.
 pub const MIN_MARGIN_NS: u64 = 5_000;
@@ -62,8 +68,14 @@ const IMPLAUSIBLE_NS: i64 = 1_000_000_000;
 /// The share of samples a plan means to be awake for, per cent: the
 /// rest wake the waiter by their event, as without a plan.
 pub const QUANTILE_PERCENT: i64 = 90;
-/// The least step of the trackers, ns.
-const MIN_STEP_NS: i64 = 250;
+/// The share a tight plan means to be awake for, per cent: where a
+/// sample woken by its event would miss the deadline.
+pub const TIGHT_QUANTILE_PERCENT: i64 = 99;
+/// What a wake-up by the event costs, from one CPU to the other on this
+/// VM: 40–50 µs at the median, about twice that in the tail
+/// (docs/realtime.md). A plan whose deadline comes sooner after the
+/// sample is due is tight: a sample woken by its event would miss it.
+pub const EVENT_WAKE_NS: u64 = 100_000;
 
 /// When a wait expects its sample, from [`Anticipation::plan`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,7 +86,8 @@ pub struct Plan {
     /// margin.
     pub wake_ns: u64,
     /// When it stops polling and sleeps on the event: `due_ns` plus the
-    /// margin.
+    /// margin, or the sample's deadline if that is nearer than a sleep
+    /// could wake for ([`MIN_SLEEP_NS`]).
     pub spin_until_ns: u64,
 }
 
@@ -130,15 +143,13 @@ pub struct WakeCounts {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Anticipation {
     max_margin_ns: u64,
-    /// Median of the sample's publish time less the anchor, ns, and the
-    /// mean distance from it.
-    offset_ns: i64,
-    offset_spread_ns: i64,
+    /// Median of the sample's publish time less the anchor, ns.
+    offset: QuantileTracker,
     /// The [`QUANTILE_PERCENT`] quantile of how early the waiter must be
-    /// awake (its timer's lateness plus the sample's earliness), ns, and
-    /// the mean distance from it.
-    need_ns: i64,
-    need_spread_ns: i64,
+    /// awake (its timer's lateness plus the sample's earliness), ns.
+    need: QuantileTracker,
+    /// The same need's [`TIGHT_QUANTILE_PERCENT`] quantile.
+    tight_need: QuantileTracker,
     /// The timer's mean lateness, for samples that came before it.
     timer_late_ns: i64,
     seen: u32,
@@ -155,10 +166,9 @@ impl Anticipation {
             } else {
                 max_margin_ns
             },
-            offset_ns: 0,
-            offset_spread_ns: 0,
-            need_ns: 0,
-            need_spread_ns: 0,
+            offset: QuantileTracker::new(50, 0),
+            need: QuantileTracker::new(QUANTILE_PERCENT, 0),
+            tight_need: QuantileTracker::new(TIGHT_QUANTILE_PERCENT, 0),
             timer_late_ns: 0,
             seen: 0,
             counts: WakeCounts {
@@ -174,25 +184,47 @@ impl Anticipation {
 
     /// When the sample of `anchor_ns` (the next release, one's own
     /// publish) is due and when to wake for it; `None` while learning.
-    pub fn plan(&self, anchor_ns: u64) -> Option<Plan> {
+    /// `deadline_ns` is when the sample is of no more use (the torque's
+    /// deadline): if the late window would end nearer to it than a sleep
+    /// can wake for, the waiter polls to it instead, as a sleep would
+    /// wake after it anyway (at 10 kHz; at 1 kHz it is far). A deadline
+    /// sooner after `due_ns` than [`EVENT_WAKE_NS`] makes the plan tight:
+    /// it keeps the [`tight_margin_ns`](Self::tight_margin_ns).
+    pub fn plan(&self, anchor_ns: u64, deadline_ns: Option<u64>) -> Option<Plan> {
         if self.seen < WARMUP {
             return None;
         }
-        let due_ns = anchor_ns.saturating_add_signed(self.offset_ns);
-        let margin = self.margin_ns();
+        let due_ns = anchor_ns.saturating_add_signed(self.offset.value());
+        let tight = deadline_ns.is_some_and(|d| d.saturating_sub(due_ns) < EVENT_WAKE_NS);
+        let margin = if tight {
+            self.tight_margin_ns()
+        } else {
+            self.margin_ns()
+        };
+        let mut spin_until_ns = due_ns.saturating_add(margin);
+        if let Some(d) =
+            deadline_ns.filter(|&d| d > spin_until_ns && d - spin_until_ns < MIN_SLEEP_NS)
+        {
+            spin_until_ns = d;
+        }
         Some(Plan {
             due_ns,
             wake_ns: due_ns.saturating_sub(margin),
-            spin_until_ns: due_ns.saturating_add(margin),
+            spin_until_ns,
         })
     }
 
-    /// The wait `strategy` makes for the sample of `anchor_ns`: a timed
-    /// one with this plan (none while learning, or without an anchor),
-    /// any other as it is.
-    pub fn wait(&self, strategy: WakeStrategy, anchor_ns: Option<u64>) -> Wait {
+    /// The wait `strategy` makes for the sample of `anchor_ns` with its
+    /// `deadline_ns` ([`plan`](Self::plan)): a timed one with this plan
+    /// (none while learning, or without an anchor), any other as it is.
+    pub fn wait(
+        &self,
+        strategy: WakeStrategy,
+        anchor_ns: Option<u64>,
+        deadline_ns: Option<u64>,
+    ) -> Wait {
         let plan = match strategy {
-            WakeStrategy::Timed => anchor_ns.and_then(|a| self.plan(a)),
+            WakeStrategy::Timed => anchor_ns.and_then(|a| self.plan(a, deadline_ns)),
             _ => None,
         };
         Wait { strategy, plan }
@@ -201,13 +233,23 @@ impl Anticipation {
     /// The margin a plan keeps before the sample is due, ns: the need's
     /// quantile and [`MIN_MARGIN_NS`], within the bound.
     pub fn margin_ns(&self) -> u64 {
-        let m = self.need_ns.saturating_add(MIN_MARGIN_NS as i64);
+        self.bounded(self.need.value())
+    }
+
+    /// The margin of a tight plan, ns: as [`margin_ns`](Self::margin_ns)
+    /// with the need's [`TIGHT_QUANTILE_PERCENT`] quantile.
+    pub fn tight_margin_ns(&self) -> u64 {
+        self.bounded(self.tight_need.value())
+    }
+
+    fn bounded(&self, need_ns: i64) -> u64 {
+        let m = need_ns.saturating_add(MIN_MARGIN_NS as i64);
         (m.max(0) as u64).clamp(MIN_MARGIN_NS, self.max_margin_ns)
     }
 
     /// Where samples land after their anchor (the median), ns.
     pub fn offset_ns(&self) -> i64 {
-        self.offset_ns
+        self.offset.value()
     }
 
     /// The waits' counts so far.
@@ -229,7 +271,7 @@ impl Anticipation {
         }
         c.spun_ns = c.spun_ns.saturating_add(wakeup.spun_ns);
         let offset = publish_ns.wrapping_sub(anchor_ns) as i64;
-        if self.seen > 0 && (offset - self.offset_ns).abs() > IMPLAUSIBLE_NS {
+        if self.seen > 0 && (offset - self.offset.value()).abs() > IMPLAUSIBLE_NS {
             return;
         }
         if let Some(late) = wakeup.timer_late_ns {
@@ -237,43 +279,42 @@ impl Anticipation {
             self.timer_late_ns += (late - self.timer_late_ns) / 8;
         }
         if self.seen == 0 {
-            self.offset_ns = offset;
+            self.offset.reset(offset);
         }
         // Earliness against the prediction that was (or would have been)
         // made, plus the timer's lateness (this wait's, else the mean).
-        let early = self.offset_ns - offset;
+        let early = self.offset.value() - offset;
         let late = wakeup
             .timer_late_ns
             .map_or(self.timer_late_ns, |l| l.min(IMPLAUSIBLE_NS as u64) as i64);
-        let need = early + late;
-        track(
-            &mut self.need_ns,
-            &mut self.need_spread_ns,
-            need,
-            QUANTILE_PERCENT,
-        );
-        track(&mut self.offset_ns, &mut self.offset_spread_ns, offset, 50);
+        self.need.observe(early + late);
+        self.tight_need.observe(early + late);
+        self.offset.observe(offset);
         self.seen = self.seen.saturating_add(1);
     }
-}
-
-/// One step of a quantile tracker: `q` moves towards the `percent`
-/// quantile of the `x`s by a step of a quarter of their mean distance from
-/// it (at least [`MIN_STEP_NS`]), `spread` following that distance.
-fn track(q: &mut i64, spread: &mut i64, x: i64, percent: i64) {
-    let step = (*spread / 4).max(MIN_STEP_NS);
-    if x > *q {
-        *q += step * percent / 100;
-    } else {
-        *q -= step * (100 - percent) / 100;
-    }
-    *spread += ((x - *q).abs() - *spread) / 8;
 }
 
 impl Default for Anticipation {
     /// [`Anticipation::new`] with [`DEFAULT_MAX_MARGIN_NS`].
     fn default() -> Self {
         Self::new(DEFAULT_MAX_MARGIN_NS)
+    }
+}
+
+/// The periodic release timer of a loop that waits by `strategy`, its
+/// first release at `start_ns`: a [`WakeStrategy::Timed`] loop knows the
+/// period on its own side too, so its timer wakes early by its learned
+/// lateness and spins to the release ([`PeriodicTimer::with_lead`], within
+/// [`flexloop_rt::max_lead_ns`]); any other sleeps to the release.
+pub fn release_timer(
+    strategy: WakeStrategy,
+    start_ns: u64,
+    period_ns: u64,
+) -> PeriodicTimer<MonotonicClock> {
+    let timer = PeriodicTimer::new(MonotonicClock, start_ns, period_ns);
+    match strategy {
+        WakeStrategy::Timed => timer.with_lead(flexloop_rt::max_lead_ns(period_ns)),
+        _ => timer,
     }
 }
 
@@ -448,7 +489,7 @@ mod tests {
     #[test]
     fn it_plans_only_after_learning_and_an_implausible_sample_teaches_nothing() {
         let few = taught(std::iter::repeat_n(30_000, WARMUP as usize - 1), 0);
-        assert_eq!(few.plan(5), None);
+        assert_eq!(few.plan(5, None), None);
         let mut a = taught(std::iter::repeat_n(30_000, 100), 0);
         let before = a;
         // A paused peer: seconds off.
@@ -456,15 +497,52 @@ mod tests {
         assert_eq!(a.offset_ns(), before.offset_ns());
         assert_eq!(a.margin_ns(), before.margin_ns());
         assert_eq!(a.counts().unplanned, 1, "counted all the same");
-        let p = a.plan(2_000_000).unwrap();
+        let p = a.plan(2_000_000, None).unwrap();
         assert_eq!(p.due_ns, 2_030_000);
         assert_eq!(p.wake_ns, 2_030_000 - MIN_MARGIN_NS);
         assert_eq!(p.spin_until_ns, 2_030_000 + MIN_MARGIN_NS);
         // Near zero, nothing wraps.
-        assert_eq!(a.plan(0).unwrap().wake_ns, 30_000 - MIN_MARGIN_NS);
+        assert_eq!(a.plan(0, None).unwrap().wake_ns, 30_000 - MIN_MARGIN_NS);
         // Only a timed wait with an anchor gets the plan.
-        assert_eq!(a.wait(WakeStrategy::Timed, Some(2_000_000)).plan, Some(p));
-        assert_eq!(a.wait(WakeStrategy::Timed, None).plan, None);
-        assert_eq!(a.wait(WakeStrategy::Event, Some(2_000_000)).plan, None);
+        assert_eq!(
+            a.wait(WakeStrategy::Timed, Some(2_000_000), None).plan,
+            Some(p)
+        );
+        assert_eq!(a.wait(WakeStrategy::Timed, None, None).plan, None);
+        assert_eq!(
+            a.wait(WakeStrategy::Event, Some(2_000_000), None).plan,
+            None
+        );
+    }
+
+    #[test]
+    fn the_late_window_runs_to_a_deadline_nearer_than_a_sleep_can_wake_for() {
+        let a = taught(std::iter::repeat_n(30_000, 100), 0);
+        let margin = a.margin_ns();
+        let far = a.plan(2_000_000, Some(2_500_000)).unwrap();
+        assert_eq!(far.spin_until_ns, 2_030_000 + margin, "1 kHz: the margin");
+        let near = a.plan(2_000_000, Some(2_050_000)).unwrap();
+        assert_eq!(near.spin_until_ns, 2_050_000, "10 kHz: to the deadline");
+        assert_eq!(near.due_ns, far.due_ns);
+        // A deadline inside the margin is the wait's own bound, not the plan's.
+        let past = a.plan(2_000_000, Some(2_030_000)).unwrap();
+        assert_eq!(past.spin_until_ns, 2_030_000 + a.tight_margin_ns());
+    }
+
+    #[test]
+    fn a_tight_deadline_keeps_the_wider_margin_of_the_high_quantile() {
+        // One sample in 20 comes 20 us early: the p90 margin is the least,
+        // the p99 one covers it.
+        let a = taught(
+            (0..2_000).map(|k| if k % 20 == 0 { 10_000 } else { 30_000 }),
+            0,
+        );
+        assert!(a.margin_ns() < 10_000, "{}", a.margin_ns());
+        assert!(a.tight_margin_ns() > 15_000, "{}", a.tight_margin_ns());
+        let loose = a.plan(2_000_000, Some(2_500_000)).unwrap();
+        let tight = a.plan(2_000_000, Some(2_080_000)).unwrap();
+        assert_eq!(loose.due_ns - loose.wake_ns, a.margin_ns());
+        assert_eq!(tight.due_ns - tight.wake_ns, a.tight_margin_ns());
+        assert_eq!(a.plan(2_000_000, None), Some(loose), "no deadline: loose");
     }
 }

@@ -178,11 +178,15 @@ impl<'a> ControllerLoop<'a> {
                 (now + WAIT_SLICE_NS).min(give_up)
             };
             // The next state is due a period after the last one's
-            // release.
-            let next = self.last_release_ns.filter(|_| !self.gone);
+            // release, and of use until its torque's deadline.
+            let next = self
+                .last_release_ns
+                .filter(|_| !self.gone)
+                .map(|r| r.saturating_add(self.period_ns));
             let wait = self.anticipation.wait(
                 self.set.wake,
-                next.map(|r| r.saturating_add(self.period_ns)),
+                next,
+                next.map(|r| r.saturating_add(self.set.deadline_ns)),
             );
             let w = self
                 .ports

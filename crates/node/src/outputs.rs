@@ -89,6 +89,9 @@ pub struct PlantOutput {
     pub stopped_early: bool,
     /// What the torque waits learned and came to (a timed wait's margin).
     pub wait: flexloop_ipc::Anticipation,
+    /// What the release timer's lead learned and came to (a timed wait's
+    /// loop only).
+    pub release_lead: Option<flexloop_rt::Lead>,
 }
 
 /// Why the controller's loop ended.

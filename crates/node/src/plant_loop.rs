@@ -18,7 +18,7 @@ use crate::sink::RecordSink;
 use crate::sleep_ns;
 use crate::task::{PlantTask, Start, plant_task};
 use anyhow::{Context, Result, bail};
-use flexloop_ipc::{Anticipation, AwaitedTorque, PlantPorts, monotonic_ns};
+use flexloop_ipc::{Anticipation, AwaitedTorque, PlantPorts, monotonic_ns, release_timer};
 use flexloop_msgs::{
     PLANT_DONE, PeriodRecord, PlantState, SOURCE_PLANT, TorqueCommand, event_kind,
 };
@@ -246,9 +246,11 @@ impl<'a> PlantLoop<'a> {
                 release.saturating_add(set.deadline_ns)
             };
             // The torque is due a round trip after the publish.
-            let wait = self
-                .anticipation
-                .wait(set.wake, (!handshake).then_some(self.state.publish_ns));
+            let wait = self.anticipation.wait(
+                set.wake,
+                (!handshake).then_some(self.state.publish_ns),
+                Some(deadline),
+            );
             let w = self.ports.wait_torque(want, Some(deadline), wait)?;
             if let Some(t) = &w.torque {
                 self.anticipation
@@ -384,11 +386,8 @@ impl<'a> PlantLoop<'a> {
             0.0,
         );
         if !self.set.lockstep {
-            self.timer = Some(PeriodicTimer::new(
-                MonotonicClock,
-                monotonic_ns() + self.period_ns,
-                self.period_ns,
-            ));
+            let start = monotonic_ns() + self.period_ns;
+            self.timer = Some(release_timer(self.set.wake, start, self.period_ns));
         }
         Ok(())
     }
@@ -429,6 +428,7 @@ impl<'a> PlantLoop<'a> {
             allocations,
             rt: self.rt.release(),
             wait: self.anticipation,
+            release_lead: self.timer.as_ref().and_then(|t| t.lead().copied()),
         }
     }
 }

@@ -291,6 +291,11 @@ fn the_timed_wait_allocates_nothing_plans_after_learning_and_lockstep_still_equa
     );
     assert_eq!(c.unplanned, u64::from(flexloop_ipc::timed::WARMUP), "{c:?}");
     assert_eq!(sum(p), answered, "{p:?}");
+    // The plant's release timer leads: every timed release (all but the
+    // handshake's) woke either early, spinning to it, or late.
+    let lead = plant.release_lead.expect("a timed loop's timer leads");
+    assert_eq!(lead.early + lead.late_wakeups, 399, "{lead:?}");
+    assert!(lead.lead_ns() <= flexloop_rt::max_lead_ns(1_000_000));
     // Lockstep: the same records as the tasks stepped in turn.
     let cfg = case3(600);
     let (_, records, ctrl) = run_both(&cfg, &timed("timed-lockstep", true), || {});

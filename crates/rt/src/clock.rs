@@ -7,6 +7,13 @@ pub trait Clock {
     fn now_ns(&self) -> u64;
     /// Sleeps until the absolute time `t_ns` (returns at once if it passed).
     fn sleep_until(&mut self, t_ns: u64);
+    /// Polls the clock until `t_ns`, never sleeping: for the last µs
+    /// before a release, where a sleep would wake late.
+    fn spin_until(&mut self, t_ns: u64) {
+        while self.now_ns() < t_ns {
+            core::hint::spin_loop();
+        }
+    }
 }
 
 /// CLOCK_MONOTONIC with clock_nanosleep(TIMER_ABSTIME): sleeping to an
@@ -72,6 +79,10 @@ pub struct MockClock {
 impl Clock for MockClock {
     fn now_ns(&self) -> u64 {
         self.now
+    }
+
+    fn spin_until(&mut self, t_ns: u64) {
+        self.now = self.now.max(t_ns);
     }
 
     fn sleep_until(&mut self, t_ns: u64) {

@@ -1,8 +1,11 @@
 //! Real-time plumbing for the flexloop processes:
 //! - [`PeriodicTimer`]: releases on an absolute grid with
 //!   clock_nanosleep(TIMER_ABSTIME) on CLOCK_MONOTONIC, overruns skipping
-//!   whole periods (counted) while keeping the phase; a [`Clock`] trait
-//!   with a [`MockClock`] for tests;
+//!   whole periods (counted) while keeping the phase, optionally waking
+//!   early by a learned [`Lead`] and spinning to the release; a [`Clock`]
+//!   trait with a [`MockClock`] for tests;
+//! - [`QuantileTracker`]: a running quantile of heavy-tailed timings in
+//!   two integers;
 //! - [`apply`] / [`apply_scoped`]: mlockall, stack prefault, CPU
 //!   pinning, SCHED_FIFO and the PM QoS CPU latency request, each step
 //!   reporting what it got (refused steps fall back, with a warning that
@@ -48,6 +51,7 @@ mod cpu;
 mod hist;
 mod memory;
 mod pm_qos;
+mod quantile;
 mod setup;
 mod timer;
 
@@ -59,11 +63,12 @@ pub use pm_qos::{
     CPU_DMA_LATENCY, CpuLatencyRequest, DEFAULT_CPU_LATENCY_US, read_cpu_latency_at,
     read_cpu_latency_us, release_cpu_latency,
 };
+pub use quantile::QuantileTracker;
 pub use setup::{
     DEFAULT_FIFO_PRIORITY, DEFAULT_PREFAULT_STACK, Outcome, RtReport, RtRequest, RtSetup, apply,
     apply_scoped, default_loop_cpus, one_malloc_arena, release_free_heap,
 };
-pub use timer::{PeriodicTimer, Wakeup};
+pub use timer::{LEAD_PERCENT, LEAD_WARMUP, Lead, MAX_LEAD_NS, PeriodicTimer, Wakeup, max_lead_ns};
 
 mod alloc_count;
 pub use alloc_count::{AllocProbe, CountingAllocator, allocations, thread_allocations};
