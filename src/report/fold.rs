@@ -100,16 +100,17 @@ impl Fold {
                 h[5].record(ns("publish_ns").saturating_sub(ns("receive_ns")));
                 // The link's hops, where the law ran on a board (0
                 // otherwise, and where not known).
-                let hop = [
-                    ns("link_sent_ns"),
-                    ns("board_received_ns"),
-                    ns("board_sent_ns"),
-                    ns("link_received_ns"),
-                ];
-                if hop[0] > 0 && hop.is_sorted() {
-                    h[6].record(hop[1] - hop[0]);
-                    h[7].record(ns("board_law_ns"));
-                    h[8].record(hop[3] - hop[2]);
+                let hops = flexloop_link::Hops {
+                    sent_ns: ns("link_sent_ns"),
+                    board_received_ns: ns("board_received_ns"),
+                    board_law_ns: ns("board_law_ns"),
+                    board_sent_ns: ns("board_sent_ns"),
+                    received_ns: ns("link_received_ns"),
+                };
+                if hops.sent_ns > 0 && hops.is_ordered() {
+                    h[6].record(hops.out_ns());
+                    h[7].record(hops.board_law_ns);
+                    h[8].record(hops.back_ns());
                 }
             }
             Channel::Events => {

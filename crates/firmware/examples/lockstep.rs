@@ -14,9 +14,9 @@
 //! ```
 
 use flexloop_control::{Controller, PaperCase};
-use flexloop_link::{Decoder, Frame, MAX_WIRE, Payload, Precision, Start, State, Status, encode};
+use flexloop_link::host::{Clean, HostLink};
+use flexloop_link::{Frame, Payload, Precision, Start, State, Status};
 use flexloop_plant::{Plant, PlantConfig};
-use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -33,45 +33,31 @@ impl Drop for Qemu {
     }
 }
 
-struct Link {
-    stream: UnixStream,
-    rx: Decoder,
-    seq: u32,
-    buf: [u8; 4096],
-    pending: std::collections::VecDeque<u8>,
-}
+/// How long the board has for each answer.
+const ANSWER: Duration = Duration::from_secs(10);
+
+/// The link: the host's end, each frame to come within [`ANSWER`].
+struct Link(HostLink<Clean>);
 
 impl Link {
     fn send(&mut self, payload: Payload) -> Result<usize, String> {
-        let mut wire = [0u8; MAX_WIRE];
-        let frame = Frame {
-            seq: self.seq,
-            payload,
-        };
-        self.seq = self.seq.wrapping_add(1);
-        let n = encode(&frame, &mut wire).map_err(|e| e.to_string())?;
-        self.stream
-            .write_all(&wire[..n])
-            .map_err(|e| format!("cannot write to the board: {e}"))?;
-        Ok(n)
+        self.0
+            .send(payload)
+            .map_err(|e| format!("cannot write to the board: {e}"))
     }
 
     fn receive(&mut self) -> Result<Frame, String> {
-        loop {
-            while let Some(b) = self.pending.pop_front() {
-                if let Some(f) = self.rx.push(b) {
-                    return Ok(f);
-                }
-            }
-            let n = self
-                .stream
-                .read(&mut self.buf)
-                .map_err(|e| format!("no frame from the board: {e}"))?;
-            if n == 0 {
-                return Err("the board closed the link".into());
-            }
-            self.pending.extend(&self.buf[..n]);
-        }
+        self.0.receive(Instant::now() + ANSWER).ok_or_else(|| {
+            let why = if self.0.is_dead() {
+                "the board closed the link"
+            } else {
+                "none came"
+            };
+            format!(
+                "no frame from the board within {} s: {why}",
+                ANSWER.as_secs()
+            )
+        })
     }
 }
 
@@ -134,16 +120,7 @@ fn run() -> Result<(), String> {
             }
         }
     };
-    stream
-        .set_read_timeout(Some(Duration::from_secs(10)))
-        .map_err(|e| e.to_string())?;
-    let mut link = Link {
-        stream,
-        rx: Decoder::new(),
-        seq: 0,
-        buf: [0; 4096],
-        pending: Default::default(),
-    };
+    let mut link = Link(HostLink::new(stream, Clean));
 
     // Stage II after 0.1 s instead of at the path's end (1 s): a short run
     // steps both stages, as crates/target's does.
@@ -206,7 +183,7 @@ fn run() -> Result<(), String> {
             .step(&got.torque)
             .map_err(|e| format!("period {k}: {e:?}"))?;
     }
-    let c = link.rx.counts();
+    let c = link.0.counts();
     if c.bad + c.lost + c.overlong > 0 {
         return Err(format!("the link lost or damaged frames: {c:?}"));
     }

@@ -53,19 +53,29 @@ pub struct Hops {
 }
 
 impl Hops {
-    /// The state's way out: written to whole on the board.
+    /// Whether the four times follow one another, as those of one
+    /// exchange must ([`BoardClock::hops`] makes only such; one read back
+    /// from a file may not be).
+    pub fn is_ordered(&self) -> bool {
+        self.sent_ns <= self.board_received_ns
+            && self.board_received_ns <= self.board_sent_ns
+            && self.board_sent_ns <= self.received_ns
+    }
+
+    /// The state's way out: written to whole on the board (0 where the
+    /// times are out of order).
     pub fn out_ns(&self) -> u64 {
-        self.board_received_ns - self.sent_ns
+        self.board_received_ns.saturating_sub(self.sent_ns)
     }
 
     /// The board's work: whole state to torque sent (the law within it).
     pub fn board_ns(&self) -> u64 {
-        self.board_sent_ns - self.board_received_ns
+        self.board_sent_ns.saturating_sub(self.board_received_ns)
     }
 
     /// The torque's way back: sent to whole on the host.
     pub fn back_ns(&self) -> u64 {
-        self.received_ns - self.board_sent_ns
+        self.received_ns.saturating_sub(self.board_sent_ns)
     }
 }
 
@@ -134,6 +144,26 @@ impl BoardClock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hops_out_of_order_are_told_and_never_wrap() {
+        let h = Hops {
+            sent_ns: 10,
+            board_received_ns: 5,
+            board_law_ns: 1,
+            board_sent_ns: 7,
+            received_ns: 6,
+        };
+        assert!(!h.is_ordered());
+        assert_eq!((h.out_ns(), h.board_ns(), h.back_ns()), (0, 2, 0));
+        let ok = Hops {
+            sent_ns: 1,
+            received_ns: 9,
+            ..h
+        };
+        assert!(ok.is_ordered());
+        assert_eq!(ok.out_ns() + ok.board_ns() + ok.back_ns(), 8);
+    }
 
     fn torque(arrived_us: u64, receive_us: u32, reply_us: u32, law_us: u32) -> Torque {
         Torque {

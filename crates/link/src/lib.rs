@@ -31,7 +31,12 @@
 #![no_std]
 #![deny(missing_docs)]
 
+#[cfg(feature = "std")]
+extern crate std;
+
 mod clock;
+#[cfg(feature = "std")]
+pub mod host;
 
 pub use clock::{BoardClock, Hops};
 use crc::{CRC_32_ISCSI, Crc};

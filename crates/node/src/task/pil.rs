@@ -24,13 +24,10 @@ use crate::config::RunConfig;
 use anyhow::{Result, anyhow, bail};
 use flexloop_control::{Command, Compensator, Controller, Stage, StepFlags};
 use flexloop_ipc::monotonic_ns;
-use flexloop_link::{
-    BoardClock, Counts, Decoder, Frame, Hops, MAX_WIRE, Payload, Precision, Start, State, Status,
-    Torque, encode,
-};
+use flexloop_link::host::{HostLink, Line};
+use flexloop_link::{BoardClock, Counts, Hops, Payload, Precision, Start, State, Status, Torque};
 use flexloop_model::{Measurement, MeshMap};
 use flexloop_msgs::{PLANT_STOPPED, PlantState};
-use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
@@ -150,106 +147,43 @@ impl Drop for Qemu {
     }
 }
 
-/// The host's end of the link.
-struct Link {
-    stream: UnixStream,
-    rx: Decoder,
-    seq: u32,
-    wire: [u8; MAX_WIRE],
-    buf: [u8; 2048],
-    /// Bytes read but not yet decoded: `buf[at..len]`.
-    at: usize,
-    len: usize,
-    dead: bool,
-    /// The fault option: its probability and generator, and what it did.
-    corrupt: f64,
+/// The fault option's line (`--pil-corrupt P`): each frame sent has one
+/// byte changed with probability `p` (never its closing 0), each frame
+/// received its first byte. Off (`p` = 0) until the board is up, so the
+/// handshake is clean.
+struct Corrupt {
+    p: f64,
     rng: oorandom::Rand64,
-    corrupted: [u64; 2],
-    /// The next byte read begins a frame; this frame is to be damaged.
+    /// Frames damaged: sent, received.
+    damaged: [u64; 2],
+    /// The next byte read begins a frame.
     frame_start: bool,
-    damage_this: bool,
 }
 
-impl Link {
-    fn send(&mut self, payload: Payload) -> bool {
-        let frame = Frame {
-            seq: self.seq,
-            payload,
-        };
-        self.seq = self.seq.wrapping_add(1);
-        match encode(&frame, &mut self.wire) {
-            Ok(n) => {
-                if self.corrupt > 0.0 && self.rng.rand_float() < self.corrupt {
-                    // One byte changed, never into the closing 0's place.
-                    let at = self.rng.rand_range(0..(n as u64 - 1)) as usize;
-                    self.wire[at] ^= 0x5a;
-                    self.corrupted[0] += 1;
-                }
-                let ok = self.stream.write_all(&self.wire[..n]).is_ok();
-                self.dead |= !ok;
-                ok
-            }
-            Err(_) => false,
+impl Line for Corrupt {
+    fn outgoing(&mut self, wire: &mut [u8]) {
+        if self.p > 0.0 && !wire.is_empty() && self.rng.rand_float() < self.p {
+            let at = self.rng.rand_range(0..wire.len() as u64) as usize;
+            wire[at] ^= 0x5a;
+            self.damaged[0] += 1;
         }
     }
 
-    /// The next whole frame, or `None` once `deadline` has passed (or the
-    /// link is gone).
-    fn receive(&mut self, deadline: Instant) -> Option<Frame> {
-        loop {
-            while self.at < self.len {
-                let mut b = self.buf[self.at];
-                self.at += 1;
-                if self.corrupt > 0.0 {
-                    if self.frame_start && b != 0 {
-                        self.frame_start = false;
-                        self.damage_this = self.rng.rand_float() < self.corrupt;
-                    }
-                    if self.damage_this && b != 0 {
-                        b ^= 0x5a;
-                        self.damage_this = false;
-                        self.corrupted[1] += 1;
-                    }
-                    self.frame_start |= b == 0;
-                }
-                if let Some(f) = self.rx.push(b) {
-                    return Some(f);
-                }
-            }
-            let left = deadline.checked_duration_since(Instant::now())?;
-            if self.dead
-                || self
-                    .stream
-                    .set_read_timeout(Some(left.max(Duration::from_micros(1))))
-                    .is_err()
-            {
-                return None;
-            }
-            match self.stream.read(&mut self.buf) {
-                Ok(0) | Err(_) if Instant::now() >= deadline => return None,
-                Ok(0) => {
-                    self.dead = true;
-                    return None;
-                }
-                Ok(n) => {
-                    self.at = 0;
-                    self.len = n;
-                }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
-                    ) => {}
-                Err(_) => {
-                    self.dead = true;
-                    return None;
-                }
+    fn incoming(&mut self, byte: u8) -> u8 {
+        let mut b = byte;
+        if self.p > 0.0 && self.frame_start && b != 0 {
+            self.frame_start = false;
+            if self.rng.rand_float() < self.p {
+                b ^= 0x5a;
+                self.damaged[1] += 1;
             }
         }
+        self.frame_start |= b == 0;
+        b
     }
 }
+
+type Link = HostLink<Corrupt>;
 
 /// [`ControllerTask`] whose law runs on the board.
 struct PilSide {
@@ -351,29 +285,21 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
     };
     // QEMU holds the connection; the name is not needed any more.
     let _ = std::fs::remove_file(&socket);
-    let mut link = Link {
-        stream,
-        rx: Decoder::new(),
-        seq: 0,
-        wire: [0; MAX_WIRE],
-        buf: [0; 2048],
-        at: 0,
-        len: 0,
-        dead: false,
-        corrupt: 0.0,
+    let line = Corrupt {
+        p: 0.0,
         rng: oorandom::Rand64::new(0x5eed_f1e4),
-        corrupted: [0; 2],
+        damaged: [0; 2],
         frame_start: true,
-        damage_this: false,
     };
+    let mut link = Link::new(stream, line);
     let start = Start {
         config: cfg.controller,
         elements: NE as u8,
         precision: pil.board.precision(),
         watchdog_us: pil.watchdog_us,
     };
-    if !link.send(Payload::Start(start)) {
-        bail!("cannot write the start frame to the board");
+    if let Err(e) = link.send(Payload::Start(start)) {
+        bail!("cannot write the start frame to the board: {e}");
     }
     let deadline = Instant::now() + START_TIMEOUT;
     let clock = loop {
@@ -394,7 +320,7 @@ pub fn pil_task(cfg: &RunConfig, pil: &PilSettings) -> Result<Box<dyn Controller
         }
     };
     // The fault option acts once the board is up: the handshake is clean.
-    link.corrupt = pil.corrupt;
+    link.line_mut().p = pil.corrupt;
     Ok(Box::new(PilSide {
         link,
         answer: pil.answer,
@@ -443,8 +369,8 @@ impl Drop for PilSide {
     fn drop(&mut self) {
         // At the run's end, off the loop: what the link and the board did.
         let mut c = self.counts;
-        c.link = self.link.rx.counts();
-        [c.corrupted_out, c.corrupted_in] = self.link.corrupted;
+        c.link = self.link.counts();
+        [c.corrupted_out, c.corrupted_in] = self.link.line().damaged;
         // Asked last, as the loop is over: the scan of its stack takes the
         // board a while.
         match self.usage() {
@@ -475,7 +401,7 @@ impl PilSide {
     /// it stepped, asked for with a Query; `None` if it did not answer in
     /// [`USAGE_ANSWER`].
     fn usage(&mut self) -> Option<(u32, u32, u64)> {
-        if self.link.dead || !self.link.send(Payload::Query) {
+        if self.link.is_dead() || self.link.send(Payload::Query).is_err() {
             return None;
         }
         let deadline = Instant::now() + USAGE_ANSWER;
@@ -533,7 +459,7 @@ impl ControllerTask for PilSide {
         let mut resent = false;
         loop {
             let sent = monotonic_ns();
-            if !self.link.send(Payload::State(state.clone())) {
+            if self.link.send(Payload::State(state.clone())).is_err() {
                 self.counts.unanswered += 1;
                 return None;
             }
@@ -557,7 +483,7 @@ impl ControllerTask for PilSide {
                     None => break,
                 }
             }
-            if self.link.dead || Instant::now() >= deadline {
+            if self.link.is_dead() || Instant::now() >= deadline {
                 self.counts.unanswered += 1;
                 return None;
             }
@@ -572,7 +498,7 @@ impl ControllerTask for PilSide {
 
     fn failure(&self) -> Option<&'static str> {
         self.link
-            .dead
+            .is_dead()
             .then_some("the board is gone (QEMU ended, or its UART closed)")
     }
 
