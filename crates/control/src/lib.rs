@@ -7,6 +7,7 @@
 )]
 #![warn(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
+mod config_error;
 mod controller;
 pub mod lyapunov;
 mod paper;
