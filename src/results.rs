@@ -337,11 +337,13 @@ pub fn ensure_writable_dir(dir: &Path) -> Result<()> {
 
 /// Where a loop's CPU time is measured from: the process's start, the
 /// loop's start and its thread's CPU time then ([`cpu_json`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct CpuMark {
     process: std::time::Instant,
     loop_start: std::time::Instant,
     loop_cpu: flexloop_rt::CpuTime,
+    /// Each CPU's stolen time when the loop started, s.
+    steal: Vec<f64>,
 }
 
 impl CpuMark {
@@ -352,6 +354,7 @@ impl CpuMark {
             process,
             loop_start: std::time::Instant::now(),
             loop_cpu: flexloop_rt::thread_cpu_time(),
+            steal: flexloop_rt::steal_s(),
         }
     }
 }
@@ -359,13 +362,21 @@ impl CpuMark {
 /// CPU seconds a second (the share of one core taken), from getrusage,
 /// when the loop (on this thread) has ended: the loop's thread over the
 /// loop (`loop_cores`), and the whole process, all threads, since it began
-/// (`cores`, with its user and system seconds).
+/// (`cores`, with its user and system seconds); and the time stolen from
+/// each CPU by the hypervisor over the loop (`steal_ms`, by CPU number).
 pub fn cpu_json(mark: &CpuMark) -> serde_json::Value {
     let per_s = |cpu: f64, wall: f64| if wall > 0.0 { cpu / wall } else { 0.0 };
     let c = flexloop_rt::cpu_time();
     let wall = mark.process.elapsed().as_secs_f64();
     let l = flexloop_rt::thread_cpu_time().total_s() - mark.loop_cpu.total_s();
+    // What the hypervisor took from each CPU during the loop, ms.
+    let steal_ms: Vec<f64> = flexloop_rt::steal_s()
+        .iter()
+        .zip(&mark.steal)
+        .map(|(now, then)| ((now - then).max(0.0) * 1e3).round())
+        .collect();
     serde_json::json!({
+        "steal_ms": steal_ms,
         "loop_cores": per_s(l, mark.loop_start.elapsed().as_secs_f64()),
         "cores": per_s(c.total_s(), wall),
         "user_s": c.user_s,

@@ -263,6 +263,20 @@ fn print_cpu_and_wait(s: &Value) {
         }
         println!("{line}");
     }
+    // Both processes see the same CPUs; the plant's loop spans the run.
+    if let Some(steal) = s["cpu"]["plant"]["steal_ms"].as_array() {
+        let ms: Vec<String> = steal
+            .iter()
+            .enumerate()
+            .map(|(n, v)| format!("CPU {n} {} ms", v.as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        if !ms.is_empty() {
+            println!(
+                "  stolen by the hypervisor during the loop: {}",
+                ms.join(", ")
+            );
+        }
+    }
 }
 
 /// Prints the run's tables: counts, tracking errors, latency.
