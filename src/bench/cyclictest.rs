@@ -290,6 +290,7 @@ pub fn run(plan: &Plan, root: &Path, sub: &str, wake: Option<WakeStrategy>) -> R
         }),
         dir: sub.to_string(),
         spread: BTreeMap::new(),
+        steal_ms: 0.0,
     }))
 }
 

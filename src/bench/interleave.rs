@@ -102,6 +102,7 @@ pub fn merge(root: &Path, slices: &[Section], sub: &str) -> Result<Section> {
         rt: first.rt.clone(),
         dir: sub.to_string(),
         spread,
+        steal_ms: slices.iter().map(|s| s.steal_ms).sum(),
     })
 }
 
@@ -138,6 +139,7 @@ mod tests {
                 rt: serde_json::Value::Null,
                 dir: sub,
                 spread: BTreeMap::new(),
+                steal_ms: 0.0,
             });
         }
         let m = merge(&root, &slices, "uds-event").unwrap();

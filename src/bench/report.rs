@@ -101,6 +101,10 @@ pub struct Section {
     /// percentiles.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub spread: BTreeMap<String, Spread>,
+    /// What the hypervisor stole from the machine's CPUs while it ran, ms,
+    /// all CPUs together (/proc/stat; 0 where the kernel does not say).
+    #[serde(default)]
+    pub steal_ms: f64,
 }
 
 /// How one histogram's percentiles varied over the slices it was merged
@@ -370,6 +374,46 @@ pub fn targets(sections: &[Section]) -> Vec<Target> {
     out
 }
 
+/// The share of a slice's CPU time (all CPUs) the hypervisor may steal
+/// for the slice to count as quiet in [`quiet_miss_target`].
+pub const QUIET_STEAL: f64 = 0.01;
+
+/// The misses target over the rounds in which neither the loop's slice
+/// nor its floor's (cyclictest's, same round) lost more than
+/// [`QUIET_STEAL`] of `slice_cpu_ms` (a slice's wall time times the
+/// CPUs) to the hypervisor; `None` if no round was quiet. On a VM a
+/// pause of the whole machine misses a deadline each period it lasts,
+/// for the loop and not for a floor measured a minute later: such rounds
+/// say what the host did, not the loop.
+pub fn quiet_miss_target(
+    loop_slices: &[Section],
+    floor_slices: &[Section],
+    slice_cpu_ms: f64,
+) -> Option<Target> {
+    let quiet = |s: &Section| s.steal_ms <= QUIET_STEAL * slice_cpu_ms;
+    let rounds: Vec<(&Section, &Section)> = loop_slices
+        .iter()
+        .zip(floor_slices)
+        .filter(|(l, f)| quiet(l) && quiet(f))
+        .collect();
+    let first = rounds.first()?;
+    let misses: u64 = rounds.iter().map(|(l, _)| l.deadline_misses).sum();
+    let late: u64 = rounds.iter().map(|(_, f)| f.deadline_misses).sum();
+    let limit = miss_limit(late as f64);
+    Some(Target {
+        target: format!(
+            "deadline misses <= cyclictest's late wake-ups + 3 sqrt(them), over the {} of {} rounds the hypervisor stole <= {} % of",
+            rounds.len(),
+            loop_slices.len().min(floor_slices.len()),
+            QUIET_STEAL * 100.0
+        ),
+        wake: first.0.wake.clone().unwrap_or_default(),
+        value: misses as f64,
+        limit,
+        met: misses as f64 <= limit,
+    })
+}
+
 /// The most deadline misses a loop may have where its floor, over as many
 /// periods, woke up later than the deadline `late` times: `late` and three
 /// times its square root, the spread of a count of rare events (issue
@@ -490,6 +534,23 @@ pub fn ratio_table(ratios: &[Ratio]) -> String {
     s
 }
 
+/// What the hypervisor stole while each row ran, ms (all CPUs, its
+/// slices together).
+pub fn steal_table(sections: &[Section]) -> String {
+    let mut s = format!(
+        "{:<56} {:>8}\n",
+        "stolen by the hypervisor (ms, all CPUs)", "ms"
+    );
+    for sec in sections {
+        let name = match &sec.wake {
+            Some(w) => format!("{} [{w}]", sec.kind.label()),
+            None => sec.kind.label().to_string(),
+        };
+        let _ = writeln!(s, "{name:<56} {:>8.0}", sec.steal_ms);
+    }
+    s
+}
+
 /// The targets, met or missed.
 pub fn target_table(targets: &[Target]) -> String {
     let mut s = String::new();
@@ -520,6 +581,32 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_quiet_misses_target_counts_only_rounds_neither_side_lost_to_steal() {
+        let with = |kind, misses, steal| Section {
+            steal_ms: steal,
+            ..section(kind, "wakeup", 10.0, misses)
+        };
+        let loops = [
+            with(Kind::Flexloop, 500, 800.0),
+            with(Kind::Flexloop, 3, 10.0),
+            with(Kind::Flexloop, 4, 0.0),
+        ];
+        let floors = [
+            with(Kind::Cyclictest, 100, 0.0),
+            with(Kind::Cyclictest, 2, 20.0),
+            with(Kind::Cyclictest, 1, 300.0),
+        ];
+        // 6,000 ms of CPU a slice: quiet is at most 60 ms stolen.
+        let t = quiet_miss_target(&loops, &floors, 6_000.0).unwrap();
+        assert_eq!(t.value, 3.0, "round 1 only: {t:?}");
+        assert_eq!(t.limit, miss_limit(2.0));
+        assert!(t.met);
+        assert!(t.target.contains("1 of 3 rounds"), "{}", t.target);
+        let loud = [with(Kind::Flexloop, 1, 900.0)];
+        assert!(quiet_miss_target(&loud, &floors[..1], 6_000.0).is_none());
+    }
+
     fn section(kind: Kind, key: &str, v: f64, misses: u64) -> Section {
         let mut latency_us = BTreeMap::new();
         latency_us.insert(key.to_string(), pct(v));
@@ -537,6 +624,7 @@ mod tests {
             rt: serde_json::Value::Null,
             dir: String::new(),
             spread: BTreeMap::new(),
+            steal_ms: 0.0,
         }
     }
 

@@ -35,6 +35,7 @@ fn section_from(kind: Kind, wake: Option<WakeStrategy>, v: &Value, dir: &str) ->
         rt: v["rt"].clone(),
         dir: dir.to_string(),
         spread: BTreeMap::new(),
+        steal_ms: 0.0,
     })
 }
 

@@ -310,6 +310,7 @@ mod tests {
             rt: Value::Null,
             dir: String::new(),
             spread: BTreeMap::new(),
+            steal_ms: 0.0,
         }
     }
 

@@ -90,7 +90,8 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                 } else {
                     format!("slices/{}-{tag}", interleave::tag(kind))
                 };
-                let sec = match kind {
+                let steal_before = flexloop_rt::steal_s();
+                let mut sec = match kind {
                     Kind::TimerFloor => {
                         let mut t = runner.timer(&slice, &sub)?;
                         t.wake = Some(w.to_string());
@@ -119,6 +120,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                         runner.flexloop(&slice, w, kind == Kind::FlexloopNullLaw, None, &sub)?
                     }
                 };
+                sec.steal_ms = stolen_ms(&steal_before);
                 match slices.iter_mut().find(|s| s.0 == kind && s.1 == w) {
                     Some(s) => s.2.push(sec),
                     None => slices.push((kind, w, vec![sec])),
@@ -142,7 +144,22 @@ pub fn run(a: &BenchOptions) -> Result<()> {
     }
     drop(load);
     let ratios = report::ratios(&sections);
-    let targets = report::targets(&sections);
+    let mut targets = report::targets(&sections);
+    // The misses again, over the rounds the hypervisor left alone: on a
+    // VM a pause stops every process, and its bursts are too big for the
+    // square-root rule (docs/realtime.md, "What the hypervisor takes").
+    for &w in &plan.wakes {
+        let of = |k: Kind| {
+            slices
+                .iter()
+                .find(|s| s.0 == k && s.1 == w)
+                .map(|s| &s.2[..])
+        };
+        if let (Some(l), Some(f)) = (of(Kind::Flexloop), of(Kind::Cyclictest)) {
+            let cpu_ms = slice.cycles as f64 * slice.period_ns as f64 / 1e6 * ncpus() as f64;
+            targets.extend(report::quiet_miss_target(l, f, cpu_ms));
+        }
+    }
     let floors = report::floor_choices(&sections);
     let out = json!({
         "command": format!("flexloop {}", command.join(" ")),
@@ -202,6 +219,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
         println!("{spread}");
     }
     println!("{}", report::ratio_table(&ratios));
+    println!("{}", report::steal_table(&sections));
     println!("targets\n{}", report::target_table(&targets));
     if let Some(dir) = &a.out {
         println!("results in {}", dir.display());
@@ -271,4 +289,17 @@ impl Drop for WorkDir {
             let _ = std::fs::remove_dir_all(&self.path);
         }
     }
+}
+
+/// What the hypervisor stole from all CPUs since `before`
+/// ([`flexloop_rt::steal_s`]), ms.
+fn stolen_ms(before: &[f64]) -> f64 {
+    let now = flexloop_rt::steal_s();
+    let s: f64 = now.iter().zip(before).map(|(n, b)| (n - b).max(0.0)).sum();
+    s * 1e3
+}
+
+/// The machine's CPUs (1 where not known).
+fn ncpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
