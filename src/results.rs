@@ -386,7 +386,8 @@ pub fn cpu_json(mark: &CpuMark) -> serde_json::Value {
 }
 
 /// What a loop's waits learned and came to: the strategy, a timed wait's
-/// margin and where samples land, and how each sample was taken.
+/// margins (and a tight plan's, where the deadline is near: 10 kHz) and
+/// where samples land, and how each sample was taken.
 pub fn wait_json(
     strategy: flexloop_ipc::WakeStrategy,
     a: &flexloop_ipc::Anticipation,
@@ -395,6 +396,7 @@ pub fn wait_json(
     serde_json::json!({
         "strategy": strategy.to_string(),
         "margin_us": a.margin_ns() as f64 / 1e3,
+        "tight_margin_us": a.tight_margin_ns() as f64 / 1e3,
         "offset_us": a.offset_ns() as f64 / 1e3,
         "on_time": c.on_time,
         "ready": c.ready,

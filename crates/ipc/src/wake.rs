@@ -37,7 +37,8 @@ pub enum WakeStrategy {
     /// sample is due, poll through a late window, then sleep on the event
     /// ([`crate::timed`]): a hand-off at spin speed for the CPU of the
     /// margin. Needs a [`Plan`](crate::Plan) with each wait; without one
-    /// (while learning) it waits as `Event`.
+    /// (while learning) it waits as `Event`. A timed loop's release timer
+    /// also wakes early by its learned lateness ([`crate::release_timer`]).
     Timed,
 }
 

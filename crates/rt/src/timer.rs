@@ -42,7 +42,9 @@ pub struct Wakeup {
     pub period: u64,
     /// The scheduled release time, ns.
     pub release_ns: u64,
-    /// When the thread actually woke, ns.
+    /// When the loop was let go to its period's work, ns: when the thread
+    /// woke, or, with a [`Lead`], the release it spun to if it woke
+    /// before it.
     pub woke_ns: u64,
     /// Periods skipped since the previous wake-up because it overran.
     pub skipped: u64,
