@@ -1,27 +1,29 @@
-//! A running quantile of a heavy-tailed quantity (a wake-up's lateness, a
-//! sample's arrival) in two integers: no buffer, no allocation.
-//!
-//! Each sample moves the estimate towards the quantile by a step of a
-//! quarter of the samples' mean distance from it, up for a sample above
-//! by `percent` of the step, down for one below by the rest, so it
-//! settles where `percent` of the samples lie below. One wild sample moves
-//! it by one step only: where a VM's jitter has a heavy tail, a mean would
-//! be pulled late by it and a mean plus deviations would be far too wide.
-//!
-//! ```
-//! use flexloop_rt::QuantileTracker;
-//! let mut p90 = QuantileTracker::new(90, 0);
-//! for k in 0..2_000i64 {
-//!     p90.observe((k * 37) % 100 * 1_000); // 0 ..= 99 us, evenly, in ns
-//! }
-//! assert!((80_000..=98_000).contains(&p90.value()), "{}", p90.value());
-//! ```
+//! A running quantile in two integers ([`QuantileTracker`]).
 
 /// The least step, in the samples' unit (ns for times): a tracker of
 /// samples that are all alike still moves.
-pub const MIN_STEP: i64 = 250;
+const MIN_STEP: i64 = 250;
 
-/// A running `percent` quantile ([module docs](self)). Small and `Copy`.
+/// A running quantile of a heavy-tailed quantity (a wake-up's lateness, a
+/// sample's arrival) in two integers: no buffer, no allocation.
+///
+/// Each sample moves the estimate towards the quantile by a step of a
+/// quarter of the samples' mean distance from it, up for a sample above
+/// by `percent` of the step, down for one below by the rest, so it
+/// settles where `percent` of the samples lie below. One wild sample moves
+/// it by one step only: where a VM's jitter has a heavy tail, a mean would
+/// be pulled late by it and a mean plus deviations would be far too wide.
+///
+/// ```
+/// use flexloop_rt::QuantileTracker;
+/// let mut p90 = QuantileTracker::new(90, 0);
+/// for k in 0..2_000i64 {
+///     p90.observe((k * 37) % 100 * 1_000); // 0 ..= 99 us, evenly, in ns
+/// }
+/// assert!((80_000..=98_000).contains(&p90.value()), "{}", p90.value());
+/// ```
+///
+/// Small and `Copy`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct QuantileTracker {
     value: i64,

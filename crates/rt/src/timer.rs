@@ -74,7 +74,16 @@ pub struct PeriodicTimer<C: Clock> {
 }
 
 /// What a timer that wakes early has learned of its own lateness, and
-/// what its wake-ups came to ([module docs](self)). Small and `Copy`.
+/// what its wake-ups came to. Small and `Copy`.
+///
+/// A timer's wake-up is late by the kernel's and the hypervisor's
+/// latency, tens of µs on a VM, and that lateness comes out of the loop's
+/// deadline. A timer with a lead ([`PeriodicTimer::with_lead`]) asks to
+/// be woken that much before the release (the [`LEAD_PERCENT`] quantile
+/// of its own lateness, learned, within a bound) and polls the clock for
+/// the rest: the loop starts at the release unless the wake-up was later
+/// than the lead, for the price of the spin. Cyclic executives and drives
+/// that must start on a grid do the same.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Lead {
     max_ns: u64,
@@ -132,7 +141,7 @@ impl<C: Clock> PeriodicTimer<C> {
     }
 
     /// The same timer, waking early by a learned lead of at most
-    /// `max_lead_ns` and spinning to each release ([module docs](self)).
+    /// `max_lead_ns` and spinning to each release ([`Lead`]).
     pub fn with_lead(mut self, max_lead_ns: u64) -> Self {
         self.lead = Some(Lead::new(max_lead_ns));
         self
