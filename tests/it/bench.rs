@@ -80,11 +80,28 @@ fn a_short_bench_gives_json_with_every_section_and_consistent_counts() {
     }
     assert!(sections[3]["latency_us"]["control_law"].is_object());
     // Ratios: flexloop, null law and Unix socket against iceoryx2, plant
-    // wake-up against the timer; four targets.
+    // wake-up against the timer; four targets, and with cyclictest the
+    // misses over the rounds the hypervisor left alone, if any was.
     assert_eq!(v["ratios"].as_array().unwrap().len(), 4, "{}", v["ratios"]);
     let targets = v["targets"].as_array().unwrap();
-    assert_eq!(targets.len(), 4);
+    let (quiet, every_round): (Vec<_>, Vec<_>) = targets.iter().partition(|t| {
+        t["target"]
+            .as_str()
+            .is_some_and(|t| t.contains("rounds the hypervisor stole"))
+    });
+    assert_eq!(every_round.len(), 4, "{targets:?}");
+    assert!(
+        quiet.len() <= usize::from(cyclictest().is_some()),
+        "{quiet:?}"
+    );
     assert!(targets.iter().all(|t| t["met"].is_boolean()));
+    // What the hypervisor stole while each row ran, ms.
+    assert!(
+        sections
+            .iter()
+            .all(|s| s["steal_ms"].as_f64().is_some_and(|ms| ms >= 0.0)),
+        "{sections:?}"
+    );
     for f in [
         "bench.json",
         "latency_percentiles.png",
