@@ -370,11 +370,7 @@ pub fn cpu_json(mark: &CpuMark) -> serde_json::Value {
     let wall = mark.process.elapsed().as_secs_f64();
     let l = flexloop_rt::thread_cpu_time().total_s() - mark.loop_cpu.total_s();
     // What the hypervisor took from each CPU during the loop, ms.
-    let steal_ms: Vec<f64> = flexloop_rt::steal_s()
-        .iter()
-        .zip(&mark.steal)
-        .map(|(now, then)| ((now - then).max(0.0) * 1e3).round())
-        .collect();
+    let steal_ms = flexloop_rt::steal_since_ms(&mark.steal);
     serde_json::json!({
         "steal_ms": steal_ms,
         "loop_cores": per_s(l, mark.loop_start.elapsed().as_secs_f64()),

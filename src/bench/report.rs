@@ -402,7 +402,7 @@ pub fn quiet_miss_target(
     let limit = miss_limit(late as f64);
     Some(Target {
         target: format!(
-            "deadline misses <= cyclictest's late wake-ups + 3 sqrt(them), over the {} of {} rounds the hypervisor stole <= {} % of",
+            "deadline misses <= cyclictest's late wake-ups + 3 sqrt(them), over the {} of {} rounds the hypervisor stole <= {} % of the CPU time in",
             rounds.len(),
             loop_slices.len().min(floor_slices.len()),
             QUIET_STEAL * 100.0

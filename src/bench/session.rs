@@ -120,7 +120,7 @@ pub fn run(a: &BenchOptions) -> Result<()> {
                         runner.flexloop(&slice, w, kind == Kind::FlexloopNullLaw, None, &sub)?
                     }
                 };
-                sec.steal_ms = stolen_ms(&steal_before);
+                sec.steal_ms = flexloop_rt::steal_since_ms(&steal_before).iter().sum();
                 match slices.iter_mut().find(|s| s.0 == kind && s.1 == w) {
                     Some(s) => s.2.push(sec),
                     None => slices.push((kind, w, vec![sec])),
@@ -289,14 +289,6 @@ impl Drop for WorkDir {
             let _ = std::fs::remove_dir_all(&self.path);
         }
     }
-}
-
-/// What the hypervisor stole from all CPUs since `before`
-/// ([`flexloop_rt::steal_s`]), ms.
-fn stolen_ms(before: &[f64]) -> f64 {
-    let now = flexloop_rt::steal_s();
-    let s: f64 = now.iter().zip(before).map(|(n, b)| (n - b).max(0.0)).sum();
-    s * 1e3
 }
 
 /// The machine's CPUs (1 where not known).

@@ -57,6 +57,16 @@ pub fn steal_s() -> Vec<f64> {
     std::fs::read_to_string("/proc/stat").map_or_else(|_| Vec::new(), |t| parse_steal(&t))
 }
 
+/// What each CPU has had stolen since `before` (an earlier
+/// [`steal_s`]), ms, by CPU number; a counter that went back counts 0.
+pub fn steal_since_ms(before: &[f64]) -> Vec<f64> {
+    steal_s()
+        .iter()
+        .zip(before)
+        .map(|(now, then)| ((now - then).max(0.0) * 1e3).round())
+        .collect()
+}
+
 /// [`steal_s`] from the text of /proc/stat.
 fn parse_steal(text: &str) -> Vec<f64> {
     // The kernel reports in USER_HZ, 100 on every Linux ABI.

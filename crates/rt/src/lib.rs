@@ -56,7 +56,7 @@ mod setup;
 mod timer;
 
 pub use clock::{Clock, MockClock, MonotonicClock, monotonic_ns};
-pub use cpu::{CpuTime, cpu_time, steal_s, thread_cpu_time};
+pub use cpu::{CpuTime, cpu_time, steal_s, steal_since_ms, thread_cpu_time};
 pub use hist::{LatencyHistogram, MAX_NS, Percentiles};
 pub use memory::{ProcessMemory, process_memory};
 pub use pm_qos::{
